@@ -1,0 +1,137 @@
+"""The Python API the CLI is a thin layer over: fly a scenario, get a time history and metrics.
+
+>>> from pitchlab.api import fly
+>>> flight = fly("thesis_12p5deg_bench", controller="pi")
+>>> flight.metrics["overshoot_pct"], flight.run.history["theta_deg"].iloc[-1]
+
+Gains: on the bench, Table 4.1's (the thesis's Ziegler-Nichols result on its servo). In the
+aircraft, an automated Ziegler-Nichols ultimate-gain search on the scenario's own trimmed
+flight condition (:func:`aircraft_ultimate_gain`); its Ku, Pu and trials are kept with the
+result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import jsbsim_properties as P
+from .controllers import TABLE_4_1_PI, TABLE_4_1_PID, PIDGains
+from .errors import PitchlabError
+from .metrics import run_metrics
+from .plants.aircraft import aircraft_servo_params
+from .plants.bench import BENCH, BenchParams
+from .run import RunResult, simulate
+from .scenarios import Event, Scenario, SetAction, load_scenario
+from .settings import RunSettings
+from .tuning.ziegler_nichols import UltimateGain, find_ultimate_gain, ziegler_nichols_gains
+
+ZN_PROBE_STEP_DEG = 1.0
+"""Attitude step of each Ziegler-Nichols trial, deg above trim: small, so the probe stays linear."""
+ZN_PROBE_DURATION_S = 15.0
+ZN_PROBE_SKIP_S = 2.0
+"""Transient ignored before the oscillation is measured, s."""
+
+
+@dataclass
+class Flight:
+    """A flown scenario: the run, its metrics, and how the gains were found."""
+
+    scenario: Scenario
+    settings: RunSettings
+    gains: PIDGains
+    run: RunResult
+    metrics: dict
+    ultimate_gain: UltimateGain | None = None
+
+    def summary(self) -> dict:
+        """Everything but the time history, JSON-ready."""
+        meta = dict(self.run.meta)
+        if self.ultimate_gain is not None:
+            meta["ziegler_nichols"] = self.ultimate_gain.as_dict()
+        return {"status": self.run.status, "status_time_s": self.run.status_time_s,
+                "message": self.run.message, "excursions": self.run.excursions,
+                "metrics": self.metrics, **meta}
+
+
+def resolve_settings(scenario: Scenario, **overrides) -> RunSettings:
+    """Defaults, then the scenario's ``<pitchlab>`` element, then ``overrides`` (None: unset)."""
+    settings = RunSettings().with_text_values(scenario.settings, f"{scenario.path}: <pitchlab>")
+    given = {k: str(v) for k, v in overrides.items() if v is not None}
+    return settings.with_text_values(given, "option")
+
+
+def probe_scenario(scenario: Scenario, step_deg: float = ZN_PROBE_STEP_DEG,
+                   duration_s: float = ZN_PROBE_DURATION_S) -> Scenario:
+    """The scenario's flight condition with a small attitude step and no faults."""
+    step = Event(name="probe step", time_s=scenario.start_s + 0.5,
+                 sets=(SetAction(prop=P.CMD_THETA_DEG, value=step_deg, delta=True),))
+    return replace(scenario, name=f"{scenario.name} (Ziegler-Nichols probe)", events=(step,),
+                   end_s=scenario.start_s + duration_s)
+
+
+def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path | None = None, fdm=None,
+                           progress: Callable[[int, float], None] | None = None) -> UltimateGain:
+    """Ziegler-Nichols steps i-iii in the aircraft: Ku and Pu of the P-only pitch loop."""
+    probe = probe_scenario(scenario)
+    probe_settings = replace(settings, gyro_preset="ideal", controller="pid")
+    limit = drive_output_limit_v(settings.plant)
+
+    def error_response(kc):
+        result = simulate(probe, probe_settings, PIDGains(kp=kc, ki=0.0, output_limit_v=limit), root=root,
+                          fdm=fdm)
+        h = result.history
+        error = (h["theta_cmd_deg"] - h["theta_deg"]).to_numpy()
+        if not result.ok:
+            error = np.append(error, math.inf)
+        return h.index.to_numpy(), error
+
+    return find_ultimate_gain(error_response, kc_start=1.0, skip_s=ZN_PROBE_SKIP_S, progress=progress)
+
+
+def drive_output_limit_v(plant: str, bench: BenchParams = BENCH) -> float:
+    """The controller output (V) at which the servo drive saturates: the supply, or the
+    voltage that drives the current limit into a stalled motor, over Ksa. Limiting the
+    controller there lets its anti-windup act where the drive saturates."""
+    amplifier = bench.amplifier
+    servo = bench.servo if plant == "bench" else aircraft_servo_params(bench=bench)
+    return min(amplifier.supply_v, servo.resistance_ohm * servo.current_limit_a) / amplifier.ksa
+
+
+def controller_gains(scenario: Scenario, settings: RunSettings, root: Path | None = None, fdm=None,
+                     progress=None) -> tuple[PIDGains, UltimateGain | None]:
+    """The gains ``settings.controller`` flies with, and the search behind them if any."""
+    limit = drive_output_limit_v(settings.plant)
+    if settings.plant == "bench":
+        table = TABLE_4_1_PI if settings.controller == "pi" else TABLE_4_1_PID
+        return replace(table, output_limit_v=limit), None
+    try:
+        ultimate = aircraft_ultimate_gain(scenario, settings, root, fdm, progress)
+        return ziegler_nichols_gains(ultimate, settings.controller, replace(TABLE_4_1_PI, output_limit_v=limit)), ultimate
+    except ValueError as exc:
+        raise PitchlabError(f"{scenario.path}: Ziegler-Nichols search failed: {exc}") from None
+
+
+def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str | None = None,
+        gyro_preset: str | None = None, gyro_placement: str | None = None, seed: int | None = None,
+        controller_rate_hz: float | None = None, gains: PIDGains | None = None, root: Path | None = None,
+        fdm=None, progress: Callable[[str, float], None] | None = None) -> Flight:
+    """Fly a scenario (a name, a path or a :class:`Scenario`).
+
+    Keyword arguments override the scenario's ``<pitchlab>`` settings; ``gains`` skips the
+    gain search. ``progress`` is called with a stage name and a fraction done.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
+    settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
+                                gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz)
+    ultimate = None
+    if gains is None:
+        zn_progress = None if progress is None else (lambda n, kc: progress(f"Ziegler-Nichols trial {n}, Kc {kc:.3g}", 0.0))
+        gains, ultimate = controller_gains(sc, settings, root, fdm, zn_progress)
+    run_progress = None if progress is None else (lambda f: progress("flying", f))
+    result = simulate(sc, settings, gains, root=root, fdm=fdm, progress=run_progress)
+    return Flight(sc, settings, gains, result, run_metrics(result.history), ultimate)

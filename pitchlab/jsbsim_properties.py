@@ -1,0 +1,49 @@
+"""Every JSBSim property name pitchlab reads or writes, in one place.
+
+The ``pitchlab/...`` nodes are declared by ``aircraft/pitchlab_c172x/pitchlab_interface.xml``;
+the rest are JSBSim's own. Units are JSBSim's (ft, kt, deg R, psf); plants convert to SI.
+"""
+
+# -- pitchlab's interface nodes -------------------------------------------------------------
+SERVO_ELEVATOR_DELTA_RAD = "pitchlab/servo/elevator-delta-rad"
+"""Written: servo deflection about the trim deflection, rad, JSBSim sign (positive nose down)."""
+CMD_THETA_DEG = "pitchlab/cmd/theta-deg"
+"""Scenario: pitch attitude command, deg."""
+FAULT_TEMPERATURE_ON = "pitchlab/fault/temperature-on"
+"""Scenario: 1 puts the gyro at the ambient temperature (plus the offset), 0 at its calibration temperature."""
+FAULT_TEMPERATURE_OFFSET_K = "pitchlab/fault/temperature-offset-K"
+"""Scenario: added to the ambient temperature while the temperature fault is on, K."""
+FAULT_NOISE_ON = "pitchlab/fault/noise-on"
+"""Scenario: 1 switches the gyro noise on."""
+FAULT_NOISE_SCALE = "pitchlab/fault/noise-scale"
+"""Scenario: multiplies every gyro noise amplitude (1: the preset's severity)."""
+
+SCENARIO_PROPERTIES = {
+    CMD_THETA_DEG: None,  # default: the trim attitude, set at engagement
+    FAULT_TEMPERATURE_ON: 0.0,
+    FAULT_TEMPERATURE_OFFSET_K: 0.0,
+    FAULT_NOISE_ON: 0.0,
+    FAULT_NOISE_SCALE: 1.0,
+}
+"""The nodes a scenario drives, with their values before any event."""
+
+# -- JSBSim's own -------------------------------------------------------------------------
+SIM_TIME_S = "simulation/sim-time-sec"
+DO_SIMPLE_TRIM = "simulation/do_simple_trim"
+SET_RUNNING = "propulsion/set-running"
+ROLL_AUTOPILOT_ON = "ap/autopilot-roll-on"
+THETA_RAD = "attitude/theta-rad"
+PHI_RAD = "attitude/phi-rad"
+Q_RAD_S = "velocities/q-rad_sec"
+ALPHA_RAD = "aero/alpha-rad"
+QBAR_PSF = "aero/qbar-psf"
+VC_KTS = "velocities/vc-kts"
+H_SL_FT = "position/h-sl-ft"
+H_AGL_FT = "position/h-agl-ft"
+NZ_G = "accelerations/Nz"
+AMBIENT_T_R = "atmosphere/T-R"
+ELEVATOR_POS_RAD = "fcs/elevator-pos-rad"
+PITCH_TRIM_CMD_NORM = "fcs/pitch-trim-cmd-norm"
+THROTTLE_CMD_NORM = "fcs/throttle-cmd-norm"
+TRIM_ELEVATOR_RAD = "fcs/elevator-control"
+"""The trim path's deflection, before pitchlab's servo is added."""

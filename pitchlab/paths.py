@@ -1,0 +1,47 @@
+"""Where pitchlab's aircraft and scenarios live, and JSBSim's shipped engines and systems.
+
+The project root is the folder holding ``aircraft/`` and ``scenarios/``: the checkout the
+package was installed from in editable mode, or ``$PITCHLAB_ROOT``. Nothing is copied into
+site-packages.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .errors import PitchlabError
+
+AIRCRAFT_NAME = "pitchlab_c172x"
+"""pitchlab's JSBSim aircraft, in ``aircraft/pitchlab_c172x/``."""
+
+
+def project_root() -> Path:
+    """The folder with ``aircraft/`` and ``scenarios/``; PitchlabError if there is none."""
+    env = os.environ.get("PITCHLAB_ROOT")
+    root = Path(env) if env else Path(__file__).resolve().parent.parent
+    if not (root / "aircraft").is_dir():
+        where = "$PITCHLAB_ROOT" if env else "the package's parent folder"
+        raise PitchlabError(f"aircraft folder not found: {root / 'aircraft'} ({where}); "
+                            "install pitchlab from its checkout with 'pip install -e .' or set PITCHLAB_ROOT")
+    return root
+
+
+def aircraft_dir(root: Path | None = None, name: str = AIRCRAFT_NAME) -> Path:
+    """``aircraft/NAME``; PitchlabError if NAME.xml is missing."""
+    root = project_root() if root is None else root
+    folder = root / "aircraft" / name
+    if not (folder / f"{name}.xml").is_file():
+        raise PitchlabError(f"aircraft {name!r} not found: {folder / (name + '.xml')} does not exist")
+    return folder
+
+
+def scenarios_dir(root: Path | None = None) -> Path:
+    return (project_root() if root is None else root) / "scenarios"
+
+
+def jsbsim_data_dir() -> Path:
+    """The jsbsim wheel's data folder (engines, systems, its own aircraft)."""
+    import jsbsim
+
+    return Path(jsbsim.get_default_root_dir())

@@ -1,0 +1,193 @@
+"""JSBSim plant: pitchlab's c172x trimmed in wings-level flight, elevator driven by the channel.
+
+At engagement the aircraft is put at its initial conditions, the engine started, trimmed
+with ``simulation/do_simple_trim`` (the trim writes the trim path, ``fcs/pitch-trim-cmd-norm``),
+and the wing leveler engaged. The servo's output then adds to the trim deflection through
+``pitchlab/servo/elevator-delta-rad``; the flight control system clips the sum to the
+elevator's -28/+23 deg travel (Cessna 172P Information Manual).
+
+The servo feels the elevator's hinge moment, H = qbar S_e c_e Ch_delta delta, as a
+restoring stiffness qbar S_e c_e |Ch_delta| that follows dynamic pressure every frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from .. import jsbsim_properties as P
+from ..errors import PitchlabError
+from ..servo import ServoParams
+from ..units import DEG, FT, KT, PSF_TO_PA, RANKINE_TO_KELVIN
+from .base import PlantSample
+from .bench import BENCH
+from .jsbsim_model import load_initial_conditions, new_fdm
+
+EXTRA_COLUMNS = ("elevator_deg", "cas_kts", "alpha_deg", "altitude_m", "load_factor_g", "phi_deg", "qbar_pa")
+
+ELEVATOR_TRAVEL_DEG = (-28.0, 23.0)
+"""Elevator travel, JSBSim sign (trailing edge down positive): 28 deg up, 23 deg down."""
+
+
+@dataclass(frozen=True)
+class HingeParams:
+    """Elevator hinge moment, H = qbar * area * chord * Ch_delta * delta.
+
+    Attributes
+    ----------
+    area_m2 : float
+        Elevator area: 45 % of c172x's 21.9 ft^2 horizontal tail (an assumption; the
+        model states only the tail's area).
+    chord_m : float
+        Elevator chord: 45 % of the tail's mean chord (21.9 ft^2 over an 11.3 ft span,
+        0.59 m).
+    ch_delta_per_rad : float
+        Hinge-moment derivative, 1/rad: -0.3, typical of a horn-balanced plain elevator
+        (Roskam, Airplane Design Part VI, sec. 10.4: -0.2 to -0.6 for plain flaps).
+    """
+
+    area_m2: float = 0.916
+    chord_m: float = 0.27
+    ch_delta_per_rad: float = -0.3
+
+    def stiffness(self, qbar_pa: float) -> float:
+        """Restoring stiffness at the elevator, N m/rad."""
+        return qbar_pa * self.area_m2 * self.chord_m * abs(self.ch_delta_per_rad)
+
+
+HINGE = HingeParams()
+
+REFERENCE_QBAR_PA = 0.5 * 1.225 * (100.0 * KT) ** 2
+"""Dynamic pressure at 100 KCAS, Pa: the cruise the aircraft servo is geared for."""
+
+
+def aircraft_servo_params(hinge: HingeParams = HINGE, bench=BENCH) -> ServoParams:
+    """The bench's motor, geared so that at 100 KCAS the hinge stiffness it feels (reflected
+    to the motor) equals the bench's load: the aircraft servo then behaves at cruise as the
+    calibrated bench does. Output rate limited to 60 deg/s (assumed, typical of
+    electromechanical autopilot servos)."""
+    base = bench.servo
+    ratio = base.gear_ratio * math.sqrt(hinge.stiffness(REFERENCE_QBAR_PA) / bench.load_stiffness_n_m_per_rad)
+    return replace(base, gear_ratio=ratio, travel_min_deg=-90.0, travel_max_deg=90.0, rate_limit_dps=60.0,
+                   current_limit_a=2.0)
+
+
+class AircraftPlant:
+    """pitchlab_c172x in JSBSim.
+
+    Parameters
+    ----------
+    aircraft, initialize : str
+        Aircraft and initial-conditions names (``aircraft/NAME/``).
+    dt_s : float
+        Frame step, s (JSBSim's dt).
+    root : Path, optional
+        Project root.
+    hinge : HingeParams
+    fdm : jsbsim.FGFDMExec, optional
+        A loaded model of ``aircraft`` to reuse (workers keep one and reset it).
+    """
+
+    name = "aircraft"
+
+    def __init__(self, aircraft: str, initialize: str, dt_s: float, root: Path | None = None,
+                 hinge: HingeParams = HINGE, fdm=None):
+        self.frame_dt_s = dt_s
+        self.initialize = initialize
+        self.hinge = hinge
+        self.root = root
+        self.fdm = fdm if fdm is not None else new_fdm(aircraft, root, dt_s)
+        self.fdm.set_dt(dt_s)
+        manager = self.fdm.get_property_manager()
+        self._manager = manager
+
+        def node(name):
+            n = manager.get_node(name, False)
+            if n is None:
+                raise PitchlabError(f"aircraft {aircraft!r} has no property {name!r}")
+            return n
+
+        self._node = node
+        self._theta = node(P.THETA_RAD).get_double_value
+        self._phi = node(P.PHI_RAD).get_double_value
+        self._q = node(P.Q_RAD_S).get_double_value
+        self._alpha = node(P.ALPHA_RAD).get_double_value
+        self._qbar = node(P.QBAR_PSF).get_double_value
+        self._vc = node(P.VC_KTS).get_double_value
+        self._h = node(P.H_SL_FT).get_double_value
+        self._h_agl = node(P.H_AGL_FT).get_double_value
+        self._nz = node(P.NZ_G).get_double_value
+        self._t_r = node(P.AMBIENT_T_R).get_double_value
+        self._elevator = node(P.ELEVATOR_POS_RAD).get_double_value
+        self._set_servo = node(P.SERVO_ELEVATOR_DELTA_RAD).set_double_value
+        self._run = self.fdm.run
+        self._travel_rad = (ELEVATOR_TRAVEL_DEG[0] * DEG, ELEVATOR_TRAVEL_DEG[1] * DEG)
+        self.trim: dict = {}
+        self._sample = PlantSample(0.0, 0.0, 288.15, 0.0)
+
+    def engage(self) -> float:
+        fdm = self.fdm
+        self._set_servo(0.0)
+        for name, default in P.SCENARIO_PROPERTIES.items():
+            self._node(name).set_double_value(0.0 if default is None else default)
+        fdm[P.ROLL_AUTOPILOT_ON] = 0
+        load_initial_conditions(fdm, self.initialize, self.root)
+        fdm.run_ic()
+        fdm[P.SET_RUNNING] = -1
+        fdm.run_ic()
+        try:
+            fdm[P.DO_SIMPLE_TRIM] = 1
+        except Exception as exc:  # jsbsim.TrimFailureError
+            raise TrimError(f"JSBSim trim failed at {self.initialize!r}: {exc}") from None
+        fdm[P.ROLL_AUTOPILOT_ON] = 1
+        self.trim = {
+            "theta_deg": self._theta() / DEG,
+            "alpha_deg": self._alpha() / DEG,
+            "elevator_deg": self._elevator() / DEG,
+            "pitch_trim_cmd_norm": fdm[P.PITCH_TRIM_CMD_NORM],
+            "throttle_cmd_norm": fdm[P.THROTTLE_CMD_NORM],
+            "cas_kts": self._vc(),
+            "altitude_m": self._h() * FT,
+            "qbar_pa": self._qbar() * PSF_TO_PA,
+            "ambient_K": self._t_r() * RANKINE_TO_KELVIN,
+        }
+        self._trim_elevator_rad = self._elevator()
+        self._update_sample()
+        return self._sample.theta_rad
+
+    def node(self, name: str):
+        n = self._node(name)
+        return n.get_double_value, n.set_double_value
+
+    def servo_travel_deg(self) -> tuple[float, float]:
+        # servo nose-up positive = elevator trailing edge up = JSBSim negative
+        trim = self._trim_elevator_rad / DEG
+        return trim - ELEVATOR_TRAVEL_DEG[1], trim - ELEVATOR_TRAVEL_DEG[0]
+
+    def _update_sample(self) -> None:
+        s = self._sample
+        s.theta_rad = self._theta()
+        s.q_rad_s = self._q()
+        s.ambient_K = self._t_r() * RANKINE_TO_KELVIN
+        s.load_stiffness = self.hinge.stiffness(self._qbar() * PSF_TO_PA)
+
+    def sample(self) -> PlantSample:
+        return self._sample
+
+    def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
+        self._set_servo(-servo_angle_rad)
+        self._run()
+        self._update_sample()
+
+    def extras(self) -> tuple:
+        return (self._elevator() / DEG, self._vc(), self._alpha() / DEG, self._h() * FT, self._nz(),
+                self._phi() / DEG, self._qbar() * PSF_TO_PA)
+
+    def check(self, envelope) -> None:
+        envelope.check_aircraft(self._sample.theta_rad, self._phi(), self._alpha(), self._vc(), self._nz(),
+                                self._h_agl() * FT, self._elevator(), self._travel_rad)
+
+
+class TrimError(Exception):
+    """JSBSim could not trim the initial conditions."""

@@ -1,0 +1,58 @@
+"""The interface every plant offers the run loop.
+
+A plant is engaged once (trimmed, its initial state fixed), then stepped a frame at a time
+with the servo's output angle (rad, positive nose up). Between steps the loop reads a
+:class:`PlantSample`; scenario events write named properties through :meth:`Plant.node`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+
+@dataclass
+class PlantSample:
+    """What the plant shows the loop after a step. SI units.
+
+    ``theta_rad``, ``q_rad_s``: attitude and body pitch rate the gyro and follow-up see.
+    ``ambient_K``: air temperature at the plant. ``load_stiffness``: restoring stiffness at
+    the servo output, N m/rad. ``extras``: the aircraft's columns for the time history
+    (None on the bench).
+    """
+
+    theta_rad: float
+    q_rad_s: float
+    ambient_K: float
+    load_stiffness: float
+
+
+class PropertyNode(Protocol):
+    def get(self) -> float: ...
+    def set(self, value: float) -> None: ...
+
+
+class Plant(Protocol):
+    name: str
+    frame_dt_s: float
+
+    def engage(self) -> float:
+        """Trim and fix the initial state; return the initial attitude, rad."""
+
+    def node(self, name: str) -> tuple[Callable[[], float], Callable[[float], None]]:
+        """Getter and setter of a named property; PitchlabError if the plant has none such."""
+
+    def servo_travel_deg(self) -> tuple[float, float]:
+        """The servo output's travel about the engaged position, deg (nose up positive)."""
+
+    def sample(self) -> PlantSample:
+        """The current measurements."""
+
+    def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
+        """Advance one frame with the servo at ``servo_angle_rad``."""
+
+    def extras(self) -> tuple:
+        """Extra time-history values of the current state (see ``EXTRA_COLUMNS``)."""
+
+    def check(self, envelope) -> None:
+        """Feed the current state to the envelope monitor."""

@@ -1,0 +1,120 @@
+"""The thesis's own plant (Fig. 5.5): the servo output angle *is* "the pitch angle".
+
+The bench closes the loop around the DC servo alone, with a constant restoring stiffness
+at its output standing in for the elevator's hinge moment (findings.md: without it the
+thesis's PI cannot give Table 4.5's 4.5 % overshoot). Its ambient temperature is the ISA
+at the scenario's initial altitude.
+
+Calibration (the thesis gives no servo, transmitter or amplifier values): the motor is the
+Michigan Control Tutorials lab motor with a 100:1 gear (:class:`pitchlab.servo.ServoParams`),
+Ktr = 0.1 V/deg and k1 = 10 are fixed, and the two remaining unknowns, the magnetic
+amplifier gain k2 and the load stiffness, are fitted so that PI with Table 4.1's gains
+gives Table 4.5's PI rise time (177.56 ms) and overshoot (4.479 %) on the 12.5 deg step;
+see :mod:`pitchlab.calibration` and docs/bench_calibration.md. Nothing else is fitted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..errors import PitchlabError
+from ..isa import isa_temperature_K
+from ..jsbsim_properties import SCENARIO_PROPERTIES
+from ..servo import ServoParams
+from ..transmitters import AmplifierParams, TransmitterParams
+from .base import PlantSample
+
+EXTRA_COLUMNS: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class BenchParams:
+    """The bench loop's fitted values (see the module docstring).
+
+    Attributes
+    ----------
+    load_stiffness_n_m_per_rad : float
+        Restoring stiffness at the servo output, N m/rad (fitted).
+    magnetic_amplifier_gain : float
+        k2, V/V (fitted).
+    """
+
+    load_stiffness_n_m_per_rad: float = 11.4211
+    magnetic_amplifier_gain: float = 1.45864
+
+    @property
+    def servo(self) -> ServoParams:
+        return ServoParams()
+
+    @property
+    def transmitter(self) -> TransmitterParams:
+        return TransmitterParams()
+
+    @property
+    def amplifier(self) -> AmplifierParams:
+        return AmplifierParams(k2=self.magnetic_amplifier_gain)
+
+
+BENCH = BenchParams()
+
+
+class _Value:
+    __slots__ = ("value",)
+
+    def __init__(self, value: float):
+        self.value = value
+
+    def get(self) -> float:
+        return self.value
+
+    def set(self, value: float) -> None:
+        self.value = value
+
+
+class BenchPlant:
+    """The servo output taken as the pitch attitude."""
+
+    name = "bench"
+
+    def __init__(self, params: BenchParams, altitude_m: float, dt_s: float):
+        self.params = params
+        self.frame_dt_s = dt_s
+        self.ambient_K = isa_temperature_K(altitude_m)
+        self._properties = {name: _Value(0.0 if default is None else default)
+                            for name, default in SCENARIO_PROPERTIES.items()}
+        self._sample = PlantSample(0.0, 0.0, self.ambient_K, params.load_stiffness_n_m_per_rad)
+
+    def engage(self) -> float:
+        self._sample.theta_rad = 0.0
+        self._sample.q_rad_s = 0.0
+        return 0.0
+
+    def node(self, name: str):
+        try:
+            value = self._properties[name]
+        except KeyError:
+            raise PitchlabError(f"the bench has no property {name!r}; it has: "
+                                f"{', '.join(self._properties)}") from None
+        return value.get, value.set
+
+    def servo_travel_deg(self) -> tuple[float, float]:
+        p = self.params.servo
+        return p.travel_min_deg, p.travel_max_deg
+
+    def sample(self) -> PlantSample:
+        return self._sample
+
+    def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
+        self._sample.theta_rad = servo_angle_rad
+        self._sample.q_rad_s = servo_rate_rad_s
+
+    def extras(self) -> tuple:
+        return ()
+
+    def check(self, envelope) -> None:
+        s = self._sample
+        envelope.check_bench(s.theta_rad, s.q_rad_s)
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,39 @@
+"""Loading pitchlab's JSBSim aircraft: a small helper in the spirit of JSBSim's
+tests/JSBSim_utils.py FlightModel.
+
+JSBSim reads ``aircraft/NAME/NAME.xml`` below the project root, and the engines and
+systems shipped in the jsbsim wheel by path, so nothing is copied anywhere. The model's
+start-up banner and console chatter are silenced; it writes no output files.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import PitchlabError
+from ..paths import AIRCRAFT_NAME, aircraft_dir, jsbsim_data_dir, project_root
+
+
+def new_fdm(aircraft: str = AIRCRAFT_NAME, root: Path | None = None, dt_s: float = 1.0 / 120.0):
+    """A loaded ``jsbsim.FGFDMExec`` of ``aircraft``, outputs off, frame step ``dt_s``."""
+    import jsbsim
+
+    root = project_root() if root is None else root
+    aircraft_dir(root, aircraft)
+    jsbsim.FGJSBBase().debug_lvl = 0
+    fdm = jsbsim.FGFDMExec(str(root), None)
+    data = jsbsim_data_dir()
+    fdm.set_engine_path(str(data / "engine"))
+    fdm.set_systems_path(str(data / "systems"))
+    fdm.set_debug_level(0)
+    if not fdm.load_model(aircraft):
+        raise PitchlabError(f"JSBSim could not load aircraft {aircraft!r} from {root / 'aircraft'}")
+    fdm.disable_output()
+    fdm.set_dt(dt_s)
+    return fdm
+
+
+def load_initial_conditions(fdm, initialize: str, root: Path | None = None) -> None:
+    """Load ``aircraft/NAME/<initialize>.xml`` into ``fdm``."""
+    if not fdm.load_ic(initialize, True):
+        raise PitchlabError(f"JSBSim could not load initial conditions {initialize!r}")

@@ -1,0 +1,266 @@
+"""A run: one scenario flown by one channel on one plant, a frame at a time.
+
+:func:`simulate` builds the plant and the channel, engages the plant (trim), and steps
+everything at the scenario's frame rate: scenario events write their properties, the plant
+is sampled and checked against its envelope, the channel steps, the plant steps. It returns
+a :class:`RunResult`: the time history as a DataFrame indexed by ``time_s``, and a status.
+A run that ends in trouble stops there, keeps its history up to that frame, and carries the
+status and its time; it is never ``ok``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from . import jsbsim_properties as P
+from .channel import PitchChannel
+from .controllers import PIDController, PIDGains
+from .envelope import ERROR, OK, EnvelopeMonitor
+from .errors import PitchlabError
+from .gyro import MemsGyro, preset
+from .plants.aircraft import EXTRA_COLUMNS as AIRCRAFT_COLUMNS, AircraftPlant, TrimError, aircraft_servo_params
+from .plants.bench import BENCH, BenchParams, BenchPlant
+from .scenarios import Scenario
+from .servo import DCServo
+from .settings import RunSettings
+from .transmitters import ServoAmplifier, Transmitter
+from .units import DEG, RAD_TO_DEG
+
+CHANNEL_COLUMNS = (
+    "time_s", "theta_cmd_deg", "theta_deg", "theta_meas_deg", "theta_ref_deg", "q_dps", "q_meas_dps",
+    "gyro_input_dps", "gyro_output_dps", "gyro_temperature_K", "fault_temperature", "fault_noise",
+    "error_v", "controller_output_v", "servo_voltage_v", "servo_current_a", "servo_angle_deg",
+    "servo_rate_dps",
+)
+"""Time-history columns every plant has (README: the CSV schema)."""
+_DEGREE_COLUMNS = {"theta_cmd_deg", "theta_deg", "theta_meas_deg", "theta_ref_deg", "q_dps", "q_meas_dps",
+                   "gyro_input_dps", "gyro_output_dps", "servo_angle_deg", "servo_rate_dps"}
+
+
+@dataclass
+class RunResult:
+    """The outcome of :func:`simulate`.
+
+    Attributes
+    ----------
+    history : pandas.DataFrame
+        One row a frame, indexed by ``time_s``; columns in ``CHANNEL_COLUMNS`` and the plant's.
+    status : str
+        ``ok``, ``diverged``, ``stalled``, ``ground contact`` or ``error``.
+    status_time_s : float or None
+        When the status turned from ok.
+    message : str
+        What happened, for a status other than ok.
+    excursions : list of dict
+        Limits reached without ending the run.
+    meta : dict
+        Scenario, settings, gains, trim and versions: what reproduces the run.
+    """
+
+    history: pd.DataFrame
+    status: str
+    status_time_s: float | None
+    message: str
+    excursions: list
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == OK
+
+
+def controller_every(frame_dt_s: float, controller_rate_hz: float | None) -> int:
+    """Frames per controller update; PitchlabError unless the rate divides the frame rate."""
+    if controller_rate_hz is None:
+        return 1
+    ratio = 1.0 / (frame_dt_s * controller_rate_hz)
+    every = round(ratio)
+    if every < 1 or abs(ratio - every) > 1e-6 * ratio:
+        raise PitchlabError(f"controller_rate_hz = {controller_rate_hz:g} must divide the frame rate "
+                            f"{1.0 / frame_dt_s:g} Hz")
+    return every
+
+
+def make_plant(scenario: Scenario, settings: RunSettings, root: Path | None = None, fdm=None,
+               bench: BenchParams = BENCH):
+    """The plant ``settings.plant`` for ``scenario``."""
+    if settings.plant == "bench":
+        return BenchPlant(bench, scenario.initial_altitude_m, scenario.dt_s)
+    return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, fdm=fdm)
+
+
+def make_channel(plant, settings: RunSettings, gains: PIDGains, frame_dt_s: float,
+                 bench: BenchParams = BENCH) -> PitchChannel:
+    """The thesis's channel for ``plant`` (engaged), with a PID of ``gains``.
+
+    Transmitters and amplifier are the bench's calibrated ones on either plant; the
+    aircraft's servo is the bench motor geared for the elevator's hinge moment.
+    """
+    if plant.name == "bench":
+        servo_params, load = bench.servo, bench.load_stiffness_n_m_per_rad
+    else:
+        low, high = plant.servo_travel_deg()
+        servo_params = replace(aircraft_servo_params(bench=bench), travel_min_deg=low, travel_max_deg=high)
+        load = plant.sample().load_stiffness
+    return PitchChannel(
+        gyro=MemsGyro(preset(settings.gyro_preset), seed=settings.seed),
+        pitch_transmitter=Transmitter(bench.transmitter),
+        followup_transmitter=Transmitter(bench.transmitter),
+        controller=PIDController(gains),
+        amplifier=ServoAmplifier(bench.amplifier),
+        servo=DCServo(servo_params, load),
+        placement=settings.placement,
+        controller_every=controller_every(frame_dt_s, settings.controller_rate_hz),
+    )
+
+
+class _Transition:
+    __slots__ = ("setter", "start", "target", "t0", "tc", "kind")
+
+    def __init__(self, setter, start, target, t0, tc, kind):
+        self.setter, self.start, self.target, self.t0, self.tc, self.kind = setter, start, target, t0, tc, kind
+
+    def update(self, t: float) -> bool:
+        """Set the value at time ``t``; True when finished."""
+        x = (t - self.t0) / self.tc
+        if self.kind == "ramp":
+            if x >= 1.0:
+                self.setter(self.target)
+                return True
+            self.setter(self.start + (self.target - self.start) * x)
+            return False
+        if x >= 20.0:
+            self.setter(self.target)
+            return True
+        self.setter(self.start + (self.target - self.start) * (1.0 - math.exp(-x)))
+        return False
+
+
+def simulate(scenario: Scenario, settings: RunSettings, gains: PIDGains, root: Path | None = None,
+             fdm=None, progress: Callable[[float], None] | None = None, bench: BenchParams = BENCH) -> RunResult:
+    """Fly ``scenario`` with ``settings`` and a PID of ``gains``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    settings : RunSettings
+    gains : PIDGains
+    root : Path, optional
+        Project root (aircraft folder).
+    fdm : jsbsim.FGFDMExec, optional
+        A loaded model to reuse (aircraft plant only).
+    bench : BenchParams
+        The bench's fitted values (transmitters, amplifier, servo and its load).
+    progress : callable, optional
+        Called with the fraction done, now and then.
+
+    Returns
+    -------
+    RunResult
+    """
+    dt = scenario.dt_s
+    plant = make_plant(scenario, settings, root, fdm, bench)
+    meta = {
+        "pitchlab_version": __version__, "scenario": scenario.name, "scenario_file": str(scenario.path),
+        "plant": settings.plant, "controller": settings.controller, "gyro_preset": settings.gyro_preset,
+        "gyro_placement": settings.placement, "seed": settings.seed, "frame_dt_s": dt,
+        "controller_rate_hz": settings.controller_rate_hz or 1.0 / dt, "gains": gains.as_dict(),
+    }
+    extra_columns = AIRCRAFT_COLUMNS if settings.plant == "aircraft" else ()
+    try:
+        theta0 = plant.engage()
+    except TrimError as exc:
+        empty = pd.DataFrame(columns=list(CHANNEL_COLUMNS[1:]) + list(extra_columns),
+                             index=pd.Index([], name="time_s"), dtype=float)
+        return RunResult(empty, ERROR, scenario.start_s, str(exc), [], meta)
+    meta["trim"] = getattr(plant, "trim", {"theta_deg": theta0 / DEG})
+
+    nodes = {name: plant.node(name) for name in P.SCENARIO_PROPERTIES}
+    get_cmd, set_cmd = nodes[P.CMD_THETA_DEG]
+    set_cmd(theta0 * RAD_TO_DEG)
+    for name, value in scenario.initial.items():
+        plant.node(name)[1](value)
+    bound_events = [(ev.time_s, [(plant.node(s.prop), s) for s in ev.sets]) for ev in scenario.events]
+    get_temp_on = nodes[P.FAULT_TEMPERATURE_ON][0]
+    get_temp_offset = nodes[P.FAULT_TEMPERATURE_OFFSET_K][0]
+    get_noise_on = nodes[P.FAULT_NOISE_ON][0]
+    get_noise_scale = nodes[P.FAULT_NOISE_SCALE][0]
+
+    channel = make_channel(plant, settings, gains, dt, bench)
+    channel.reset(theta0, get_cmd() * DEG)
+    gyro, servo, controller, amplifier = channel.gyro, channel.servo, channel.controller, channel.amplifier
+    feedback = channel.feedback
+    reference_temperature = gyro.params.reference_temperature_K
+    envelope = EnvelopeMonitor(dt_s=dt)
+
+    n_frames = int(round(scenario.duration_s / dt)) + 1
+    rows = []
+    append = rows.append
+    extras = plant.extras
+    sample = plant.sample()
+    transitions: list[_Transition] = []
+    next_event = 0
+    noise_state = (None, None)
+    report_every = max(1, n_frames // 100)
+    eps = 1e-9 * max(1.0, abs(scenario.end_s))
+    for k in range(n_frames):
+        t = scenario.start_s + k * dt
+        while next_event < len(bound_events) and bound_events[next_event][0] <= t + eps:
+            for (getter, setter), action in bound_events[next_event][1]:
+                target = getter() + action.value if action.delta else action.value
+                if action.action == "step":
+                    setter(target)
+                else:
+                    transitions.append(_Transition(setter, getter(), target, t, action.tc_s, action.action))
+            next_event += 1
+        if transitions:
+            transitions = [tr for tr in transitions if not tr.update(t)]
+
+        envelope.time_s = t
+        plant.check(envelope)
+        temp_on = get_temp_on() >= 0.5
+        noise_on = get_noise_on() >= 0.5
+        gyro.set_temperature(sample.ambient_K + get_temp_offset() if temp_on else reference_temperature)
+        noise = (noise_on, get_noise_scale())
+        if noise != noise_state:
+            gyro.set_noise(*noise)
+            noise_state = noise
+        servo.load_stiffness = sample.load_stiffness
+        theta_cmd = get_cmd() * DEG
+        theta, q = sample.theta_rad, sample.q_rad_s
+        if envelope.status != OK:
+            append((t, theta_cmd, theta, channel.theta_meas, channel.theta_ref, q, math.nan, math.nan,
+                    gyro.output, gyro.temperature_K, temp_on, noise_on, channel.error_v, controller.output,
+                    amplifier.output, servo.current_a, servo.output, servo.rate) + extras())
+            break
+        angle = channel.step(dt, theta_cmd, theta, q)
+        if servo.at_stop:
+            envelope.check_servo(True, angle * RAD_TO_DEG)
+        append((t, theta_cmd, theta, channel.theta_meas, channel.theta_ref, q,
+                gyro.output if feedback else math.nan, q if feedback else theta_cmd,
+                gyro.output, gyro.temperature_K, temp_on, noise_on, channel.error_v, controller.output,
+                servo.voltage, servo.current_a, angle, servo.rate) + extras())
+        if k + 1 < n_frames:
+            plant.step(dt, angle, servo.rate)
+        if progress is not None and k % report_every == 0:
+            progress(k / n_frames)
+
+    frame = pd.DataFrame.from_records(rows, columns=list(CHANNEL_COLUMNS) + list(extra_columns))
+    for column in _DEGREE_COLUMNS:
+        frame[column] = frame[column] * RAD_TO_DEG
+    for column in ("fault_temperature", "fault_noise"):
+        frame[column] = frame[column].astype(int)
+    frame = frame.set_index("time_s")
+    if not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all() and envelope.status == OK:
+        envelope.fail("diverged", "non-finite values in the channel")
+    if progress is not None:
+        progress(1.0)
+    return RunResult(frame, envelope.status, envelope.status_time_s, envelope.message,
+                     envelope.excursion_list(), meta)

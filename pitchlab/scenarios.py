@@ -1,0 +1,240 @@
+"""Scenarios: JSBSim script files (``<runscript>``) read into a :class:`Scenario`.
+
+pitchlab reads the subset of JSBSim's script format (src/input_output/FGScript.cpp) a
+scripted pitch-hold needs, and refuses anything else with a message naming the element:
+
+- ``<use aircraft="..." initialize="..."/>``: the aircraft (``pitchlab_c172x``) and its
+  initial-conditions file in ``aircraft/NAME/``.
+- ``<run start="s" end="s" dt="s">`` with ``<property value="...">name</property>``
+  initial values and ``<event>``\\ s.
+- An event's ``<condition>`` is a single test of ``simulation/sim-time-sec`` (``ge``,
+  ``gt``, ``>=``, ``>``); its ``<set name value [type] [action] [tc]>`` elements follow
+  FGScript: ``type`` FG_VALUE (default) or FG_DELTA, ``action`` FG_STEP (default), FG_RAMP
+  or FG_EXP over ``tc`` seconds. ``<notify>`` and ``<description>`` are allowed and ignored.
+- pitchlab's own ``<pitchlab plant=... controller=... gyro_preset=... gyro_placement=...
+  seed=... controller_rate_hz=.../>`` element holds the run settings a script cannot;
+  JSBSim's own ``load_script`` ignores it.
+
+Each file stays a valid JSBSim script: ``FGFDMExec.load_script`` accepts it.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import jsbsim_properties as props
+from .errors import PitchlabError
+from .paths import AIRCRAFT_NAME, aircraft_dir, scenarios_dir
+from .units import FT
+
+_CONDITION_OPS = {"ge": True, ">=": True, "gt": False, ">": False}
+_ACTIONS = {"FG_STEP": "step", "FG_RAMP": "ramp", "FG_EXP": "exp"}
+_TYPES = ("FG_VALUE", "FG_DELTA")
+
+
+@dataclass(frozen=True)
+class SetAction:
+    """One ``<set>``: drive ``prop`` to ``value`` (or by it, when ``delta``), as a step,
+    a ramp or an exponential over ``tc_s`` seconds."""
+
+    prop: str
+    value: float
+    delta: bool = False
+    action: str = "step"
+    tc_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Event:
+    """A named event that fires once, at the first frame whose time reaches ``time_s``."""
+
+    name: str
+    time_s: float
+    sets: tuple[SetAction, ...]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scripted pitch-hold flight.
+
+    Attributes
+    ----------
+    name : str
+        File stem.
+    path : Path
+    description : str
+    aircraft, initialize : str
+        JSBSim aircraft name and initial-conditions file stem.
+    start_s, end_s, dt_s : float
+        Run window and frame step, s.
+    events : tuple of Event
+        In time order.
+    initial : dict
+        ``<property value>`` initial values from ``<run>``.
+    settings : dict
+        The ``<pitchlab>`` element's attributes, as text.
+    initial_altitude_m : float
+        Altitude in the initial-conditions file, m.
+    """
+
+    name: str
+    path: Path
+    description: str
+    aircraft: str
+    initialize: str
+    start_s: float
+    end_s: float
+    dt_s: float
+    events: tuple[Event, ...]
+    initial: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+    initial_altitude_m: float = 0.0
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.start_s
+
+    def event_times(self, prop: str) -> list[tuple[float, float]]:
+        """(time, value) of every set of ``prop``, in time order: fault onsets for plots."""
+        return [(e.time_s, s.value) for e in self.events for s in e.sets if s.prop == prop]
+
+
+def available_scenarios(root: Path | None = None) -> list[str]:
+    """Names of the bundled scenarios."""
+    folder = scenarios_dir(root)
+    return sorted(p.stem for p in folder.glob("*.xml")) if folder.is_dir() else []
+
+
+def resolve_scenario(name_or_path: str, root: Path | None = None) -> Path:
+    """A scenario file from a path or a bundled scenario's name."""
+    path = Path(name_or_path)
+    if path.suffix == ".xml" or path.exists():
+        if not path.is_file():
+            raise PitchlabError(f"scenario file not found: {path}")
+        return path
+    candidate = scenarios_dir(root) / f"{name_or_path}.xml"
+    if candidate.is_file():
+        return candidate
+    raise PitchlabError(f"unknown scenario {name_or_path!r}; bundled: {', '.join(available_scenarios(root))}")
+
+
+def _number(text: str | None, where: str, what: str, positive: bool = False) -> float:
+    if text is None:
+        raise PitchlabError(f"{where}: {what} is missing")
+    try:
+        value = float(text)
+    except ValueError:
+        raise PitchlabError(f"{where}: {what} = {text.strip()!r} is not a number") from None
+    if not math.isfinite(value):
+        raise PitchlabError(f"{where}: {what} = {text.strip()} is not finite")
+    if positive and value <= 0:
+        raise PitchlabError(f"{where}: {what} = {value:g} must be positive")
+    return value
+
+
+def _parse_condition(text: str, where: str) -> float:
+    words = (text or "").split()
+    if len(words) != 3 or words[0] != props.SIM_TIME_S or words[1] not in _CONDITION_OPS:
+        raise PitchlabError(f"{where}: condition {' '.join(words)!r} not supported; "
+                            f"pitchlab runs conditions of the form '{props.SIM_TIME_S} ge T'")
+    return _number(words[2], where, "condition time")
+
+
+def _parse_set(el: ET.Element, where: str) -> SetAction:
+    name = (el.get("name") or "").strip()
+    if not name:
+        raise PitchlabError(f"{where}: <set> without a name")
+    value = _number(el.get("value"), where, f"<set name={name!r}> value")
+    kind = el.get("type", "FG_VALUE")
+    if kind not in _TYPES:
+        raise PitchlabError(f"{where}: <set name={name!r}> type {kind!r}; allowed: {', '.join(_TYPES)}")
+    action = el.get("action", "FG_STEP")
+    if action not in _ACTIONS:
+        raise PitchlabError(f"{where}: <set name={name!r}> action {action!r}; allowed: {', '.join(_ACTIONS)}")
+    tc = 0.0
+    if action != "FG_STEP":
+        tc = _number(el.get("tc"), where, f"<set name={name!r}> tc", positive=True)
+    return SetAction(prop=name, value=value, delta=kind == "FG_DELTA", action=_ACTIONS[action], tc_s=tc)
+
+
+def initial_altitude_m(aircraft: str, initialize: str, root: Path | None = None) -> float:
+    """The altitude an initial-conditions file sets, m."""
+    path = aircraft_dir(root, aircraft) / f"{initialize}.xml"
+    if not path.is_file():
+        raise PitchlabError(f"initial conditions {initialize!r} not found: {path} does not exist")
+    try:
+        ic = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise PitchlabError(f"{path}: malformed XML: {exc}") from None
+    for tag, scale in (("altitude", None), ("altitudeMSL", None), ("elevation", None)):
+        el = ic.find(tag)
+        if el is not None:
+            unit = el.get("unit", "FT").upper()
+            factor = {"FT": FT, "M": 1.0}.get(unit)
+            if factor is None:
+                raise PitchlabError(f"{path}: <{tag}> unit {unit!r}; allowed: FT, M")
+            return _number(el.text, str(path), f"<{tag}>") * factor
+    return 0.0
+
+
+def load_scenario(name_or_path: str, root: Path | None = None) -> Scenario:
+    """Read and check a scenario; PitchlabError names the file and element at fault."""
+    path = resolve_scenario(name_or_path, root)
+    try:
+        doc = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise PitchlabError(f"{path}: malformed XML: {exc}") from None
+    where = str(path)
+    if doc.tag != "runscript":
+        raise PitchlabError(f"{where}: root element <{doc.tag}>; a scenario is a JSBSim <runscript>")
+    use = doc.find("use")
+    if use is None or not use.get("aircraft") or not use.get("initialize"):
+        raise PitchlabError(f"{where}: needs <use aircraft=\"{AIRCRAFT_NAME}\" initialize=\"...\"/>")
+    aircraft, initialize = use.get("aircraft"), use.get("initialize")
+    aircraft_dir(root, aircraft)
+    altitude = initial_altitude_m(aircraft, initialize, root)
+    run = doc.find("run")
+    if run is None:
+        raise PitchlabError(f"{where}: needs a <run start end dt> element")
+    start = _number(run.get("start", "0"), where, "<run> start")
+    end = _number(run.get("end"), where, "<run> end")
+    dt = _number(run.get("dt"), where, "<run> dt", positive=True)
+    if end - start <= 0:
+        raise PitchlabError(f"{where}: <run> duration end - start = {end - start:g} s must be positive")
+    if dt > end - start:
+        raise PitchlabError(f"{where}: <run> dt = {dt:g} s is longer than the run")
+    initial: dict[str, float] = {}
+    for el in run.findall("property"):
+        name = (el.text or "").strip()
+        initial[name] = _number(el.get("value", "0"), where, f"<property> {name} value")
+    events = []
+    for i, ev in enumerate(run.findall("event")):
+        ev_where = f"{where}: event {ev.get('name') or i + 1!r}"
+        for attr in ("persistent", "continuous"):
+            if ev.get(attr, "false").lower() not in ("false", "0"):
+                raise PitchlabError(f"{ev_where}: {attr} events are not supported")
+        cond = ev.find("condition")
+        if cond is None:
+            raise PitchlabError(f"{ev_where}: needs a <condition>")
+        time_s = _parse_condition(cond.text, ev_where)
+        sets = tuple(_parse_set(s, ev_where) for s in ev.findall("set"))
+        for child in ev:
+            if child.tag not in ("condition", "set", "notify", "description", "delay"):
+                raise PitchlabError(f"{ev_where}: element <{child.tag}> not supported")
+        if ev.find("delay") is not None:
+            time_s += _number(ev.find("delay").text, ev_where, "<delay>")
+        events.append(Event(name=ev.get("name") or f"event {i + 1}", time_s=time_s, sets=sets))
+    for child in run:
+        if child.tag not in ("property", "event", "description"):
+            raise PitchlabError(f"{where}: element <{child.tag}> in <run> not supported")
+    settings_el = doc.find("pitchlab")
+    settings = dict(settings_el.attrib) if settings_el is not None else {}
+    description = (doc.findtext("description") or doc.get("name") or "").strip()
+    events.sort(key=lambda e: e.time_s)
+    return Scenario(name=path.stem, path=path, description=" ".join(description.split()),
+                    aircraft=aircraft, initialize=initialize, start_s=start, end_s=end, dt_s=dt,
+                    events=tuple(events), initial=initial, settings=settings,
+                    initial_altitude_m=altitude)

@@ -1,0 +1,85 @@
+"""Run settings a JSBSim script cannot hold: plant, controller, gyro preset and placement, seed, rates.
+
+Three layers, each overriding the one before: the defaults below, the scenario's
+``<pitchlab .../>`` element (attributes of the same names), and the command line.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+from .errors import PitchlabError
+
+PLANTS = ("aircraft", "bench")
+PLACEMENTS = ("feedback", "reference")
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """What to fly a scenario with.
+
+    Attributes
+    ----------
+    plant : {"aircraft", "bench"}
+        Full JSBSim dynamics, or the thesis's servo-only loop.
+    controller : str
+        A name from :data:`pitchlab.controllers.CONTROLLERS`.
+    gyro_preset : str
+        A name from :data:`pitchlab.gyro.PRESETS`.
+    gyro_placement : {"feedback", "reference"} or None
+        None: ``feedback`` in the aircraft, ``reference`` (the thesis's) on the bench.
+    seed : int
+        Seeds every random draw of the run (gyro turn-on errors and noise).
+    controller_rate_hz : float or None
+        Controller update rate; None: every frame. Must divide the frame rate.
+    """
+
+    plant: str = "aircraft"
+    controller: str = "pid"
+    gyro_preset: str = "thesis"
+    gyro_placement: str | None = None
+    seed: int = 1
+    controller_rate_hz: float | None = None
+
+    @property
+    def placement(self) -> str:
+        """The gyro placement in force."""
+        if self.gyro_placement is not None:
+            return self.gyro_placement
+        return "feedback" if self.plant == "aircraft" else "reference"
+
+    def with_text_values(self, values: dict[str, str], source: str) -> "RunSettings":
+        """A copy with fields given as text (XML attributes, CLI options); errors name ``source``."""
+        from .controllers import CONTROLLERS
+        from .gyro import PRESETS
+
+        known = {f.name for f in fields(self)}
+        changes: dict = {}
+        for key, text in values.items():
+            if key not in known:
+                raise PitchlabError(f"{source}: unknown setting {key!r}; allowed: {', '.join(sorted(known))}")
+            text = str(text).strip()
+            if key == "seed":
+                try:
+                    value = int(text)
+                except ValueError:
+                    raise PitchlabError(f"{source}: seed = {text!r} is not a whole number") from None
+                if value < 0:
+                    raise PitchlabError(f"{source}: seed = {value} must not be negative")
+            elif key == "controller_rate_hz":
+                try:
+                    value = float(text)
+                except ValueError:
+                    raise PitchlabError(f"{source}: controller_rate_hz = {text!r} is not a number") from None
+                if not (math.isfinite(value) and value > 0):
+                    raise PitchlabError(f"{source}: controller_rate_hz = {text} must be a positive finite number")
+            else:
+                allowed = {"plant": PLANTS, "controller": CONTROLLERS, "gyro_preset": tuple(PRESETS),
+                           "gyro_placement": PLACEMENTS}[key]
+                if text not in allowed:
+                    raise PitchlabError(f"{source}: unknown {key.replace('_', ' ')} {text!r}; "
+                                        f"allowed: {', '.join(allowed)}")
+                value = text
+            changes[key] = value
+        return replace(self, **changes)

@@ -1,0 +1,1 @@
+"""Finding controller gains: the Ziegler-Nichols ultimate-gain search."""
