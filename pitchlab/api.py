@@ -25,7 +25,7 @@ from .errors import PitchlabError
 from .metrics import run_metrics
 from .plants.aircraft import aircraft_servo_params
 from .plants.bench import BENCH, BenchParams
-from .run import RunResult, simulate
+from .run import RunResult, check_run, simulate
 from .scenarios import Event, Scenario, SetAction, load_scenario
 from .settings import RunSettings
 from .tuning.ziegler_nichols import UltimateGain, find_ultimate_gain, ziegler_nichols_gains
@@ -62,7 +62,9 @@ def resolve_settings(scenario: Scenario, **overrides) -> RunSettings:
     """Defaults, then the scenario's ``<pitchlab>`` element, then ``overrides`` (None: unset)."""
     settings = RunSettings().with_text_values(scenario.settings, f"{scenario.path}: <pitchlab>")
     given = {k: str(v) for k, v in overrides.items() if v is not None}
-    return settings.with_text_values(given, "option")
+    settings = settings.with_text_values(given, "option")
+    check_run(scenario, settings)
+    return settings
 
 
 def probe_scenario(scenario: Scenario, step_deg: float = ZN_PROBE_STEP_DEG,

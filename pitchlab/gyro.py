@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .lti import zoh
-from .noise import GaussMarkov, NormalStream, WhiteNoise
+from .noise import NoiseBlocks, NormalStream
 from .units import DEG, DEG_PER_HOUR
 
 CALIBRATION_TEMPERATURE_K = 300.0
@@ -159,9 +159,10 @@ THESIS = GyroParams(
     drive_to_sense_ratio=1.000658099,
     quadrature_dps=0.05,  # assumed; a 0.0019 deg/s bias shift at 268.1 K (0.015 % of 12.5 deg/s)
     # Noise proportional to the rate fits Chapter 3's +-5 % at both 12.5 and 33 deg/s
-    # (findings.md): a 2.5 % Gauss-Markov scale-factor noise with 20 ms correlation, plus
-    # 0.05 deg/s additive, keeps 95 % of samples within +-5 % at both rates.
-    gm_scale_sigma=0.025,
+    # (findings.md): a 2.7 % Gauss-Markov scale-factor noise with 20 ms correlation, plus
+    # 0.05 deg/s additive, keeps 95 % of output samples (after the read-out filter) within
+    # +-5 % at both rates (5.0-5.3 % between 1 kHz and 120 Hz frames).
+    gm_scale_sigma=0.027,
     gm_sigma_dps=0.05,
     gm_correlation_time_s=0.02,
 )
@@ -204,33 +205,39 @@ class MemsGyro:
         Seeds every random draw of this gyro (turn-on errors and all noise streams).
     """
 
+    TEMPERATURE_RESOLUTION_K = 0.01
+    """Changes smaller than this keep the scale factor and bias (saves work every frame)."""
+
     def __init__(self, params: GyroParams, seed: int = 0):
         params.validate()
         self.params = params
         self.seed = int(seed)
         streams = np.random.SeedSequence(self.seed).spawn(4)
         self._turn_on = NormalStream(streams[0])
-        self._gm_additive = GaussMarkov(params.gm_sigma_dps * DEG, params.gm_correlation_time_s, streams[1])
-        self._gm_scale = GaussMarkov(params.gm_scale_sigma, params.gm_correlation_time_s, streams[2])
-        self._white = WhiteNoise(params.white_density_dph_rthz * DEG_PER_HOUR, streams[3])
+        self._noise = NoiseBlocks([
+            ("gm", params.gm_sigma_dps * DEG, params.gm_correlation_time_s, streams[1]),
+            ("gm", params.gm_scale_sigma, params.gm_correlation_time_s, streams[2]),
+            ("white", params.white_density_dph_rthz * DEG_PER_HOUR, 0.0, streams[3]),
+        ])
         self._range = params.range_dps * DEG
         self._quantum = params.resolution_dps * DEG
         full_scale = params.range_dps * DEG
         # max |x^3 - 3/4 x| on [-1, 1] is 1/4: the cubic's best-line deviation.
         self._cubic = 4.0 * params.nonlinearity_pct_fs / 100.0 / full_scale ** 2
         self._asymmetry = params.asymmetry_pct / 200.0
-        self._filter_dt = None
+        self._dt = None
         self.reset()
 
     # -- operating conditions -------------------------------------------------------------
-    TEMPERATURE_RESOLUTION_K = 0.01
-    """Changes smaller than this keep the scale factor and bias (saves work every frame)."""
-
     def set_temperature(self, temperature_K: float) -> None:
         """Set the device temperature, K. Recomputes scale factor and bias when it changes."""
         if not abs(temperature_K - self.temperature_K) < self.TEMPERATURE_RESOLUTION_K:
             self.temperature_K = temperature_K
-            self._sf_temperature, self._bias_temperature = temperature_effect(self.params, temperature_K)
+            sf, bias = temperature_effect(self.params, temperature_K)
+            sf *= self._sf_turn_on
+            self._sf_positive = sf * (1.0 + self._asymmetry)
+            self._sf_negative = sf * (1.0 - self._asymmetry)
+            self._bias_total = self._bias + bias
 
     def set_noise(self, on: bool, scale: float = 1.0) -> None:
         """Switch the noise fault on or off; ``scale`` multiplies every noise amplitude."""
@@ -244,47 +251,54 @@ class MemsGyro:
         self._bias_turn_on = p.bias_repeatability_dph * DEG_PER_HOUR * self._turn_on.next()
         self._sf_turn_on = 1.0 + p.scale_factor_repeatability_ppm * 1e-6 * self._turn_on.next()
         self._bias = p.bias_dph * DEG_PER_HOUR + self._bias_turn_on
-        for stream in (self._gm_additive, self._gm_scale, self._white):
-            stream.reset()
         self.temperature_K = math.nan
         self.set_temperature(p.reference_temperature_K)
         self.set_noise(False)
-        self._x1 = self._sf_temperature * self._sf_turn_on * initial_rate + self._bias + self._bias_temperature
+        self._dt = None
+        sf = self._sf_positive if initial_rate >= 0.0 else self._sf_negative
+        self._x1 = sf * initial_rate + self._cubic * initial_rate ** 3 + self._bias_total
         self._x2 = 0.0
         self.output = self._x1
 
-    def _filter_coefficients(self, dt: float) -> None:
+    def _prepare(self, dt: float) -> None:
         wn = 2.0 * math.pi * self.params.bandwidth_hz
         z = self.params.damping
         phi, gamma = zoh([[0.0, 1.0], [-wn * wn, -2.0 * z * wn]], [0.0, wn * wn], dt)
-        self._filter_dt = dt
         (self._f11, self._f12), (self._f21, self._f22) = phi.tolist()
         self._g1, self._g2 = gamma[:, 0].tolist()
+        self._dt = dt
+        # the noise streams restart with the step: they run whether or not they are switched
+        # on, so the noise after switching on depends only on the seed and the time
+        self._noise.reset(dt)
+        self._additive, self._scale, self._white = self._noise.blocks
+        self._index = 0
 
     def step(self, dt: float, u: float) -> float:
         """Advance by ``dt`` s with true rate ``u`` (rad/s); return the reported rate (rad/s)."""
-        if dt != self._filter_dt:
-            self._filter_coefficients(dt)
-        # the noise processes run whether or not they are switched on, so that the
-        # sequence after switching on depends only on the seed and the time
-        n_add = self._gm_additive.step(dt)
-        n_scale = self._gm_scale.step(dt)
-        n_white = self._white.step(dt)
-        rate = u
-        sf = self._sf_temperature * self._sf_turn_on
-        sf *= (1.0 + self._asymmetry) if rate >= 0.0 else (1.0 - self._asymmetry)
+        if dt != self._dt:
+            self._prepare(dt)
+        i = self._index
+        if i == self._noise.block:
+            self._noise.refill()
+            self._additive, self._scale, self._white = self._noise.blocks
+            i = 0
+        self._index = i + 1
         g = self._noise_gain
-        sensed = (sf * (1.0 + g * n_scale) * rate + self._cubic * rate * rate * rate
-                  + self._bias + self._bias_temperature + g * (n_add + n_white))
-        x1 = self._x1
-        self._x1 = self._f11 * x1 + self._f12 * self._x2 + self._g1 * sensed
-        self._x2 = self._f21 * x1 + self._f22 * self._x2 + self._g2 * sensed
-        y = self._x1
+        sf = self._sf_positive if u >= 0.0 else self._sf_negative
+        sensed = sf * u + self._bias_total
+        if g:
+            sensed += g * (sf * u * self._scale[i] + self._additive[i] + self._white[i])
+        if self._cubic:
+            sensed += self._cubic * u * u * u
+        x1, x2 = self._x1, self._x2
+        y = self._f11 * x1 + self._f12 * x2 + self._g1 * sensed
+        self._x1 = y
+        self._x2 = self._f21 * x1 + self._f22 * x2 + self._g2 * sensed
         if y > self._range:
             y = self._range
         elif y < -self._range:
             y = -self._range
-        if self._quantum > 0.0:
+        if self._quantum:
             y = self._quantum * round(y / self._quantum)
         self.output = y
         return y
@@ -303,3 +317,8 @@ def with_overrides(params: GyroParams, **changes) -> GyroParams:
     new = replace(params, **changes)
     new.validate()
     return new
+
+
+def make_gyro(preset_name: str, seed: int = 0) -> MemsGyro:
+    """The in-loop gyro of a preset: the one place the run loop gets its gyro from."""
+    return MemsGyro(preset(preset_name), seed=seed)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.signal import lfilter
 
 _BLOCK = 4096
 
@@ -104,3 +105,46 @@ class WhiteNoise:
             self._sigma = self.density / math.sqrt(dt)
         self.output = self._sigma * self._normals.next()
         return self.output
+
+
+class NoiseBlocks:
+    """Gauss-Markov and white noise precomputed a block at a time, for per-frame reads.
+
+    Each call of :meth:`refill` advances every stream by ``block`` samples of step ``dt``
+    (the Gauss-Markov recursion by ``scipy.signal.lfilter``, its state carried across
+    blocks), so a step in the loop costs a list index. ``streams`` are (kind, sigma or
+    density, correlation time, seed) with kind ``"gm"`` or ``"white"``; :attr:`blocks`
+    holds one list per stream.
+    """
+
+    def __init__(self, streams, block: int = _BLOCK):
+        self.streams = tuple(streams)
+        self.block = block
+        self.dt = None
+
+    def reset(self, dt: float) -> None:
+        """Restart every stream from its seed, for steps of ``dt`` s."""
+        self.dt = dt
+        self._rngs = [np.random.default_rng(seed) for _, _, _, seed in self.streams]
+        self._state = [None] * len(self.streams)
+        self.refill()
+
+    def refill(self) -> None:
+        blocks = []
+        for j, ((kind, size, tau, _), rng) in enumerate(zip(self.streams, self._rngs)):
+            normals = rng.standard_normal(self.block)
+            if kind == "white":
+                values = normals * (size / math.sqrt(self.dt))
+            else:
+                phi = math.exp(-self.dt / tau)
+                w_sigma = size * math.sqrt(1.0 - phi * phi)
+                previous = self._state[j]
+                if previous is None:  # first sample from the stationary distribution
+                    first = size * normals[0]
+                    rest = lfilter([w_sigma], [1.0, -phi], normals[1:], zi=[phi * first])[0]
+                    values = np.concatenate(([first], rest))
+                else:
+                    values = lfilter([w_sigma], [1.0, -phi], normals, zi=[phi * previous])[0]
+                self._state[j] = float(values[-1])
+            blocks.append(values.tolist())
+        self.blocks = blocks

@@ -24,7 +24,7 @@ from .channel import PitchChannel
 from .controllers import PIDController, PIDGains
 from .envelope import ERROR, OK, EnvelopeMonitor
 from .errors import PitchlabError
-from .gyro import MemsGyro, preset
+from .gyro import make_gyro
 from .plants.aircraft import EXTRA_COLUMNS as AIRCRAFT_COLUMNS, AircraftPlant, TrimError, aircraft_servo_params
 from .plants.bench import BENCH, BenchParams, BenchPlant
 from .scenarios import Scenario
@@ -88,6 +88,11 @@ def controller_every(frame_dt_s: float, controller_rate_hz: float | None) -> int
     return every
 
 
+def check_run(scenario: Scenario, settings: RunSettings) -> None:
+    """PitchlabError for a combination of scenario and settings that cannot run."""
+    controller_every(scenario.dt_s, settings.controller_rate_hz)
+
+
 def make_plant(scenario: Scenario, settings: RunSettings, root: Path | None = None, fdm=None,
                bench: BenchParams = BENCH):
     """The plant ``settings.plant`` for ``scenario``."""
@@ -110,7 +115,7 @@ def make_channel(plant, settings: RunSettings, gains: PIDGains, frame_dt_s: floa
         servo_params = replace(aircraft_servo_params(bench=bench), travel_min_deg=low, travel_max_deg=high)
         load = plant.sample().load_stiffness
     return PitchChannel(
-        gyro=MemsGyro(preset(settings.gyro_preset), seed=settings.seed),
+        gyro=make_gyro(settings.gyro_preset, seed=settings.seed),
         pitch_transmitter=Transmitter(bench.transmitter),
         followup_transmitter=Transmitter(bench.transmitter),
         controller=PIDController(gains),
@@ -119,6 +124,29 @@ def make_channel(plant, settings: RunSettings, gains: PIDGains, frame_dt_s: floa
         placement=settings.placement,
         controller_every=controller_every(frame_dt_s, settings.controller_rate_hz),
     )
+
+
+_RECORDED = ("theta_cmd_deg", "theta_deg", "theta_meas_deg", "theta_ref_deg", "q_dps", "gyro_output_dps",
+             "gyro_temperature_K", "fault_temperature", "fault_noise", "error_v", "controller_output_v",
+             "servo_voltage_v", "servo_current_a", "servo_angle_deg", "servo_rate_dps")
+
+
+def _history_frame(rows: list, start_s: float, dt: float, feedback: bool, plant) -> pd.DataFrame:
+    """The recorded rows (SI, the plant's raw units) as the time history of ``CHANNEL_COLUMNS``."""
+    extra = plant.EXTRA_COLUMNS
+    names = _RECORDED + extra
+    data = np.fromiter(rows, dtype=float, count=len(rows)).reshape(-1, len(names))
+    n = data.shape[0]
+    columns = {name: data[:, i] for i, name in enumerate(names)}
+    for name in _DEGREE_COLUMNS & set(columns):
+        columns[name] = columns[name] * RAD_TO_DEG
+    plant.convert_raw(columns)
+    columns["gyro_input_dps"] = columns["q_dps"] if feedback else columns["theta_cmd_deg"]
+    columns["q_meas_dps"] = columns["gyro_output_dps"] if feedback else np.full(n, np.nan)
+    for name in ("fault_temperature", "fault_noise"):
+        columns[name] = columns[name].astype(int)
+    index = pd.Index(start_s + dt * np.arange(n), name="time_s")
+    return pd.DataFrame({name: columns[name] for name in CHANNEL_COLUMNS[1:] + extra}, index=index)
 
 
 class _Transition:
@@ -188,6 +216,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains: PIDGains, root: P
     for name, value in scenario.initial.items():
         plant.node(name)[1](value)
     bound_events = [(ev.time_s, [(plant.node(s.prop), s) for s in ev.sets]) for ev in scenario.events]
+    bound_events.append((math.inf, []))
     get_temp_on = nodes[P.FAULT_TEMPERATURE_ON][0]
     get_temp_offset = nodes[P.FAULT_TEMPERATURE_OFFSET_K][0]
     get_noise_on = nodes[P.FAULT_NOISE_ON][0]
@@ -195,70 +224,72 @@ def simulate(scenario: Scenario, settings: RunSettings, gains: PIDGains, root: P
 
     channel = make_channel(plant, settings, gains, dt, bench)
     channel.reset(theta0, get_cmd() * DEG)
-    gyro, servo, controller, amplifier = channel.gyro, channel.servo, channel.controller, channel.amplifier
-    feedback = channel.feedback
+    gyro, servo, controller = channel.gyro, channel.servo, channel.controller
+    channel_step, plant_step = channel.step, plant.step
     reference_temperature = gyro.params.reference_temperature_K
     envelope = EnvelopeMonitor(dt_s=dt)
 
     n_frames = int(round(scenario.duration_s / dt)) + 1
-    rows = []
-    append = rows.append
-    extras = plant.extras
+    rows: list[float] = []
+    append = rows.extend  # one flat list, turned into an array once at the end
     sample = plant.sample()
     transitions: list[_Transition] = []
     next_event = 0
-    noise_state = (None, None)
+    next_event_time = bound_events[0][0]
     report_every = max(1, n_frames // 100)
     eps = 1e-9 * max(1.0, abs(scenario.end_s))
+    changed = True
+    last = n_frames - 1
     for k in range(n_frames):
         t = scenario.start_s + k * dt
-        while next_event < len(bound_events) and bound_events[next_event][0] <= t + eps:
-            for (getter, setter), action in bound_events[next_event][1]:
-                target = getter() + action.value if action.delta else action.value
-                if action.action == "step":
-                    setter(target)
-                else:
-                    transitions.append(_Transition(setter, getter(), target, t, action.tc_s, action.action))
-            next_event += 1
+        if next_event_time <= t + eps:
+            while bound_events[next_event][0] <= t + eps:
+                for (getter, setter), action in bound_events[next_event][1]:
+                    target = getter() + action.value if action.delta else action.value
+                    if action.action == "step":
+                        setter(target)
+                    else:
+                        transitions.append(_Transition(setter, getter(), target, t, action.tc_s, action.action))
+                next_event += 1
+            next_event_time = bound_events[next_event][0]
+            changed = True
         if transitions:
             transitions = [tr for tr in transitions if not tr.update(t)]
-
-        envelope.time_s = t
-        plant.check(envelope)
-        temp_on = get_temp_on() >= 0.5
-        noise_on = get_noise_on() >= 0.5
-        gyro.set_temperature(sample.ambient_K + get_temp_offset() if temp_on else reference_temperature)
-        noise = (noise_on, get_noise_scale())
-        if noise != noise_state:
-            gyro.set_noise(*noise)
-            noise_state = noise
+            changed = True
+        if changed:  # only scenario events and transitions write these nodes
+            theta_cmd = get_cmd() * DEG
+            temp_on = get_temp_on() >= 0.5
+            temp_offset = get_temp_offset()
+            noise_on = get_noise_on() >= 0.5
+            gyro.set_noise(noise_on, get_noise_scale())
+            if not temp_on:
+                gyro.set_temperature(reference_temperature)
+            changed = False
+        if not sample.in_envelope:
+            envelope.time_s = t
+            plant.check(envelope)
+            if envelope.status != OK:
+                append((theta_cmd, sample.theta_rad, channel.theta_meas, channel.theta_ref, sample.q_rad_s,
+                        gyro.output, gyro.temperature_K, temp_on, noise_on, channel.error_v, controller.output,
+                        servo.voltage, servo.current_a, servo.output, servo.rate) + sample.raw)
+                break
+        if temp_on:
+            gyro.set_temperature(sample.ambient_K + temp_offset)
         servo.load_stiffness = sample.load_stiffness
-        theta_cmd = get_cmd() * DEG
-        theta, q = sample.theta_rad, sample.q_rad_s
-        if envelope.status != OK:
-            append((t, theta_cmd, theta, channel.theta_meas, channel.theta_ref, q, math.nan, math.nan,
-                    gyro.output, gyro.temperature_K, temp_on, noise_on, channel.error_v, controller.output,
-                    amplifier.output, servo.current_a, servo.output, servo.rate) + extras())
-            break
-        angle = channel.step(dt, theta_cmd, theta, q)
+        angle = channel_step(dt, theta_cmd, sample.theta_rad, sample.q_rad_s)
         if servo.at_stop:
+            envelope.time_s = t
             envelope.check_servo(True, angle * RAD_TO_DEG)
-        append((t, theta_cmd, theta, channel.theta_meas, channel.theta_ref, q,
-                gyro.output if feedback else math.nan, q if feedback else theta_cmd,
+        append((theta_cmd, sample.theta_rad, channel.theta_meas, channel.theta_ref, sample.q_rad_s,
                 gyro.output, gyro.temperature_K, temp_on, noise_on, channel.error_v, controller.output,
-                servo.voltage, servo.current_a, angle, servo.rate) + extras())
-        if k + 1 < n_frames:
-            plant.step(dt, angle, servo.rate)
+                servo.voltage, servo.current_a, angle, servo.rate) + sample.raw)
+        if k != last:
+            plant_step(dt, angle, servo.rate)
         if progress is not None and k % report_every == 0:
             progress(k / n_frames)
 
-    frame = pd.DataFrame.from_records(rows, columns=list(CHANNEL_COLUMNS) + list(extra_columns))
-    for column in _DEGREE_COLUMNS:
-        frame[column] = frame[column] * RAD_TO_DEG
-    for column in ("fault_temperature", "fault_noise"):
-        frame[column] = frame[column].astype(int)
-    frame = frame.set_index("time_s")
-    if not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all() and envelope.status == OK:
+    frame = _history_frame(rows, scenario.start_s, dt, channel.feedback, plant)
+    if envelope.status == OK and not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all():
         envelope.fail("diverged", "non-finite values in the channel")
     if progress is not None:
         progress(1.0)

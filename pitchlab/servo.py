@@ -143,8 +143,7 @@ class DCServo:
     def _discretise(self, dt: float) -> None:
         a, b, _ = state_space(self.params, self.load_stiffness)
         phi, gamma = zoh(a, b, dt)
-        self._phi = phi.tolist()
-        self._gamma = gamma[:, 0].tolist()
+        self._coefficients = tuple(phi.ravel().tolist()) + tuple(gamma[:, 0].tolist())
         self._dt = dt
         self._k_discretised = self.load_stiffness
 
@@ -154,8 +153,7 @@ class DCServo:
         kd = self._k_discretised
         if dt != self._dt or (k != kd and abs(k - kd) > self.rediscretise_tol * max(abs(kd), 1e-12)):
             self._discretise(dt)
-        (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = self._phi
-        g0, g1, g2 = self._gamma
+        p00, p01, p02, p10, p11, p12, p20, p21, p22, g0, g1, g2 = self._coefficients
         i, th, om = self.current_a, self._theta_m, self._omega_m
         back_emf = self._kb * om
         if u > back_emf + self._v_band:
@@ -166,10 +164,15 @@ class DCServo:
         i_new = p00 * i + p01 * th + p02 * om + g0 * u
         th_new = p10 * i + p11 * th + p12 * om + g1 * u
         om_new = p20 * i + p21 * th + p22 * om + g2 * u
-        if om_new > self._omega_max:
-            om_new = self._omega_max
-        elif om_new < -self._omega_max:
-            om_new = -self._omega_max
+        if om_new > self._omega_max or om_new < -self._omega_max:
+            # rate limit: the output moves at most omega_max dt in a frame
+            limit = self._omega_max
+            om_new = limit if om_new > 0.0 else -limit
+            step_limit = limit * dt
+            if th_new - th > step_limit:
+                th_new = th + step_limit
+            elif th_new - th < -step_limit:
+                th_new = th - step_limit
         at_stop = False
         if th_new >= self._theta_max:
             th_new = self._theta_max

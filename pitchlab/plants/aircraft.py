@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .. import jsbsim_properties as P
+from ..envelope import EnvelopeLimits
 from ..errors import PitchlabError
 from ..servo import ServoParams
 from ..units import DEG, FT, KT, PSF_TO_PA, RANKINE_TO_KELVIN
@@ -87,12 +88,15 @@ class AircraftPlant:
     hinge : HingeParams
     fdm : jsbsim.FGFDMExec, optional
         A loaded model of ``aircraft`` to reuse (workers keep one and reset it).
+    limits : EnvelopeLimits
+        What the plant flags for the envelope monitor.
     """
 
     name = "aircraft"
+    EXTRA_COLUMNS = EXTRA_COLUMNS
 
     def __init__(self, aircraft: str, initialize: str, dt_s: float, root: Path | None = None,
-                 hinge: HingeParams = HINGE, fdm=None):
+                 hinge: HingeParams = HINGE, fdm=None, limits: EnvelopeLimits = EnvelopeLimits()):
         self.frame_dt_s = dt_s
         self.initialize = initialize
         self.hinge = hinge
@@ -125,6 +129,15 @@ class AircraftPlant:
         self._travel_rad = (ELEVATOR_TRAVEL_DEG[0] * DEG, ELEVATOR_TRAVEL_DEG[1] * DEG)
         self.trim: dict = {}
         self._sample = PlantSample(0.0, 0.0, 288.15, 0.0)
+        self._stiffness_per_psf = hinge.stiffness(PSF_TO_PA)
+        lim = limits
+        self._alpha_watch = lim.alpha_stall_rad - lim.alpha_margin_rad
+        self._vs = lim.stall_speed_kcas
+        self._nz_low, self._nz_high = lim.load_factor_min_g, lim.load_factor_max_g
+        self._attitude_max = lim.attitude_max_rad
+        margin = 1e-9
+        self._elevator_low, self._elevator_high = self._travel_rad[0] + margin, self._travel_rad[1] - margin
+        self._read = self._make_reader()
 
     def engage(self) -> float:
         fdm = self.fdm
@@ -166,11 +179,40 @@ class AircraftPlant:
         return trim - ELEVATOR_TRAVEL_DEG[1], trim - ELEVATOR_TRAVEL_DEG[0]
 
     def _update_sample(self) -> None:
+        self._read()
+
+    def _make_reader(self):
+        """The once-a-frame state read, as a closure over the property getters (a frame's
+        budget is a few microseconds: closure variables are the fastest Python lookups)."""
         s = self._sample
-        s.theta_rad = self._theta()
-        s.q_rad_s = self._q()
-        s.ambient_K = self._t_r() * RANKINE_TO_KELVIN
-        s.load_stiffness = self.hinge.stiffness(self._qbar() * PSF_TO_PA)
+        theta_of, q_of, phi_of, alpha_of = self._theta, self._q, self._phi, self._alpha
+        qbar_of, vc_of, nz_of, h_of, h_agl_of = self._qbar, self._vc, self._nz, self._h, self._h_agl
+        t_of, elevator_of = self._t_r, self._elevator
+        k_per_psf = self._stiffness_per_psf
+        alpha_watch, vs = self._alpha_watch, self._vs
+        nz_low, nz_high = self._nz_low, self._nz_high
+        att = self._attitude_max
+        el_low, el_high = self._elevator_low, self._elevator_high
+        r_to_k = RANKINE_TO_KELVIN
+
+        def read() -> None:
+            theta = theta_of()
+            phi = phi_of()
+            alpha = alpha_of()
+            qbar = qbar_of()
+            vc = vc_of()
+            nz = nz_of()
+            elevator = elevator_of()
+            s.theta_rad = theta
+            s.q_rad_s = q_of()
+            s.ambient_K = t_of() * r_to_k
+            s.load_stiffness = qbar * k_per_psf
+            s.raw = (elevator, vc, alpha, h_of(), nz, phi, qbar)
+            # one chained comparison: False for any limit approached or any NaN
+            s.in_envelope = (alpha_watch > alpha and vc > vs and nz_low < nz < nz_high and -att < theta < att
+                             and -att < phi < att and el_low < elevator < el_high and h_agl_of() > 0.0)
+
+        return read
 
     def sample(self) -> PlantSample:
         return self._sample
@@ -178,15 +220,21 @@ class AircraftPlant:
     def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
         self._set_servo(-servo_angle_rad)
         self._run()
-        self._update_sample()
+        self._read()
 
-    def extras(self) -> tuple:
-        return (self._elevator() / DEG, self._vc(), self._alpha() / DEG, self._h() * FT, self._nz(),
-                self._phi() / DEG, self._qbar() * PSF_TO_PA)
+    @staticmethod
+    def convert_raw(columns: dict) -> None:
+        """Turn the raw JSBSim columns of the time history into ``EXTRA_COLUMNS`` units, in place."""
+        columns["elevator_deg"] = columns["elevator_deg"] / DEG
+        columns["alpha_deg"] = columns["alpha_deg"] / DEG
+        columns["altitude_m"] = columns["altitude_m"] * FT
+        columns["phi_deg"] = columns["phi_deg"] / DEG
+        columns["qbar_pa"] = columns["qbar_pa"] * PSF_TO_PA
 
     def check(self, envelope) -> None:
-        envelope.check_aircraft(self._sample.theta_rad, self._phi(), self._alpha(), self._vc(), self._nz(),
-                                self._h_agl() * FT, self._elevator(), self._travel_rad)
+        elevator, vc, alpha, _, nz, phi, _ = self._sample.raw
+        envelope.check_aircraft(self._sample.theta_rad, phi, alpha, vc, nz, self._h_agl() * FT, elevator,
+                                self._travel_rad)
 
 
 class TrimError(Exception):

@@ -11,20 +11,23 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 
-@dataclass
+@dataclass(slots=True)
 class PlantSample:
     """What the plant shows the loop after a step. SI units.
 
     ``theta_rad``, ``q_rad_s``: attitude and body pitch rate the gyro and follow-up see.
     ``ambient_K``: air temperature at the plant. ``load_stiffness``: restoring stiffness at
-    the servo output, N m/rad. ``extras``: the aircraft's columns for the time history
-    (None on the bench).
+    the servo output, N m/rad. ``raw``: the plant's own time-history values, in the plant's
+    units (converted once after the run). ``in_envelope``: False when the envelope monitor
+    must look at this frame (a limit approached or reached, or a non-finite value).
     """
 
     theta_rad: float
     q_rad_s: float
     ambient_K: float
     load_stiffness: float
+    raw: tuple = ()
+    in_envelope: bool = True
 
 
 class PropertyNode(Protocol):
@@ -51,8 +54,9 @@ class Plant(Protocol):
     def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
         """Advance one frame with the servo at ``servo_angle_rad``."""
 
-    def extras(self) -> tuple:
-        """Extra time-history values of the current state (see ``EXTRA_COLUMNS``)."""
-
     def check(self, envelope) -> None:
-        """Feed the current state to the envelope monitor."""
+        """Feed the current state to the envelope monitor (when ``sample().in_envelope`` is False)."""
+
+    @staticmethod
+    def convert_raw(columns: dict) -> None:
+        """Convert the ``raw`` columns to the units their names give, in place."""

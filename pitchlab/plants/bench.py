@@ -76,6 +76,7 @@ class BenchPlant:
     """The servo output taken as the pitch attitude."""
 
     name = "bench"
+    EXTRA_COLUMNS = EXTRA_COLUMNS
 
     def __init__(self, params: BenchParams, altitude_m: float, dt_s: float):
         self.params = params
@@ -106,11 +107,14 @@ class BenchPlant:
         return self._sample
 
     def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
-        self._sample.theta_rad = servo_angle_rad
-        self._sample.q_rad_s = servo_rate_rad_s
+        s = self._sample
+        s.theta_rad = servo_angle_rad
+        s.q_rad_s = servo_rate_rad_s
+        s.in_envelope = -1e3 < servo_angle_rad < 1e3 and -1e6 < servo_rate_rad_s < 1e6
 
-    def extras(self) -> tuple:
-        return ()
+    @staticmethod
+    def convert_raw(columns: dict) -> None:
+        pass
 
     def check(self, envelope) -> None:
         s = self._sample

@@ -1,0 +1,192 @@
+"""Files and screens from a flight: the time-history CSV, the metrics JSON, the response PNG,
+and the one-screen summary.
+
+Files are written atomically (a temporary file in the same folder, then ``os.replace``),
+after the output folder has been checked: a folder that already holds results is refused
+unless ``force``, so a failed or refused run never loses what is there.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from .errors import PitchlabError
+
+HISTORY_FILE = "history.csv"
+METRICS_FILE = "metrics.json"
+PLOT_FILE = "response.png"
+RESULT_FILES = (HISTORY_FILE, METRICS_FILE, PLOT_FILE)
+CSV_FLOAT_FORMAT = "%.9g"
+
+
+def prepare_output_dir(out: Path, force: bool, result_files=RESULT_FILES) -> Path:
+    """Create ``out`` if needed and check it can take results; PitchlabError otherwise."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise PitchlabError(f"output folder {out} is a file")
+    existing = [name for name in result_files if (out / name).exists()]
+    if existing and not force:
+        raise PitchlabError(f"output folder {out} already holds results ({', '.join(existing)}); "
+                            "use --force to overwrite or choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".pitchlab-probe-"):
+            pass
+    except OSError as exc:
+        raise PitchlabError(f"output folder {out} is not writable: {exc.strerror or exc}") from None
+    return out
+
+
+def atomic_write(path: Path, write) -> None:
+    """Call ``write(tmp_path)`` then move the temporary file onto ``path``."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _jsonable(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "item"):
+        return _jsonable(value.item())
+    return value
+
+
+def write_json(path: Path, data: dict) -> None:
+    text = json.dumps(_jsonable(data), indent=2, sort_keys=False, allow_nan=False) + "\n"
+    atomic_write(path, lambda tmp: tmp.write_text(text))
+
+
+def write_history(path: Path, history) -> None:
+    atomic_write(path, lambda tmp: history.to_csv(tmp, float_format=CSV_FLOAT_FORMAT))
+
+
+def fault_onsets(history) -> list[tuple[str, float]]:
+    """(label, time) of each fault's first switch-on."""
+    onsets = []
+    for column, label in (("fault_temperature", "temperature on"), ("fault_noise", "noise on")):
+        on = history.index[history[column].to_numpy() > 0]
+        if len(on):
+            onsets.append((label, float(on[0])))
+    return onsets
+
+
+def plot_flight(path: Path, flight) -> None:
+    """Command and response, true and measured rate, elevator (or servo), airspeed and angle of
+    attack (or servo voltage and current on the bench), fault onsets marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h = flight.run.history
+    t = h.index.to_numpy()
+    aircraft = "cas_kts" in h.columns
+    fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+    ax = axes[0]
+    ax.plot(t, h["theta_cmd_deg"], "k--", lw=1, label="command")
+    ax.plot(t, h["theta_deg"], lw=1.5, label="true")
+    ax.plot(t, h["theta_meas_deg"], lw=1, alpha=0.8, label="measured")
+    if flight.settings.placement == "reference":
+        ax.plot(t, h["theta_ref_deg"], lw=1, alpha=0.8, label="reference (after gyro)")
+    ax.set_ylabel("pitch, deg")
+    ax = axes[1]
+    ax.plot(t, h["gyro_input_dps"], lw=1.2, label="gyro input (true)")
+    ax.plot(t, h["gyro_output_dps"], lw=0.8, alpha=0.8, label="gyro output (measured)")
+    ax.set_ylabel("rate, deg/s")
+    ax = axes[2]
+    if aircraft:
+        ax.plot(t, h["elevator_deg"], lw=1.2, label="elevator (+ TE down)")
+        ax.set_ylabel("elevator, deg")
+    else:
+        ax.plot(t, h["servo_angle_deg"], lw=1.2, label="servo angle")
+        ax.set_ylabel("servo, deg")
+    ax = axes[3]
+    if aircraft:
+        ax.plot(t, h["cas_kts"], lw=1.2, label="calibrated airspeed")
+        ax.set_ylabel("CAS, kt")
+    else:
+        ax.plot(t, h["servo_voltage_v"], lw=1.2, label="armature voltage")
+        ax.set_ylabel("servo, V")
+    ax = axes[4]
+    if aircraft:
+        ax.plot(t, h["alpha_deg"], lw=1.2, label="angle of attack")
+        ax.set_ylabel("alpha, deg")
+    else:
+        ax.plot(t, h["servo_current_a"], lw=1.2, label="armature current")
+        ax.set_ylabel("servo, A")
+    ax.set_xlabel("time, s")
+    for label, time in fault_onsets(h):
+        for a in axes:
+            a.axvline(time, color="tab:red" if "noise" in label else "tab:orange", ls=":", lw=1)
+        axes[0].annotate(label, (time, 0.02), xycoords=("data", "axes fraction"), fontsize=8,
+                         rotation=90, va="bottom", ha="right")
+    for a in axes:
+        a.grid(True, alpha=0.3)
+        a.legend(loc="best", fontsize=8)
+    s = flight.settings
+    status = flight.run.status if flight.run.ok else f"{flight.run.status} at {flight.run.status_time_s:.2f} s"
+    fig.suptitle(f"{flight.scenario.name}: {s.controller} on the {s.plant}, gyro {s.gyro_preset} "
+                 f"({s.placement}), seed {s.seed} - {status}", fontsize=10)
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None}))
+    plt.close(fig)
+
+
+def write_flight(flight, out: Path, force: bool = False) -> dict[str, Path]:
+    """Write the three result files of ``flight`` into ``out``; return their paths."""
+    out = prepare_output_dir(out, force)
+    paths = {name: out / name for name in RESULT_FILES}
+    write_history(paths[HISTORY_FILE], flight.run.history)
+    write_json(paths[METRICS_FILE], flight.summary())
+    plot_flight(paths[PLOT_FILE], flight)
+    return paths
+
+
+def _fmt(value, spec=".3g", unit=""):
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return f"{value:{spec}}{unit}"
+
+
+def summary_text(flight) -> str:
+    """A one-screen summary of a flight."""
+    s, run, m, g = flight.settings, flight.run, flight.metrics, flight.gains
+    lines = [f"{flight.scenario.name}: {s.controller} on the {s.plant}, gyro '{s.gyro_preset}' ({s.placement}), seed {s.seed}"]
+    status = run.status if run.ok else f"{run.status.upper()} at {run.status_time_s:.2f} s: {run.message}"
+    lines.append(f"  status        {status}")
+    gain_text = f"Kp {g.kp:.4g}, Ki {g.ki:.4g} 1/s, Kd {g.kd:.4g} s, |U| <= {g.output_limit_v:.3g} V"
+    if flight.ultimate_gain is not None:
+        gain_text += f" (Ziegler-Nichols: Ku {flight.ultimate_gain.ku:.4g}, Pu {flight.ultimate_gain.pu_s:.3g} s)"
+    lines.append(f"  gains         {gain_text}")
+    trim = run.meta.get("trim", {})
+    if "cas_kts" in trim:
+        lines.append(f"  trim          theta {trim['theta_deg']:.2f} deg, {trim['cas_kts']:.0f} KCAS, "
+                     f"{trim['altitude_m']:.0f} m, {trim['ambient_K']:.1f} K, throttle {trim['throttle_cmd_norm']:.3f}")
+    lines.append(f"  step          {_fmt(m.get('initial_theta_deg'), '.2f')} -> {_fmt(m.get('target_theta_deg'), '.2f')} deg "
+                 f"at {_fmt(m.get('step_time_s'), '.2f')} s")
+    lines.append(f"  rise 10-90 %  {_fmt(m.get('rise_time_s'), '.3f', ' s')}    overshoot {_fmt(m.get('overshoot_pct'), '.2f', ' %')}"
+                 f"    settling (2 %) {_fmt(m.get('settling_time_s'), '.3f', ' s')}")
+    lines.append(f"  slew rate     {_fmt(m.get('slew_rate_dps'), '.1f', ' deg/s')}    RMSE {_fmt(m.get('rmse_deg'), '.3f', ' deg')}"
+                 f" (fault-free {_fmt(m.get('rmse_fault_free_deg'), '.3f')}, temperature {_fmt(m.get('rmse_temperature_deg'), '.3f')},"
+                 f" +noise {_fmt(m.get('rmse_noise_deg'), '.3f')})")
+    lines.append(f"  final 10 %    max |error| {_fmt(m.get('final_10pct_max_error_deg'), '.3f', ' deg')}")
+    for ex in run.excursions:
+        lines.append(f"  excursion     {ex['name']}: from {ex['first_time_s']:.2f} s for {ex['duration_s']:.2f} s, "
+                     f"worst {ex['worst_value']:.2f} {ex['unit']}")
+    return "\n".join(lines)

@@ -1,0 +1,112 @@
+"""The command line: results written, and every bad input a single line with exit status 2."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "pitchlab", *args], capture_output=True, text=True,
+                          cwd=cwd or ROOT, timeout=300)
+
+
+def test_fly_writes_three_files_and_a_summary(tmp_path):
+    out = tmp_path / "r"
+    p = run("fly", "thesis_12p5deg_bench", "--controller", "pi", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert {f.name for f in out.iterdir()} == {"history.csv", "metrics.json", "response.png"}
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "ok" and metrics["controller"] == "pi"
+    assert "overshoot" in p.stdout and "rise" in p.stdout
+    header = (out / "history.csv").read_text().splitlines()[0].split(",")
+    for column in ("time_s", "theta_cmd_deg", "theta_deg", "theta_meas_deg", "q_dps", "q_meas_dps",
+                   "gyro_temperature_K", "fault_temperature", "fault_noise", "controller_output_v",
+                   "servo_voltage_v", "servo_current_a"):
+        assert column in header
+    # the same command again is refused and leaves the results as they were
+    before = (out / "history.csv").read_bytes()
+    again = run("fly", "thesis_12p5deg_bench", "--controller", "pi", "--out", str(out))
+    assert again.returncode == 2 and "already holds results" in again.stderr
+    assert (out / "history.csv").read_bytes() == before
+    forced = run("fly", "thesis_12p5deg_bench", "--controller", "pi", "--out", str(out), "--force")
+    assert forced.returncode == 0
+    assert (out / "history.csv").read_bytes() == before  # same inputs, same bytes
+
+
+def test_list():
+    p = run("list")
+    assert p.returncode == 0
+    for word in ("thesis_12p5deg_aircraft", "pid", "bench", "datasheet"):
+        assert word in p.stdout
+
+
+def _bad_files(tmp_path):
+    malformed = tmp_path / "malformed.xml"
+    malformed.write_text("<runscript><run></runscript")
+    text = (ROOT / "scenarios" / "thesis_12p5deg_bench.xml").read_text()
+    no_aircraft = tmp_path / "no_aircraft.xml"
+    no_aircraft.write_text(text.replace('aircraft="pitchlab_c172x"', 'aircraft="nope"'))
+    zero = tmp_path / "zero.xml"
+    zero.write_text(text.replace('end="5.0"', 'end="0.0"'))
+    neg_dt = tmp_path / "neg_dt.xml"
+    neg_dt.write_text(text.replace('dt="0.001"', 'dt="-0.001"'))
+    nan = tmp_path / "nan.xml"
+    nan.write_text(text.replace('value="12.5"', 'value="nan"'))
+    inf = tmp_path / "inf.xml"
+    inf.write_text(text.replace('value="12.5"', 'value="inf"'))
+    bad_setting = tmp_path / "bad_setting.xml"
+    bad_setting.write_text(text.replace('<pitchlab plant="bench"/>', '<pitchlab plant="bench" gyro_preset="shiny"/>'))
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    return {"malformed": malformed, "no_aircraft": no_aircraft, "zero": zero, "neg_dt": neg_dt,
+            "nan": nan, "inf": inf, "bad_setting": bad_setting, "a_file": a_file}
+
+
+BAD = [
+    (["fly", "no_such_scenario"], "unknown scenario"),
+    (["fly", "thesis_12p5deg_bench", "--controller", "lqr"], "invalid choice"),
+    (["fly", "thesis_12p5deg_bench", "--plant", "boat"], "invalid choice"),
+    (["fly", "thesis_12p5deg_bench", "--gyro-preset", "shiny"], "invalid choice"),
+    (["fly", "thesis_12p5deg_bench", "--controller-rate-hz", "nan"], "positive finite"),
+    (["fly", "thesis_12p5deg_bench", "--controller-rate-hz", "inf"], "positive finite"),
+    (["fly", "thesis_12p5deg_bench", "--controller-rate-hz", "-5"], "positive finite"),
+    (["fly", "thesis_12p5deg_bench", "--controller-rate-hz", "333"], "must divide"),
+    (["fly", "thesis_12p5deg_bench", "--seed", "x"], "whole number"),
+    (["fly", "{malformed}"], "malformed XML"),
+    (["fly", "{no_aircraft}"], "aircraft 'nope' not found"),
+    (["fly", "{zero}"], "must be positive"),
+    (["fly", "{neg_dt}"], "dt = -0.001 must be positive"),
+    (["fly", "{nan}"], "not finite"),
+    (["fly", "{inf}"], "not finite"),
+    (["fly", "{bad_setting}"], "unknown gyro preset 'shiny'"),
+    (["fly", "thesis_12p5deg_bench", "--out", "{a_file}"], "is a file"),
+    (["fly", "thesis_12p5deg_bench", "--out", "{a_file}/sub"], "not writable"),
+    (["frobnicate"], "invalid choice"),
+]
+
+
+@pytest.mark.parametrize("args,message", BAD)
+def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
+    files = _bad_files(tmp_path)
+    args = [a.format(**files) for a in args]
+    p = run(*args, cwd=tmp_path)
+    assert p.returncode == 2, (p.stdout, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert message in lines[0]
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "results").exists()
+
+
+def test_missing_aircraft_folder(tmp_path):
+    """PITCHLAB_ROOT pointing at a folder without aircraft/ is a one-line error."""
+    env = {"PITCHLAB_ROOT": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    p = subprocess.run([sys.executable, "-m", "pitchlab", "fly", str(ROOT / "scenarios" / "thesis_12p5deg_bench.xml")],
+                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert p.returncode == 2
+    assert "aircraft folder not found" in p.stderr and len(p.stderr.strip().splitlines()) == 1

@@ -1,0 +1,107 @@
+"""Whole flights: the done-when figures of the core issue, measured on the real loop."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pitchlab.api import fly
+from pitchlab.calibration import TABLE_4_5_PI_12P5
+from pitchlab.scenarios import load_scenario
+
+
+@pytest.mark.parametrize("controller", ["pid", "pi"])
+def test_aircraft_holds_12p5_deg(flight, controller):
+    f = flight("thesis_12p5deg_aircraft", controller)
+    h = f.run.history
+    assert f.run.ok, f.run.message
+    tail = h.iloc[int(0.9 * len(h)):]
+    assert (tail["theta_deg"] - 12.5).abs().max() < 1.0
+    # flown at the thesis's altitude
+    assert h["altitude_m"].iloc[0] == pytest.approx(3084.0, abs=1.0)
+    assert h["altitude_m"].between(3000, 3400).all()
+    # gyro at the 3084 m ambient once the temperature fault is on, at T0 before
+    on = h["fault_temperature"] == 1
+    assert on.any() and (~on).any()
+    assert h.loc[~on, "gyro_temperature_K"].eq(300.0).all()
+    assert h.loc[on, "gyro_temperature_K"].between(266.0, 268.2).all()
+    # Ziegler-Nichols gains saved with the result
+    zn = f.summary()["ziegler_nichols"]
+    assert zn["ku"] > 0 and zn["pu_s"] > 0 and len(zn["trials"]) > 3
+
+
+def test_noise_on_the_measured_rate_only_while_switched_on(flight):
+    h = flight("thesis_12p5deg_aircraft", "pid").run.history
+    error = h["gyro_output_dps"] - h["gyro_input_dps"]
+    jitter = error.diff().abs()  # frame-to-frame change: noise, not the smooth bias or lag
+    quiet = jitter[(h["fault_noise"] == 0) & (h.index > 2.0)]
+    noisy = jitter[h["fault_noise"] == 1]
+    assert quiet.max() < 0.01
+    assert noisy.median() > 5 * quiet.median() + 0.01
+
+
+@pytest.mark.parametrize("controller", ["pid", "pi"])
+def test_aircraft_12p5_scenario_on_the_bench(flight, controller):
+    f = flight("thesis_12p5deg_aircraft", controller, "bench")
+    tail = f.run.history.iloc[int(0.9 * len(f.run.history)):]
+    assert f.run.ok
+    assert (tail["theta_deg"] - 12.5).abs().max() < 1.0
+
+
+@pytest.mark.parametrize("controller", ["pi", "pid"])
+def test_bench_holds_its_scenarios(flight, controller):
+    for name, target in (("thesis_12p5deg_bench", 12.5), ("thesis_33deg_bench", 33.0)):
+        f = flight(name, controller)
+        tail = f.run.history.iloc[int(0.9 * len(f.run.history)):]
+        assert f.run.ok
+        assert (tail["theta_deg"] - target).abs().max() < 0.05 * target
+
+
+def test_bench_pi_reproduces_table_4_5(flight):
+    m = flight("thesis_12p5deg_bench", "pi").metrics
+    assert m["rise_time_s"] == pytest.approx(TABLE_4_5_PI_12P5["rise_time_s"], rel=0.10)
+    assert m["overshoot_pct"] == pytest.approx(TABLE_4_5_PI_12P5["overshoot_pct"], abs=1.0)
+
+
+def test_33_deg_aircraft_case_reports_its_status(flight):
+    f = flight("thesis_33deg_aircraft", "pid")
+    assert f.run.status in ("ok", "stalled", "diverged", "ground contact")
+    assert f.summary()["status"] == f.run.status
+
+
+def test_a_run_into_the_stall_stops_and_keeps_its_history():
+    sc = load_scenario("thesis_33deg_aircraft")
+    long = replace(sc, end_s=40.0)
+    f = fly(long, controller="pid")
+    assert f.run.status == "stalled"
+    assert not f.run.ok
+    assert f.run.status_time_s < 40.0
+    assert f.run.history.index[-1] == pytest.approx(f.run.status_time_s)
+    last = f.run.history.iloc[-1]
+    assert last["cas_kts"] < 48.0 or last["alpha_deg"] > 16.0
+
+
+def test_same_seed_same_history_different_seed_different():
+    a = fly("thesis_12p5deg_bench", controller="pi", seed=5).run.history
+    b = fly("thesis_12p5deg_bench", controller="pi", seed=5).run.history
+    c = fly("thesis_12p5deg_bench", controller="pi", seed=6).run.history
+    assert a.to_csv() == b.to_csv()
+    assert not np.array_equal(a["gyro_output_dps"].to_numpy(), c["gyro_output_dps"].to_numpy())
+
+
+def test_reference_placement_in_the_aircraft():
+    f = fly("thesis_12p5deg_aircraft", controller="pid", gyro_placement="reference")
+    h = f.run.history
+    assert f.run.ok
+    assert h["theta_meas_deg"].equals(h["theta_deg"])  # follow-up reads the true attitude
+    assert math.isnan(h["q_meas_dps"].iloc[-1])
+    assert h["gyro_input_dps"].equals(h["theta_cmd_deg"])
+
+
+def test_controller_rate_holds_the_output_between_updates():
+    f = fly("thesis_12p5deg_bench", controller="pi", controller_rate_hz=100.0)
+    u = f.run.history["controller_output_v"].to_numpy()
+    blocks = u[: 1000].reshape(-1, 10)
+    assert np.all(blocks == blocks[:, :1])
+    assert f.run.ok

@@ -1,0 +1,106 @@
+"""The DC servo's exact discretisation against scipy's continuous simulation, and its limits."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from pitchlab.servo import DCServo, ServoParams, state_space
+from pitchlab.units import DEG
+
+
+def _simulate(servo, dt, voltages):
+    return np.array([servo.step(dt, v) for v in voltages])
+
+
+@pytest.mark.parametrize("load", [0.0, 11.42, 300.0])
+def test_zoh_matches_lsim_of_continuous_model(load):
+    params = ServoParams()
+    dt = 1.0 / 120.0
+    n = 240
+    t = np.arange(n) * dt
+    rng = np.random.default_rng(3)
+    voltages = np.repeat(rng.uniform(-5, 5, n // 12), 12)  # piecewise constant
+    servo = DCServo(params, load)
+    ours = _simulate(servo, dt, voltages)
+    a, b, c = state_space(params, load)
+    # lsim with a zero-order hold of the input, on a fine grid: the continuous reference
+    fine = 50
+    t_fine = np.arange(n * fine + 1) * dt / fine
+    u_fine = np.append(np.repeat(voltages, fine), voltages[-1])
+    _, y, _ = signal.lsim((a, b, c, np.zeros((1, 1))), u_fine, t_fine, interp=False)
+    reference = y[fine::fine][:n]
+    scale = np.max(np.abs(reference))
+    assert np.max(np.abs(ours - reference)) < 1e-3 * scale
+
+
+def test_zoh_is_exact_at_frame_times():
+    """lsim's own ZOH discretisation on the frame grid gives the same samples to 1e-9."""
+    params = ServoParams()
+    dt = 0.01
+    voltages = np.concatenate([np.full(50, 3.0), np.full(50, -2.0)])
+    ours = _simulate(DCServo(params, 20.0), dt, voltages)
+    a, b, c = state_space(params, 20.0)
+    t = np.arange(len(voltages) + 1) * dt
+    _, y, _ = signal.lsim((a, b, c, np.zeros((1, 1))), np.append(voltages, 0.0), t, interp=False)
+    np.testing.assert_allclose(ours, y[1:], rtol=1e-9, atol=1e-12)
+
+
+def test_static_gain_against_torque_balance():
+    """At rest KT Va / Ra = k theta / N, so theta = N KT Va / (Ra k)."""
+    p = ServoParams()
+    k = 11.42
+    servo = DCServo(p, k)
+    for _ in range(4000):
+        theta = servo.step(0.001, 2.0)
+    expected = p.gear_ratio * p.torque_n_m_per_a * 2.0 / (p.resistance_ohm * k)
+    assert theta == pytest.approx(expected, rel=1e-6)
+
+
+def test_no_load_speed_against_back_emf():
+    """Without load the motor runs at Va KT / (KT Kb + Ra B)."""
+    p = ServoParams(travel_min_deg=-1e6, travel_max_deg=1e6)
+    servo = DCServo(p, 0.0)
+    for _ in range(3000):
+        servo.step(0.001, 6.0)
+    omega = 6.0 * p.torque_n_m_per_a / (p.torque_n_m_per_a * p.back_emf_v_s_per_rad
+                                         + p.resistance_ohm * p.viscous_n_m_s_per_rad)
+    assert servo.rate * p.gear_ratio == pytest.approx(omega, rel=1e-6)
+
+
+def test_travel_stop_and_rate_limit():
+    p = ServoParams(travel_min_deg=-10.0, travel_max_deg=5.0, rate_limit_dps=30.0)
+    servo = DCServo(p, 0.0)
+    angles = _simulate(servo, 0.001, np.full(2000, 12.0))
+    assert np.max(angles) == pytest.approx(5.0 * DEG)
+    assert servo.at_stop
+    assert np.max(np.diff(angles)) <= 30.0 * DEG * 0.001 * (1 + 1e-9)
+
+
+def test_current_limit_bounds_static_deflection():
+    """A current limit caps the torque: theta <= N KT I_max / k."""
+    p = ServoParams(current_limit_a=0.5)
+    servo = DCServo(p, 11.42)
+    # in current limit the back-EMF no longer damps the motor: only B does (zeta ~ 0.03)
+    for _ in range(30000):
+        theta = servo.step(0.001, 24.0)
+    assert abs(servo.current_a) <= 0.5 + 1e-6
+    assert theta == pytest.approx(p.gear_ratio * p.torque_n_m_per_a * 0.5 / 11.42, rel=1e-4)
+
+
+def test_rediscretises_when_the_load_changes():
+    servo = DCServo(ServoParams(), 10.0)
+    reference = DCServo(ServoParams(), 20.0)
+    servo.step(0.01, 1.0)
+    reference.step(0.01, 1.0)
+    servo.reset(), reference.reset()
+    servo.set_load_stiffness(20.0)
+    assert servo.step(0.01, 1.0) == reference.step(0.01, 1.0)
+
+
+def test_bad_parameters_are_named():
+    with pytest.raises(ValueError, match="gear_ratio"):
+        ServoParams(gear_ratio=-1.0).validate()
+    with pytest.raises(ValueError, match="inertia_kg_m2"):
+        ServoParams(inertia_kg_m2=math.nan).validate()
