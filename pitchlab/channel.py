@@ -74,8 +74,15 @@ class PitchChannel:
         self.theta_meas = theta0_rad
         self.theta_ref = cmd0
         self.error_v = 0.0
-        self._frame = 0
+        self._countdown = 1
         self.output = 0.0
+        # bound once: a frame's budget is a few microseconds
+        self._gyro_step = self.gyro.step
+        self._pitch_tx_step = self.pitch_transmitter.step
+        self._followup_tx_step = self.followup_transmitter.step
+        self._controller_step = self.controller.step
+        self._amplifier_step = self.amplifier.step
+        self._servo_step = self.servo.step
 
     def step(self, dt: float, theta_cmd: float, theta: float, q: float) -> float:
         """Advance one frame of ``dt`` s.
@@ -92,17 +99,18 @@ class PitchChannel:
         float
             Servo output angle, rad (positive nose up).
         """
-        gyro = self.gyro
         if self.feedback:
-            self.theta_meas += gyro.step(dt, q) * dt
+            self.theta_meas += self._gyro_step(dt, q) * dt
             self.theta_ref = theta_cmd
         else:
-            self.theta_ref = gyro.step(dt, theta_cmd)
+            self.theta_ref = self._gyro_step(dt, theta_cmd)
             self.theta_meas = theta
-        if self._frame % self.controller_every == 0:
-            self.error_v = (self.pitch_transmitter.step(dt, self.theta_ref)
-                            - self.followup_transmitter.step(dt, self.theta_meas))
-            self.controller.step(dt * self.controller_every, self.error_v)
-        self._frame += 1
-        self.output = self.servo.step(dt, self.amplifier.step(dt, self.controller.output))
+        countdown = self._countdown - 1
+        if countdown <= 0:
+            countdown = self.controller_every
+            self.error_v = (self._pitch_tx_step(dt, self.theta_ref)
+                            - self._followup_tx_step(dt, self.theta_meas))
+            self._controller_step(dt * countdown, self.error_v)
+        self._countdown = countdown
+        self.output = self._servo_step(dt, self._amplifier_step(dt, self.controller.output))
         return self.output

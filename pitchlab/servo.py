@@ -150,40 +150,43 @@ class DCServo:
     def step(self, dt: float, u: float) -> float:
         """Advance by ``dt`` s with armature voltage ``u`` (V); return the output angle (rad)."""
         k = self.load_stiffness
-        kd = self._k_discretised
-        if dt != self._dt or (k != kd and abs(k - kd) > self.rediscretise_tol * max(abs(kd), 1e-12)):
-            self._discretise(dt)
+        if k != self._k_discretised or dt != self._dt:
+            kd = self._k_discretised
+            if dt != self._dt or abs(k - kd) > self.rediscretise_tol * max(abs(kd), 1e-12):
+                self._discretise(dt)
         p00, p01, p02, p10, p11, p12, p20, p21, p22, g0, g1, g2 = self._coefficients
         i, th, om = self.current_a, self._theta_m, self._omega_m
-        back_emf = self._kb * om
-        if u > back_emf + self._v_band:
-            u = back_emf + self._v_band
-        elif u < back_emf - self._v_band:
-            u = back_emf - self._v_band
+        if self._v_band != math.inf:
+            back_emf = self._kb * om
+            if u > back_emf + self._v_band:
+                u = back_emf + self._v_band
+            elif u < back_emf - self._v_band:
+                u = back_emf - self._v_band
         self.voltage = u
         i_new = p00 * i + p01 * th + p02 * om + g0 * u
         th_new = p10 * i + p11 * th + p12 * om + g1 * u
         om_new = p20 * i + p21 * th + p22 * om + g2 * u
-        if om_new > self._omega_max or om_new < -self._omega_max:
-            # rate limit: the output moves at most omega_max dt in a frame
-            limit = self._omega_max
-            om_new = limit if om_new > 0.0 else -limit
-            step_limit = limit * dt
-            if th_new - th > step_limit:
-                th_new = th + step_limit
-            elif th_new - th < -step_limit:
-                th_new = th - step_limit
         at_stop = False
-        if th_new >= self._theta_max:
-            th_new = self._theta_max
-            at_stop = True
-            if om_new > 0.0:
-                om_new = 0.0
-        elif th_new <= self._theta_min:
-            th_new = self._theta_min
-            at_stop = True
-            if om_new < 0.0:
-                om_new = 0.0
+        if not (-self._omega_max <= om_new <= self._omega_max and self._theta_min < th_new < self._theta_max):
+            if om_new > self._omega_max or om_new < -self._omega_max:
+                # rate limit: the output moves at most omega_max dt in a frame
+                limit = self._omega_max
+                om_new = limit if om_new > 0.0 else -limit
+                step_limit = limit * dt
+                if th_new - th > step_limit:
+                    th_new = th + step_limit
+                elif th_new - th < -step_limit:
+                    th_new = th - step_limit
+            if th_new >= self._theta_max:
+                th_new = self._theta_max
+                at_stop = True
+                if om_new > 0.0:
+                    om_new = 0.0
+            elif th_new <= self._theta_min:
+                th_new = self._theta_min
+                at_stop = True
+                if om_new < 0.0:
+                    om_new = 0.0
         self.current_a, self._theta_m, self._omega_m = i_new, th_new, om_new
         self.at_stop = at_stop
         self.rate = om_new / self._n
