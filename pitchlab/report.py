@@ -14,6 +14,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from .errors import PitchlabError
 
 HISTORY_FILE = "history.csv"
@@ -109,6 +111,16 @@ def plot_flight(path: Path, flight) -> None:
     ax.plot(t, h["gyro_input_dps"], lw=1.2, label="gyro input (true)")
     ax.plot(t, h["gyro_output_dps"], lw=0.8, alpha=0.8, label="gyro output (measured)")
     ax.set_ylabel("rate, deg/s")
+    error_axis = ax.twinx()
+    error = (h["gyro_output_dps"] - h["gyro_input_dps"]).to_numpy()
+    error_axis.plot(t, error, color="tab:gray", lw=0.6, alpha=0.7)
+    error_axis.set_ylabel("gyro error, deg/s (grey)", fontsize=8)
+    steady = error[len(error) // 20:]  # scale to the faults, not to the step's filter lag
+    steady = steady[np.isfinite(steady)]
+    if steady.size:
+        low, high = np.percentile(steady, [0.5, 99.5])
+        pad = max(high - low, 1e-3) * 0.2
+        error_axis.set_ylim(low - pad, high + pad)
     ax = axes[2]
     if aircraft:
         ax.plot(t, h["elevator_deg"], lw=1.2, label="elevator (+ TE down)")
