@@ -21,7 +21,7 @@ import pandas as pd
 from . import __version__
 from . import jsbsim_properties as P
 from .channel import PitchChannel
-from .controllers import PIDController, PIDGains
+from .controllers import PIDGains
 from .envelope import ERROR, OK, EnvelopeMonitor
 from .errors import PitchlabError
 from .gyro import make_gyro
@@ -101,9 +101,9 @@ def make_plant(scenario: Scenario, settings: RunSettings, root: Path | None = No
     return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, fdm=fdm)
 
 
-def make_channel(plant, settings: RunSettings, gains: PIDGains, frame_dt_s: float,
+def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
                  bench: BenchParams = BENCH) -> PitchChannel:
-    """The thesis's channel for ``plant`` (engaged), with a PID of ``gains``.
+    """The thesis's channel for ``plant`` (engaged), with the controller ``gains.build()`` makes.
 
     Transmitters and amplifier are the bench's calibrated ones on either plant; the
     aircraft's servo is the bench motor geared for the elevator's hinge moment.
@@ -118,7 +118,7 @@ def make_channel(plant, settings: RunSettings, gains: PIDGains, frame_dt_s: floa
         gyro=make_gyro(settings.gyro_preset, seed=settings.seed),
         pitch_transmitter=Transmitter(bench.transmitter),
         followup_transmitter=Transmitter(bench.transmitter),
-        controller=PIDController(gains),
+        controller=gains.build(),
         amplifier=ServoAmplifier(bench.amplifier),
         servo=DCServo(servo_params, load),
         placement=settings.placement,
@@ -171,15 +171,16 @@ class _Transition:
         return False
 
 
-def simulate(scenario: Scenario, settings: RunSettings, gains: PIDGains, root: Path | None = None,
+def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None = None,
              fdm=None, progress: Callable[[float], None] | None = None, bench: BenchParams = BENCH) -> RunResult:
-    """Fly ``scenario`` with ``settings`` and a PID of ``gains``.
+    """Fly ``scenario`` with ``settings`` and the controller ``gains`` describes.
 
     Parameters
     ----------
     scenario : Scenario
     settings : RunSettings
-    gains : PIDGains
+    gains : PIDGains or another controller specification
+        Anything with ``build()`` (a fresh controller block) and ``as_dict()`` (JSON-ready).
     root : Path, optional
         Project root (aircraft folder).
     fdm : jsbsim.FGFDMExec, optional

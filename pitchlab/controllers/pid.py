@@ -52,6 +52,10 @@ class PIDGains:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    def build(self) -> "PIDController":
+        """A fresh controller with these gains."""
+        return PIDController(self)
+
 
 TABLE_4_1_PI = PIDGains(kp=0.207, ki=2.067)
 """Table 4.1, PI (Ziegler-Nichols on the thesis's servo)."""
