@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from pitchlab import jsbsim_properties as P  # noqa: E402
 from pitchlab.controllers import PIDGains  # noqa: E402
 from pitchlab.plants.aircraft import AircraftPlant  # noqa: E402
-from pitchlab.plants.jsbsim_model import new_fdm  # noqa: E402
+from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
 from pitchlab.run import simulate  # noqa: E402
 from pitchlab.scenarios import Event, SetAction, load_scenario  # noqa: E402
 from pitchlab.settings import RunSettings  # noqa: E402
@@ -31,10 +31,10 @@ REPEATS = 5
 GAINS = PIDGains(kp=1.06, ki=2.25, kd=0.125, output_limit_v=0.548)
 
 
-def bare(fdm, scenario) -> float:
-    plant = AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, fdm=fdm)
+def bare(models, scenario) -> float:
+    plant = AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, models=models)
     plant.engage()
-    run = fdm.run
+    run = plant.fdm.run
     n = int(round(scenario.duration_s / scenario.dt_s)) + 1
     t0 = time.perf_counter()
     for _ in range(n):
@@ -42,7 +42,7 @@ def bare(fdm, scenario) -> float:
     return time.perf_counter() - t0
 
 
-def closed(fdm, scenario, settings) -> float:
+def closed(models, scenario, settings) -> float:
     timings = {}
     original = AircraftPlant.engage
 
@@ -53,7 +53,7 @@ def closed(fdm, scenario, settings) -> float:
 
     AircraftPlant.engage = timed_engage
     try:
-        result = simulate(scenario, settings, GAINS, fdm=fdm)
+        result = simulate(scenario, settings, GAINS, models=models)
     finally:
         AircraftPlant.engage = original
     assert result.ok, result.message
@@ -68,12 +68,12 @@ def main() -> None:
               Event("noise", 20.0, (SetAction(P.FAULT_NOISE_ON, 1.0),)))
     scenario = replace(base, events=events, end_s=base.start_s + DURATION_S)
     settings = RunSettings(plant="aircraft", controller="pid", gyro_preset="thesis")
-    fdm = new_fdm(dt_s=scenario.dt_s)
+    models = ModelCache()
     frames = int(round(scenario.duration_s / scenario.dt_s)) + 1
     bare_times, closed_times = [], []
     for _ in range(REPEATS):
-        bare_times.append(bare(fdm, scenario))
-        closed_times.append(closed(fdm, scenario, settings))
+        bare_times.append(bare(models, scenario))
+        closed_times.append(closed(models, scenario, settings))
     t_bare, t_closed = min(bare_times), min(closed_times)
     print(f"frames per run:            {frames}")
     print(f"bare JSBSim, per frame:    {t_bare / frames * 1e6:.2f} us")

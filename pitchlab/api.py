@@ -20,7 +20,8 @@ from typing import Callable
 import numpy as np
 
 from . import jsbsim_properties as P
-from .controllers import TABLE_4_1_PI, TABLE_4_1_PID, PIDGains
+from .artefacts import default_artefact_path, load_artefact
+from .controllers import TABLE_4_1_PI, TABLE_4_1_PID, FuzzyPIDParams, PIDGains, split_name
 from .errors import PitchlabError
 from .metrics import run_metrics
 from .plants.aircraft import aircraft_servo_params
@@ -76,7 +77,7 @@ def probe_scenario(scenario: Scenario, step_deg: float = ZN_PROBE_STEP_DEG,
                    end_s=scenario.start_s + duration_s)
 
 
-def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path | None = None, fdm=None,
+def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path | None = None, models=None,
                            progress: Callable[[int, float], None] | None = None) -> UltimateGain:
     """Ziegler-Nichols steps i-iii in the aircraft: Ku and Pu of the P-only pitch loop."""
     probe = probe_scenario(scenario)
@@ -85,7 +86,7 @@ def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path
 
     def error_response(kc):
         result = simulate(probe, probe_settings, PIDGains(kp=kc, ki=0.0, output_limit_v=limit), root=root,
-                          fdm=fdm)
+                          models=models)
         h = result.history
         error = (h["theta_cmd_deg"] - h["theta_deg"]).to_numpy()
         if not result.ok:
@@ -104,36 +105,70 @@ def drive_output_limit_v(plant: str, bench: BenchParams = BENCH) -> float:
     return min(amplifier.supply_v, servo.resistance_ohm * servo.current_limit_a) / amplifier.ksa
 
 
-def controller_gains(scenario: Scenario, settings: RunSettings, root: Path | None = None, fdm=None,
-                     progress=None) -> tuple[PIDGains, UltimateGain | None]:
-    """The gains ``settings.controller`` flies with, and the search behind them if any."""
+def pid_gains(scenario: Scenario, settings: RunSettings, kind: str, root: Path | None = None, models=None,
+              progress=None) -> tuple[PIDGains, UltimateGain | None]:
+    """PI or PID gains (``kind``) for the scenario's plant, and the search behind them if any."""
     limit = drive_output_limit_v(settings.plant)
     if settings.plant == "bench":
-        table = TABLE_4_1_PI if settings.controller == "pi" else TABLE_4_1_PID
+        table = TABLE_4_1_PI if kind == "pi" else TABLE_4_1_PID
         return replace(table, output_limit_v=limit), None
     try:
-        ultimate = aircraft_ultimate_gain(scenario, settings, root, fdm, progress)
-        return ziegler_nichols_gains(ultimate, settings.controller, replace(TABLE_4_1_PI, output_limit_v=limit)), ultimate
+        ultimate = aircraft_ultimate_gain(scenario, settings, root, models, progress)
+        return ziegler_nichols_gains(ultimate, kind, replace(TABLE_4_1_PI, output_limit_v=limit)), ultimate
     except ValueError as exc:
         raise PitchlabError(f"{scenario.path}: Ziegler-Nichols search failed: {exc}") from None
 
 
+def untuned_spec(scenario: Scenario, settings: RunSettings, base: str, root: Path | None = None, models=None,
+                 progress=None):
+    """The parameters of a base controller built from the plant's PI/PID gains (not ANFIS,
+    which needs training: :mod:`pitchlab.tuning.training`). Returns (spec, ultimate gain)."""
+    kind = "pi" if base in ("pi", "fuzzy-pi") else "pid"
+    gains, ultimate = pid_gains(scenario, settings, kind, root, models, progress)
+    if base in ("pi", "pid"):
+        return gains, ultimate
+    if base in ("fuzzy-pi", "fuzzy-pid"):
+        return FuzzyPIDParams.from_gains(gains, kind), ultimate
+    raise PitchlabError(f"controller {base!r} has no untuned form; it needs an artefact")
+
+
+def controller_gains(scenario: Scenario, settings: RunSettings, root: Path | None = None, models=None,
+                     progress=None, params_file: Path | None = None):
+    """What ``settings.controller`` flies with: (spec, ultimate gain or None, artefact or None).
+
+    The optimised variants and ANFIS come from an artefact (``params_file``, or the shipped
+    one for the plant); PI, PID, fuzzy-PI and fuzzy-PID from the plant's gains, unless
+    ``params_file`` is given.
+    """
+    base, optimiser = split_name(settings.controller)
+    if params_file is not None or optimiser is not None or base == "anfis":
+        path = params_file or default_artefact_path(settings.controller, settings.plant, root)
+        artefact = load_artefact(path, controller=settings.controller,
+                                 plant=None if params_file is not None else settings.plant)
+        return artefact.spec, None, artefact
+    spec, ultimate = untuned_spec(scenario, settings, base, root, models, progress)
+    return spec, ultimate, None
+
+
 def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str | None = None,
         gyro_preset: str | None = None, gyro_placement: str | None = None, seed: int | None = None,
-        controller_rate_hz: float | None = None, gains: PIDGains | None = None, root: Path | None = None,
-        fdm=None, progress: Callable[[str, float], None] | None = None) -> Flight:
+        controller_rate_hz: float | None = None, gains=None, params_file: Path | None = None,
+        root: Path | None = None, models=None, progress: Callable[[str, float], None] | None = None) -> Flight:
     """Fly a scenario (a name, a path or a :class:`Scenario`).
 
-    Keyword arguments override the scenario's ``<pitchlab>`` settings; ``gains`` skips the
-    gain search. ``progress`` is called with a stage name and a fraction done.
+    Keyword arguments override the scenario's ``<pitchlab>`` settings. ``gains`` (any
+    controller specification) skips finding the controller; ``params_file`` flies an
+    artefact. ``progress`` is called with a stage name and a fraction done.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz)
-    ultimate = None
+    ultimate = artefact = None
     if gains is None:
         zn_progress = None if progress is None else (lambda n, kc: progress(f"Ziegler-Nichols trial {n}, Kc {kc:.3g}", 0.0))
-        gains, ultimate = controller_gains(sc, settings, root, fdm, zn_progress)
+        gains, ultimate, artefact = controller_gains(sc, settings, root, models, zn_progress, params_file)
     run_progress = None if progress is None else (lambda f: progress("flying", f))
-    result = simulate(sc, settings, gains, root=root, fdm=fdm, progress=run_progress)
+    result = simulate(sc, settings, gains, root=root, models=models, progress=run_progress)
+    if artefact is not None:
+        result.meta["artefact"] = str(artefact.path)
     return Flight(sc, settings, gains, result, run_metrics(result.history), ultimate)

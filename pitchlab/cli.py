@@ -3,6 +3,10 @@
     pitchlab fly [SCENARIO] [--controller pi|pid] [--plant aircraft|bench] [--seed N]
                  [--gyro-preset NAME] [--gyro-placement feedback|reference]
                  [--controller-rate-hz HZ] [--out DIR] [--force]
+    pitchlab tune --controller fuzzy-pi|fuzzy-pid|anfis --optimiser pso|fpa|ga --scenario S
+                  [--plant aircraft|bench] [--objective flight|fit] [--workers N] [--seed N]
+                  [--population N] [--iterations N] [--out DIR] [--force]
+    pitchlab train-anfis [--scenario S] [--plant aircraft|bench] [--seed N] [--out DIR] [--force]
     pitchlab list
 
 Bad input gives one line on stderr and exit status 2; a flight that ends in trouble
@@ -65,7 +69,31 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--gyro-placement", choices=PLACEMENTS, help="feedback (aircraft default) or reference (thesis)")
     fly.add_argument("--controller-rate-hz", type=_finite_float, help="controller update rate, Hz (default: every frame)")
     fly.add_argument("--out", type=Path, help="output folder (default results/SCENARIO-CONTROLLER-PLANT)")
+    fly.add_argument("--params", type=Path, help="fly this artefact (JSON) instead of the shipped one")
     fly.add_argument("--force", action="store_true", help="overwrite results already in the output folder")
+
+    from .optimisers import OPTIMISERS
+    from .tuning.tune import BOUNDS, OBJECTIVES
+
+    tune = sub.add_parser("tune", help="tune fuzzy-PI, fuzzy-PID or ANFIS with PSO, FPA or GA")
+    tune.add_argument("--controller", required=True, choices=tuple(BOUNDS))
+    tune.add_argument("--optimiser", required=True, choices=tuple(OPTIMISERS))
+    tune.add_argument("--scenario", required=True, help="bundled scenario name or path")
+    tune.add_argument("--plant", choices=PLANTS)
+    tune.add_argument("--objective", choices=OBJECTIVES, default="flight")
+    tune.add_argument("--workers", type=_seed, default=1, help="worker processes (default 1: serial)")
+    tune.add_argument("--seed", type=_seed, default=1, help="optimiser seed (default 1)")
+    tune.add_argument("--population", type=_seed, help="swarm/flowers/individuals (default: the thesis appendix's)")
+    tune.add_argument("--iterations", type=_seed, help="iterations (default: the thesis appendix's)")
+    tune.add_argument("--out", type=Path, help="output folder (default results/tune-CONTROLLER-OPTIMISER-PLANT)")
+    tune.add_argument("--force", action="store_true")
+
+    train = sub.add_parser("train-anfis", help="train the ANFIS on a fuzzy-PID teacher's flight (anfis12_5)")
+    train.add_argument("--scenario", default="thesis_12p5deg_aircraft")
+    train.add_argument("--plant", choices=PLANTS)
+    train.add_argument("--seed", type=_seed, default=1)
+    train.add_argument("--out", type=Path, help="output folder (default results/train-anfis-PLANT)")
+    train.add_argument("--force", action="store_true")
     sub.add_parser("list", help="name the scenarios, controllers, plants and gyro presets")
     return parser
 
@@ -104,14 +132,95 @@ def cmd_fly(args) -> int:
     out = args.out or Path("results") / f"{scenario.name}-{settings.controller}-{settings.plant}"
     prepare_output_dir(out, args.force)
     report, done = _progress(sys.stderr)
+    params = None
+    if args.params is not None:
+        from .artefacts import load_artefact
+
+        params = load_artefact(args.params, controller=settings.controller).path
     flight = api.fly(scenario, plant=settings.plant, controller=settings.controller,
                      gyro_preset=settings.gyro_preset, gyro_placement=settings.gyro_placement,
-                     seed=settings.seed, controller_rate_hz=settings.controller_rate_hz, progress=report)
+                     seed=settings.seed, controller_rate_hz=settings.controller_rate_hz, progress=report,
+                     params_file=params)
     done()
     paths = write_flight(flight, out, force=True)
     print(summary_text(flight))
     print(f"  wrote         {', '.join(str(p) for p in paths.values())}")
     return 0 if flight.run.ok else EXIT_TROUBLE
+
+
+def _command_line(argv) -> str:
+    return "pitchlab " + " ".join(argv if argv is not None else sys.argv[1:])
+
+
+def cmd_tune(args, argv=None) -> int:
+    from .report import prepare_output_dir, write_json
+    from .scenarios import load_scenario
+    from .tuning.tune import tune
+    from .tuning.report import convergence_files, write_convergence
+
+    if args.workers < 1:
+        raise PitchlabError(f"--workers {args.workers}: at least 1")
+    scenario = load_scenario(args.scenario)
+    plant = args.plant or scenario.settings.get("plant", "aircraft")
+    name = f"{args.controller}-{args.optimiser}"
+    out = args.out or Path("results") / f"tune-{name}-{plant}"
+    files = convergence_files(name)
+    prepare_output_dir(out, args.force, files)
+
+    def progress(iteration, best_cost):
+        sys.stderr.write(f"\r{name} on the {plant}: iteration {iteration}, best cost {best_cost:.5g}   ")
+        sys.stderr.flush()
+
+    outcome = tune(args.controller, args.optimiser, scenario, plant=plant, objective=args.objective,
+                   workers=args.workers, seed=args.seed, population=args.population, iterations=args.iterations,
+                   progress=progress, command=_command_line(argv))
+    sys.stderr.write("\n")
+    write_convergence(out, name, outcome)
+    write_json(out / files[0], outcome.artefact)
+    cost = outcome.artefact["flight_cost"]
+    print(f"{name} on the {plant} ({scenario.name}, {args.objective} objective, {outcome.result.n_evaluations} evaluations)")
+    print(f"  flight cost, training seeds {outcome.artefact['training_seeds']}: "
+          f"untuned {cost['untuned_training']:.5g} -> tuned {cost['tuned_training']:.5g}")
+    print(f"  flight cost, held-out seeds {outcome.artefact['heldout_seeds']}: "
+          f"untuned {cost['untuned_heldout']:.5g} -> tuned {cost['tuned_heldout']:.5g}")
+    print(f"  wrote         {', '.join(str(out / f) for f in files)}")
+    return 0
+
+
+def cmd_train_anfis(args, argv=None) -> int:
+    from . import api
+    from .artefacts import FORMAT
+    from .report import prepare_output_dir, write_json
+    from .scenarios import load_scenario
+    from .tuning.training import EPOCHS, TEACHER, teacher_data, train_controller
+    from .tuning.report import write_training_data
+
+    scenario = load_scenario(args.scenario)
+    settings = api.resolve_settings(scenario, plant=args.plant, controller="fuzzy-pid")
+    out = args.out or Path("results") / f"train-anfis-{settings.plant}"
+    prepare_output_dir(out, args.force, ("anfis.json", "anfis_training_data.csv"))
+    teacher = api.untuned_spec(scenario, settings, TEACHER)[0]
+    data = teacher_data(scenario, settings, teacher, seed=args.seed)
+    spec = train_controller(data, teacher.base, seed=args.seed)
+    from .controllers.anfis import AnfisParams  # noqa: F401  (type of spec.fis)
+    import numpy as np
+
+    def rmse(x, y):
+        return float(np.sqrt(np.mean((spec.fis.evaluate(x) - y) ** 2)))
+
+    artefact = {"format": FORMAT, "controller": "anfis", "base_controller": "anfis", "plant": settings.plant,
+                "scenario": scenario.name, "teacher": TEACHER, "teacher_params": data.teacher,
+                "seed": args.seed, "epochs": EPOCHS, "samples": int(len(data.target)),
+                "train_rmse_v": rmse(data.train_inputs, data.train_target),
+                "check_rmse_v": rmse(data.check_inputs, data.check_target),
+                "params": spec.as_dict(), "command": _command_line(argv),
+                "pitchlab_version": __import__("pitchlab").__version__}
+    write_training_data(out / "anfis_training_data.csv", data)
+    write_json(out / "anfis.json", artefact)
+    print(f"ANFIS on the {settings.plant}: {len(data.target)} samples from {TEACHER} on {scenario.name}, "
+          f"RMSE train {artefact['train_rmse_v']:.4g} V, check {artefact['check_rmse_v']:.4g} V")
+    print(f"  wrote         {out / 'anfis.json'}, {out / 'anfis_training_data.csv'}")
+    return 0
 
 
 def cmd_list(args) -> int:
@@ -136,6 +245,10 @@ def cmd_list(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        if args.command == "tune":
+            return cmd_tune(args, argv)
+        if args.command == "train-anfis":
+            return cmd_train_anfis(args, argv)
         handler = {"fly": cmd_fly, "list": cmd_list}[args.command]
         return handler(args)
     except PitchlabError as exc:

@@ -45,5 +45,9 @@ AMBIENT_T_R = "atmosphere/T-R"
 ELEVATOR_POS_RAD = "fcs/elevator-pos-rad"
 PITCH_TRIM_CMD_NORM = "fcs/pitch-trim-cmd-norm"
 THROTTLE_CMD_NORM = "fcs/throttle-cmd-norm"
+TRIMMED_CONTROLS = ("fcs/elevator-cmd-norm", "fcs/aileron-cmd-norm", "fcs/rudder-cmd-norm",
+                    "fcs/pitch-trim-cmd-norm", "fcs/roll-trim-cmd-norm", "fcs/yaw-trim-cmd-norm",
+                    "fcs/throttle-cmd-norm")
+"""Controls zeroed before each trim, so a reused model trims exactly as a fresh one."""
 TRIM_ELEVATOR_RAD = "fcs/elevator-control"
 """The trim path's deflection, before pitchlab's servo is added."""

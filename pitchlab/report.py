@@ -182,7 +182,12 @@ def summary_text(flight) -> str:
     lines = [f"{flight.scenario.name}: {s.controller} on the {s.plant}, gyro '{s.gyro_preset}' ({s.placement}), seed {s.seed}"]
     status = run.status if run.ok else f"{run.status.upper()} at {run.status_time_s:.2f} s: {run.message}"
     lines.append(f"  status        {status}")
-    gain_text = f"Kp {g.kp:.4g}, Ki {g.ki:.4g} 1/s, Kd {g.kd:.4g} s, |U| <= {g.output_limit_v:.3g} V"
+    base = getattr(g, "base", g)  # fuzzy and ANFIS controllers carry base PID gains
+    gain_text = f"Kp {base.kp:.4g}, Ki {base.ki:.4g} 1/s, Kd {base.kd:.4g} s, |U| <= {base.output_limit_v:.3g} V"
+    if base is not g:
+        gain_text = f"{g.as_dict()['type']} on base gains {gain_text}"
+    if "artefact" in run.meta:
+        gain_text += f" (from {run.meta['artefact']})"
     if flight.ultimate_gain is not None:
         gain_text += f" (Ziegler-Nichols: Ku {flight.ultimate_gain.ku:.4g}, Pu {flight.ultimate_gain.pu_s:.3g} s)"
     lines.append(f"  gains         {gain_text}")

@@ -93,12 +93,12 @@ def check_run(scenario: Scenario, settings: RunSettings) -> None:
     controller_every(scenario.dt_s, settings.controller_rate_hz)
 
 
-def make_plant(scenario: Scenario, settings: RunSettings, root: Path | None = None, fdm=None,
+def make_plant(scenario: Scenario, settings: RunSettings, root: Path | None = None, models=None,
                bench: BenchParams = BENCH):
     """The plant ``settings.plant`` for ``scenario``."""
     if settings.plant == "bench":
         return BenchPlant(bench, scenario.initial_altitude_m, scenario.dt_s)
-    return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, fdm=fdm)
+    return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, models=models)
 
 
 def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
@@ -172,7 +172,7 @@ class _Transition:
 
 
 def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None = None,
-             fdm=None, progress: Callable[[float], None] | None = None, bench: BenchParams = BENCH) -> RunResult:
+             models=None, progress: Callable[[float], None] | None = None, bench: BenchParams = BENCH) -> RunResult:
     """Fly ``scenario`` with ``settings`` and the controller ``gains`` describes.
 
     Parameters
@@ -183,8 +183,8 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         Anything with ``build()`` (a fresh controller block) and ``as_dict()`` (JSON-ready).
     root : Path, optional
         Project root (aircraft folder).
-    fdm : jsbsim.FGFDMExec, optional
-        A loaded model to reuse (aircraft plant only).
+    models : ModelCache, optional
+        Loaded JSBSim models to reuse (aircraft plant only; default a fresh model).
     bench : BenchParams
         The bench's fitted values (transmitters, amplifier, servo and its load).
     progress : callable, optional
@@ -195,7 +195,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     RunResult
     """
     dt = scenario.dt_s
-    plant = make_plant(scenario, settings, root, fdm, bench)
+    plant = make_plant(scenario, settings, root, models, bench)
     meta = {
         "pitchlab_version": __version__, "scenario": scenario.name, "scenario_file": str(scenario.path),
         "plant": settings.plant, "controller": settings.controller, "gyro_preset": settings.gyro_preset,

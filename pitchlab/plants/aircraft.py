@@ -23,7 +23,7 @@ from ..servo import ServoParams
 from ..units import DEG, FT, KT, PSF_TO_PA, RANKINE_TO_KELVIN
 from .base import PlantSample
 from .bench import BENCH
-from .jsbsim_model import load_initial_conditions, new_fdm
+from .jsbsim_model import ModelCache
 
 EXTRA_COLUMNS = ("elevator_deg", "cas_kts", "alpha_deg", "altitude_m", "load_factor_g", "phi_deg", "qbar_pa")
 
@@ -86,8 +86,9 @@ class AircraftPlant:
     root : Path, optional
         Project root.
     hinge : HingeParams
-    fdm : jsbsim.FGFDMExec, optional
-        A loaded model of ``aircraft`` to reuse (workers keep one and reset it).
+    models : ModelCache, optional
+        Where to take a loaded model from for reuse (workers keep one cache); default: a
+        fresh model.
     limits : EnvelopeLimits
         What the plant flags for the envelope monitor.
     """
@@ -96,12 +97,13 @@ class AircraftPlant:
     EXTRA_COLUMNS = EXTRA_COLUMNS
 
     def __init__(self, aircraft: str, initialize: str, dt_s: float, root: Path | None = None,
-                 hinge: HingeParams = HINGE, fdm=None, limits: EnvelopeLimits = EnvelopeLimits()):
+                 hinge: HingeParams = HINGE, models: ModelCache | None = None,
+                 limits: EnvelopeLimits = EnvelopeLimits()):
         self.frame_dt_s = dt_s
         self.initialize = initialize
         self.hinge = hinge
         self.root = root
-        self.fdm = fdm if fdm is not None else new_fdm(aircraft, root, dt_s)
+        self.fdm = (models or ModelCache(root)).get(aircraft, initialize, dt_s)
         self.fdm.set_dt(dt_s)
         manager = self.fdm.get_property_manager()
         self._manager = manager
@@ -145,8 +147,12 @@ class AircraftPlant:
         for name, default in P.SCENARIO_PROPERTIES.items():
             self._node(name).set_double_value(0.0 if default is None else default)
         fdm[P.ROLL_AUTOPILOT_ON] = 0
-        load_initial_conditions(fdm, self.initialize, self.root)
-        fdm.run_ic()
+        # the model holds this plant's initial conditions (ModelCache); a reused one must
+        # forget its previous run: reset every model's state (engine temperatures, FCS
+        # integrators, tanks), not only the position
+        for control in P.TRIMMED_CONTROLS:  # the trim starts from the controls it finds
+            fdm[control] = 0.0
+        fdm.reset_to_initial_conditions(0)
         fdm[P.SET_RUNNING] = -1
         fdm.run_ic()
         try:

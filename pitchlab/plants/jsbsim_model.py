@@ -37,3 +37,27 @@ def load_initial_conditions(fdm, initialize: str, root: Path | None = None) -> N
     """Load ``aircraft/NAME/<initialize>.xml`` into ``fdm``."""
     if not fdm.load_ic(initialize, True):
         raise PitchlabError(f"JSBSim could not load initial conditions {initialize!r}")
+
+
+class ModelCache:
+    """Loaded models kept for reuse, one per (aircraft, initial conditions, frame step).
+
+    JSBSim solves an initial-conditions file from the model's current position, so a model
+    that loads a file again after a flight starts a few 1e-9 ft away from a fresh one. A
+    model reset to the initial conditions it already holds starts exactly where a fresh one
+    does: keeping one model per initial-conditions file makes reuse bit-identical to a fresh
+    model, run after run (a worker process keeps one cache).
+    """
+
+    def __init__(self, root: Path | None = None):
+        self.root = root
+        self._models: dict = {}
+
+    def get(self, aircraft: str, initialize: str, dt_s: float):
+        """The model of ``aircraft`` with ``initialize`` loaded, at frame step ``dt_s``."""
+        key = (aircraft, initialize, dt_s)
+        if key not in self._models:
+            fdm = new_fdm(aircraft, self.root, dt_s)
+            load_initial_conditions(fdm, initialize, self.root)
+            self._models[key] = fdm
+        return self._models[key]

@@ -1,0 +1,91 @@
+"""Tuned-controller artefacts: JSON files that say which controller, how it was made, and its parameters.
+
+An artefact holds ``controller`` (a CLI name such as ``fuzzy-pid-pso``), ``plant``,
+``scenario``, ``optimiser``, ``objective``, ``seed``, the training and held-out seeds, the
+controller's ``params`` (its ``as_dict()``), the optimiser ``history``, the costs before and
+after tuning, the ``command`` that regenerates it, and ``pitchlab_version``. The shipped ones
+live in ``artefacts/PLANT/CONTROLLER.json``; ``pitchlab fly --params FILE`` flies any other.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .controllers import CONTROLLERS, spec_from_dict
+from .errors import PitchlabError
+from .paths import project_root
+
+FORMAT = "pitchlab-artefact-1"
+REQUIRED = ("format", "controller", "plant", "params")
+
+
+def artefacts_dir(root: Path | None = None) -> Path:
+    return (project_root() if root is None else root) / "artefacts"
+
+
+def default_artefact_path(controller: str, plant: str, root: Path | None = None) -> Path:
+    """Where the shipped artefact of ``controller`` on ``plant`` lives."""
+    return artefacts_dir(root) / plant / f"{controller}.json"
+
+
+@dataclass(frozen=True)
+class Artefact:
+    """A loaded artefact: its JSON and the controller parameters it holds."""
+
+    path: Path
+    data: dict
+    spec: object
+
+    @property
+    def controller(self) -> str:
+        return self.data["controller"]
+
+
+def _check_finite(value, where: str) -> None:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{where} = {value} is not finite")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, f"{where}.{k}")
+    if isinstance(value, list):
+        for i, v in enumerate(value):
+            _check_finite(v, f"{where}[{i}]")
+
+
+def load_artefact(path: Path, controller: str | None = None, plant: str | None = None) -> Artefact:
+    """Read and check an artefact; PitchlabError names the file and what is wrong.
+
+    ``controller`` (and ``plant``, if given) must match the artefact's own.
+    """
+    path = Path(path)
+    if not path.is_file():
+        hint = ""
+        if controller is not None:
+            hint = f"; make it with 'pitchlab tune' (README, Tuning) or pass --params FILE"
+        raise PitchlabError(f"artefact not found: {path}{hint}")
+    try:
+        data = json.loads(path.read_text(), parse_constant=lambda c: float(c))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PitchlabError(f"{path}: not valid JSON ({exc.msg if hasattr(exc, 'msg') else exc})") from None
+    if not isinstance(data, dict):
+        raise PitchlabError(f"{path}: an artefact is a JSON object")
+    missing = [k for k in REQUIRED if k not in data]
+    if missing:
+        raise PitchlabError(f"{path}: incomplete artefact, missing {', '.join(missing)}")
+    if data["format"] != FORMAT:
+        raise PitchlabError(f"{path}: format {data['format']!r}; expected {FORMAT!r}")
+    if data["controller"] not in CONTROLLERS:
+        raise PitchlabError(f"{path}: unknown controller {data['controller']!r}")
+    if controller is not None and data["controller"] != controller:
+        raise PitchlabError(f"{path}: artefact is for controller {data['controller']!r}, not {controller!r}")
+    if plant is not None and data["plant"] != plant:
+        raise PitchlabError(f"{path}: artefact was tuned on the {data['plant']}, not the {plant}")
+    try:
+        _check_finite(data["params"], "params")
+        spec = spec_from_dict(data["params"])
+    except (ValueError, TypeError) as exc:
+        raise PitchlabError(f"{path}: bad parameters: {exc}") from None
+    return Artefact(path, data, spec)

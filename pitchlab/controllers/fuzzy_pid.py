@@ -1,0 +1,479 @@
+"""Fuzzy-PI and fuzzy-PID pitch controllers: Mamdani gain scheduling (thesis Chapter 4, Tables 4.2-4.4).
+
+Two inputs, the error e (V) and its rate de (V/s, the filtered derivative of e), each with the
+seven sets NB NM NS Z PS PM PB, schedule the gains Kp, Ki (and Kd), each with the seven sets
+Z VS MS M MB VB VL, through the rule tables 4.2-4.4 (rows indexed by e, columns by de). The
+controller law is then the PID of :mod:`.pid` with the scheduled gains::
+
+    Kp = Kp0 yp(e, de),  Ki = Ki0 yi(e, de),  Kd = Kd0 yd(e, de)
+    U  = Kp e + integral(Ki e dt) + Kd de
+
+The choices where the thesis is silent (docs/controllers.md gives the reasons):
+
+- Inputs scaled to [-1, 1]: ``e / error_range_v`` and ``de / error_rate_range_v_per_s``,
+  clipped (scikit-fuzzy clips to the universe too). Default ranges: the error at which the
+  base proportional term alone saturates the drive, ``output_limit_v / kp``, and that error
+  covered in the thesis's rise time, 0.17756 s (Table 4.5, 12.5 deg).
+- Input sets: triangles with peaks evenly spaced at -1, -2/3, ..., 1 (NB and PB are shoulders
+  at the universe's ends), so at most four rules fire at once and the surface is exact on the
+  vertex lines.
+- Output: a gain factor y on [0, 2], sets triangles with peaks at 0, 1/3, ..., 2. M (y = 1)
+  leaves the base gain as it is; Z is zero gain and VL twice the base gain. The tables are the
+  classic fuzzy-PID increment tables (rows e, columns de) with Z..VL standing for NB..PB.
+- Inference: min for AND, max for accumulation, centroid defuzzification (scikit-fuzzy's
+  defaults, and MATLAB's).
+- The integral integrates ``Ki e``, so a change of Ki does not bump the output; anti-windup by
+  conditional integration as :class:`.pid.PIDController`.
+
+scikit-fuzzy defines the system (:func:`skfuzzy_system`) and is the reference in tests; it
+takes 35-67 ms a call (findings.md), so the loop reads a lookup surface instead: the exact
+centroid of the Mamdani system (:func:`mamdani_gain_factors`, vectorised numpy) tabulated on
+a grid with its nodes on the membership vertices and read by bilinear interpolation in pure
+Python. :data:`SURFACE_POINTS` sets the grid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+
+from .pid import PIDGains
+
+INPUT_TERMS = ("NB", "NM", "NS", "Z", "PS", "PM", "PB")
+"""Sets of the error and the error rate, in order."""
+OUTPUT_TERMS = ("Z", "VS", "MS", "M", "MB", "VB", "VL")
+"""Sets of each gain factor, in order."""
+INPUT_PEAKS = tuple(-1.0 + k / 3.0 for k in range(7))
+"""Peaks of the input triangles on the normalised universe [-1, 1]."""
+OUTPUT_PEAKS = tuple(k / 3.0 for k in range(7))
+"""Peaks of the output triangles on the gain-factor universe [0, 2]."""
+OUTPUT_UNIVERSE = (0.0, 2.0)
+
+TABLE_4_2_KP = (
+    ("VL", "VL", "VB", "VB", "MB", "M", "M"),
+    ("VL", "VL", "VB", "MB", "MB", "M", "MS"),
+    ("VB", "VB", "VB", "MB", "M", "MS", "MS"),
+    ("VB", "VB", "MB", "M", "MS", "VS", "VS"),
+    ("MB", "MB", "M", "MS", "MS", "VS", "VS"),
+    ("VS", "MB", "M", "MS", "VS", "VS", "Z"),
+    ("M", "M", "VS", "VS", "VS", "Z", "Z"),
+)
+"""Table 4.2, Kp, as printed: rows e = NB..PB, columns de = NB..PB."""
+TABLE_4_3_KI = (
+    ("Z", "Z", "VS", "VS", "MS", "M", "M"),
+    ("Z", "Z", "VS", "MS", "MS", "M", "M"),
+    ("Z", "VS", "MS", "MS", "M", "MB", "MB"),
+    ("VS", "VS", "MS", "M", "MB", "VB", "VB"),
+    ("VS", "MS", "M", "MB", "MB", "VB", "VL"),
+    ("M", "M", "MB", "MB", "VB", "VL", "VL"),
+    ("M", "M", "MB", "VB", "VB", "VL", "VL"),
+)
+"""Table 4.3, Ki."""
+TABLE_4_4_KD = (
+    ("MB", "MS", "Z", "Z", "Z", "VS", "MB"),
+    ("MB", "VS", "Z", "VS", "VS", "MS", "M"),
+    ("M", "MS", "VS", "MS", "M", "MB", "MB"),
+    ("M", "MS", "MS", "MS", "MS", "MS", "M"),
+    ("M", "M", "M", "M", "M", "M", "M"),
+    ("VL", "MS", "MB", "MB", "MB", "MB", "VL"),
+    ("VL", "VB", "VB", "VB", "MB", "MB", "VL"),
+)
+"""Table 4.4, Kd."""
+
+VARIANTS = {"pi": ("kp", "ki"), "pid": ("kp", "ki", "kd")}
+"""Scheduled gains of each variant."""
+TABLES = {"kp": TABLE_4_2_KP, "ki": TABLE_4_3_KI, "kd": TABLE_4_4_KD}
+
+SURFACE_POINTS = 601
+"""Grid nodes per axis of the lookup surface: 6 m + 1, so the membership vertices are nodes.
+601 keeps the bilinear error within 0.1-0.2 % of each output's range (bench/fuzzy_speed.py)."""
+RISE_TIME_TABLE_4_5_S = 0.17756
+"""Rise time of the thesis's PI at 12.5 deg (Table 4.5), the default time scale of de."""
+SKFUZZY_UNIVERSE_POINTS = 301
+"""Points of the scikit-fuzzy universes (input steps 1/150, output 1/150: every vertex is a
+point; its centroid then differs from the exact one by about 4e-5)."""
+
+
+# --- the definition, in scikit-fuzzy ---------------------------------------------------------
+
+def _trimf_points(peaks, k):
+    h = peaks[1] - peaks[0]
+    left = peaks[k] - h if k > 0 else peaks[k]
+    right = peaks[k] + h if k < len(peaks) - 1 else peaks[k]
+    return [left, peaks[k], right]
+
+
+def skfuzzy_system(variant: str = "pid"):
+    """The Mamdani system in scikit-fuzzy, on normalised inputs ``e`` and ``de`` in [-1, 1].
+
+    Antecedents ``e``, ``de``; consequents ``kp``, ``ki`` (and ``kd``), gain factors on [0, 2].
+    Returns a ``skfuzzy.control.ControlSystem``.
+    """
+    import skfuzzy as fuzz
+    from skfuzzy import control as ctrl
+
+    gains = _variant_gains(variant)
+    u_in = np.linspace(-1.0, 1.0, SKFUZZY_UNIVERSE_POINTS)
+    u_out = np.linspace(*OUTPUT_UNIVERSE, SKFUZZY_UNIVERSE_POINTS)
+    e = ctrl.Antecedent(u_in, "e")
+    de = ctrl.Antecedent(u_in, "de")
+    for var in (e, de):
+        for k, term in enumerate(INPUT_TERMS):
+            var[term] = fuzz.trimf(u_in, _trimf_points(INPUT_PEAKS, k))
+    outs = {}
+    for gain in gains:
+        out = ctrl.Consequent(u_out, gain, defuzzify_method="centroid")
+        for k, term in enumerate(OUTPUT_TERMS):
+            out[term] = fuzz.trimf(u_out, _trimf_points(OUTPUT_PEAKS, k))
+        outs[gain] = out
+    rules = []
+    for i, e_term in enumerate(INPUT_TERMS):
+        for j, de_term in enumerate(INPUT_TERMS):
+            consequents = [outs[g][TABLES[g][i][j]] for g in gains]
+            rules.append(ctrl.Rule(e[e_term] & de[de_term], consequents))
+    return ctrl.ControlSystem(rules)
+
+
+def _variant_gains(variant: str) -> tuple:
+    try:
+        return VARIANTS[variant]
+    except KeyError:
+        raise ValueError(f"fuzzy variant {variant!r}: allowed {', '.join(VARIANTS)}") from None
+
+
+# --- the exact centroid, vectorised -------------------------------------------------------------
+
+def _input_memberships(x: np.ndarray) -> np.ndarray:
+    """Memberships of the seven input triangles, shape x.shape + (7,); x clipped to [-1, 1]."""
+    x = np.clip(x, -1.0, 1.0)
+    peaks = np.asarray(INPUT_PEAKS)
+    return np.clip(1.0 - np.abs(x[..., None] - peaks) * 3.0, 0.0, 1.0)
+
+
+def _centroid(cuts: np.ndarray) -> np.ndarray:
+    """Exact centroid of max_k min(cut_k, T_k(y)) over [0, 2]; cuts shape (N, 7), in [0, 1].
+
+    Between peaks j and j+1 (u in [0, 1] across the interval) only T_j = 1 - u and
+    T_j+1 = u are non-zero, so the aggregate is f(u) = max(g1, g2) with g1 = min(a, 1 - u)
+    non-increasing and g2 = min(b, u) non-decreasing (a, b the two cuts). They cross once, at
+    u* = 1/2 if min(a, b) >= 1/2, else a if a <= b, else 1 - b; f is g1 before u* and g2 after,
+    and both have closed-form integrals and first moments.
+    """
+    h = 1.0 / 3.0
+    a = cuts[:, :-1]
+    b = cuts[:, 1:]
+    t = np.where(np.minimum(a, b) >= 0.5, 0.5, np.where(a <= b, a, 1.0 - b))
+    s = 1.0 - a                                   # where g1 leaves its plateau
+    low = t <= s
+    t2, t3, s2, s3 = t * t, t * t * t, s * s, s * s * s
+    area1 = np.where(low, a * t, a * s + (t - s) - (t2 - s2) * 0.5)               # int_0^t g1
+    moment1 = np.where(low, a * t2 * 0.5, a * s2 * 0.5 + (t2 - s2) * 0.5 - (t3 - s3) / 3.0)
+    high = t >= b                                 # g2 is on its plateau after t
+    b2 = b * b
+    area2 = np.where(high, b * (1.0 - t), (b2 - t2) * 0.5 + b * (1.0 - b))        # int_t^1 g2
+    moment2 = np.where(high, b * (1.0 - t2) * 0.5, (b2 * b - t3) / 3.0 + b * (1.0 - b2) * 0.5)
+    area = area1 + area2
+    moment = moment1 + moment2
+    starts = np.asarray(OUTPUT_PEAKS[:-1])
+    return (h * starts * area + h * h * moment).sum(axis=1) / (h * area).sum(axis=1)
+
+
+def mamdani_gain_factors(e_norm, de_norm, variant: str = "pid") -> dict:
+    """Gain factors of the Mamdani system at normalised inputs (arrays of one shape).
+
+    The same system as :func:`skfuzzy_system` (min, max, centroid), with the centroid taken
+    exactly on the continuous output universe. Returns ``{gain: array}``.
+    """
+    gains = _variant_gains(variant)
+    e_norm = np.asarray(e_norm, dtype=float)
+    de_norm = np.asarray(de_norm, dtype=float)
+    shape = np.broadcast(e_norm, de_norm).shape
+    me = _input_memberships(np.broadcast_to(e_norm, shape).ravel())
+    md = _input_memberships(np.broadcast_to(de_norm, shape).ravel())
+    strength = np.minimum(me[:, :, None], md[:, None, :])                         # (N, 7 e, 7 de)
+    out = {}
+    for gain in gains:
+        index = np.array([[OUTPUT_TERMS.index(t) for t in row] for row in TABLES[gain]])
+        cuts = np.zeros((strength.shape[0], len(OUTPUT_TERMS)))
+        for k in range(len(OUTPUT_TERMS)):
+            mask = index == k
+            if mask.any():
+                cuts[:, k] = strength[:, mask].max(axis=1)
+        out[gain] = _centroid(cuts).reshape(shape)
+    return out
+
+
+# --- the lookup surface ---------------------------------------------------------------------------
+
+class GainSurface:
+    """The gain factors tabulated on an ``n`` x ``n`` grid over [-1, 1]^2 (rows e, columns de),
+    as flat Python lists, read by bilinear interpolation: pure-Python scalars, no numpy.
+
+    Attributes
+    ----------
+    n : int
+    gains : tuple of str
+    tables : tuple of list
+        One flat list per gain, node (i, j) at ``i * n + j``.
+    """
+
+    def __init__(self, variant: str = "pid", n: int = SURFACE_POINTS, chunk: int = 20000):
+        if n < 7 or (n - 1) % 6:
+            raise ValueError(f"surface points n = {n} must be 6 m + 1 (at least 7)")
+        self.variant = variant
+        self.gains = _variant_gains(variant)
+        self.n = n
+        grid = np.linspace(-1.0, 1.0, n)
+        ee, dd = np.meshgrid(grid, grid, indexing="ij")
+        ee, dd = ee.ravel(), dd.ravel()
+        values = {g: np.empty(ee.size) for g in self.gains}
+        for start in range(0, ee.size, chunk):
+            part = mamdani_gain_factors(ee[start:start + chunk], dd[start:start + chunk], variant)
+            for g in self.gains:
+                values[g][start:start + chunk] = part[g]
+        self.tables = tuple(values[g].tolist() for g in self.gains)
+
+    def lookup(self, e_norm: float, de_norm: float) -> tuple:
+        """Gain factors at one point (inputs clipped to [-1, 1])."""
+        n = self.n
+        top = n - 1
+        x = (e_norm + 1.0) * 0.5 * top
+        y = (de_norm + 1.0) * 0.5 * top
+        x = top if x > top else (x if x > 0.0 else 0.0)     # NaN reads the corner; the law keeps it
+        y = top if y > top else (y if y > 0.0 else 0.0)
+        i = int(x)
+        j = int(y)
+        if i == top:
+            i -= 1
+        if j == top:
+            j -= 1
+        fx = x - i
+        fy = y - j
+        k = i * n + j
+        out = []
+        for t in self.tables:
+            a = t[k]
+            b = t[k + 1]
+            c = t[k + n]
+            out.append(a + (b - a) * fy + (c - a + (t[k + n + 1] - c - b + a) * fy) * fx)
+        return tuple(out)
+
+
+@lru_cache(maxsize=None)
+def gain_surface(variant: str = "pid", n: int = SURFACE_POINTS) -> GainSurface:
+    """The shared surface of a variant, built once per process (about 1 s)."""
+    return GainSurface(variant, n)
+
+
+# --- parameters and controller ----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class FuzzyPIDParams:
+    """A fuzzy-PI or fuzzy-PID controller.
+
+    Attributes
+    ----------
+    variant : {"pi", "pid"}
+        Fuzzy-PI schedules Kp and Ki (Tables 4.2-4.3); fuzzy-PID also Kd (Table 4.4).
+    base : PIDGains
+        Base gains Kp0, Ki0, Kd0 (M scales them by 1), the derivative filter Tf (s) that
+        makes de, and the output limit (V).
+    error_range_v : float
+        Error at the edge of the input universe, V (e / error_range_v is the normalised e).
+    error_rate_range_v_per_s : float
+        Error rate at the edge of its universe, V/s.
+    """
+
+    variant: str
+    base: PIDGains
+    error_range_v: float
+    error_rate_range_v_per_s: float
+
+    def __post_init__(self):
+        self.validate()
+
+    @classmethod
+    def from_gains(cls, base: PIDGains, variant: str = "pid") -> "FuzzyPIDParams":
+        """Default scaling: ``error_range_v = output_limit_v / kp`` and that error over the
+        rise time of Table 4.5 for the rate. Fuzzy-PI drops ``base.kd``."""
+        _variant_gains(variant)
+        if variant == "pi":
+            base = replace(base, kd=0.0)
+        if not base.kp > 0:
+            raise ValueError("fuzzy base gain kp must be positive for the default scaling")
+        e_range = base.output_limit_v / base.kp
+        return cls(variant, base, e_range, e_range / RISE_TIME_TABLE_4_5_S)
+
+    def validate(self) -> None:
+        """Raise ValueError (one line, naming the field) unless every value is usable."""
+        _variant_gains(self.variant)
+        if not isinstance(self.base, PIDGains):
+            raise ValueError("fuzzy base must be a PIDGains")
+        for name in ("error_range_v", "error_rate_range_v_per_s"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"fuzzy {name} = {value} is not finite")
+            if value <= 0:
+                raise ValueError(f"fuzzy {name} = {value} must be positive")
+        self.base.validate()
+        if self.variant == "pi" and self.base.kd != 0.0:
+            raise ValueError("fuzzy-PI base kd must be 0")
+
+    # flat vector view, for the optimisers
+    def vector_names(self) -> tuple:
+        """Names of :meth:`to_vector`'s entries."""
+        return ("error_range_v", "error_rate_range_v_per_s") + tuple(self.gains)
+
+    @property
+    def gains(self) -> tuple:
+        """Scheduled gain names: ``("kp", "ki")`` or ``("kp", "ki", "kd")``."""
+        return VARIANTS[self.variant]
+
+    def to_vector(self) -> np.ndarray:
+        """The tunable values: the two input ranges and the base gains of :attr:`gains`."""
+        return np.array([self.error_range_v, self.error_rate_range_v_per_s]
+                        + [getattr(self.base, g) for g in self.gains], dtype=float)
+
+    def from_vector(self, x) -> "FuzzyPIDParams":
+        """A copy with :meth:`to_vector`'s values replaced (ValueError if invalid)."""
+        x = np.asarray(x, dtype=float).ravel()
+        names = self.vector_names()
+        if x.size != len(names):
+            raise ValueError(f"fuzzy vector has {x.size} values, expected {len(names)}")
+        base = replace(self.base, **{g: float(v) for g, v in zip(self.gains, x[2:])})
+        return FuzzyPIDParams(self.variant, base, float(x[0]), float(x[1]))
+
+    def build(self) -> "FuzzyPIDController":
+        """A fresh controller (the shared gain surface of the variant)."""
+        return FuzzyPIDController(self)
+
+    def as_dict(self) -> dict:
+        """JSON-ready; ``type`` names the controller (``fuzzy_pi`` or ``fuzzy_pid``)."""
+        return {"type": f"fuzzy_{self.variant}", "variant": self.variant, "base": self.base.as_dict(),
+                "error_range_v": self.error_range_v, "error_rate_range_v_per_s": self.error_rate_range_v_per_s}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "FuzzyPIDParams":
+        """Inverse of :meth:`as_dict`; ValueError (one line, naming the field) on bad values."""
+        try:
+            base = data["base"]
+            gains = PIDGains(**{k: _number(f"base.{k}", v) for k, v in base.items()})
+            return cls(str(data["variant"]), gains, _number("error_range_v", data["error_range_v"]),
+                       _number("error_rate_range_v_per_s", data["error_rate_range_v_per_s"]))
+        except KeyError as exc:
+            raise ValueError(f"fuzzy controller field {exc.args[0]} is missing") from None
+        except TypeError as exc:
+            raise ValueError(f"fuzzy controller: {exc}") from None
+
+
+def _number(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"fuzzy {name} = {value!r} is not a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"fuzzy {name} = {value} is not finite")
+    return value
+
+
+class FuzzyPIDController:
+    """Fuzzy-PI or fuzzy-PID: error voltage (V) in, controller output (V) out.
+
+    Attributes
+    ----------
+    output : float
+        Latest output, V.
+    integral : float
+        Integral term, V.
+    error_rate : float
+        Filtered de/dt, V/s.
+    factors : tuple
+        Latest gain factors (yp, yi[, yd]).
+    """
+
+    def __init__(self, params: FuzzyPIDParams, surface: GainSurface | None = None):
+        params.validate()
+        self.params = params
+        self.surface = surface if surface is not None else gain_surface(params.variant)
+        if self.surface.gains != params.gains:
+            raise ValueError("the gain surface does not match the fuzzy variant")
+        b = params.base
+        self._kp0, self._ki0, self._kd0 = b.kp, b.ki, b.kd
+        self._tf = b.derivative_filter_s
+        self._limit = b.output_limit_v
+        self._inv_e = 1.0 / params.error_range_v
+        self._inv_de = 1.0 / params.error_rate_range_v_per_s
+        self._n = self.surface.n
+        self._tables = self.surface.tables
+        self._pid = params.variant == "pid"
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = 0.0
+        self.error_rate = 0.0
+        self._previous_error = None
+        self.output = 0.0
+        self.factors = (1.0,) * len(self.params.gains)
+
+    def step(self, dt: float, u: float) -> float:
+        """Advance by ``dt`` s with error ``u`` (V); return the output (V)."""
+        e = u
+        prev = self._previous_error
+        if prev is None:
+            prev = e
+        tf = self._tf
+        rate = (tf * self.error_rate + (e - prev)) / (tf + dt)
+        self.error_rate = rate
+        self._previous_error = e
+        # bilinear read of the surface, inlined from GainSurface.lookup
+        n = self._n
+        top = n - 1
+        x = (e * self._inv_e + 1.0) * 0.5 * top
+        y = (rate * self._inv_de + 1.0) * 0.5 * top
+        x = top if x > top else (x if x > 0.0 else 0.0)     # NaN reads the corner; the law keeps it
+        y = top if y > top else (y if y > 0.0 else 0.0)
+        i = int(x)
+        j = int(y)
+        if i == top:
+            i -= 1
+        if j == top:
+            j -= 1
+        fx = x - i
+        fy = y - j
+        k = i * n + j
+        k1 = k + 1
+        kn = k + n
+        kn1 = kn + 1
+        tables = self._tables
+        t = tables[0]
+        a = t[k]; b = t[k1]; c = t[kn]
+        fp = a + (b - a) * fy + (c - a + (t[kn1] - c - b + a) * fy) * fx
+        t = tables[1]
+        a = t[k]; b = t[k1]; c = t[kn]
+        fi = a + (b - a) * fy + (c - a + (t[kn1] - c - b + a) * fy) * fx
+        candidate = self.integral + self._ki0 * fi * e * dt
+        unclipped = self._kp0 * fp * e + candidate
+        if self._pid:
+            t = tables[2]
+            a = t[k]; b = t[k1]; c = t[kn]
+            fd = a + (b - a) * fy + (c - a + (t[kn1] - c - b + a) * fy) * fx
+            unclipped += self._kd0 * fd * rate
+            self.factors = (fp, fi, fd)
+        else:
+            self.factors = (fp, fi)
+        limit = self._limit
+        if unclipped > limit:
+            out = limit
+            if e < 0.0:
+                self.integral = candidate
+        elif unclipped < -limit:
+            out = -limit
+            if e > 0.0:
+                self.integral = candidate
+        else:
+            out = unclipped
+            self.integral = candidate
+        self.output = out
+        return out

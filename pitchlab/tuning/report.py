@@ -1,0 +1,46 @@
+"""Files of a tuning: the artefact, its convergence CSV and plot, and ANFIS training data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from ..report import atomic_write, write_history
+
+
+def convergence_files(name: str) -> tuple[str, str, str]:
+    """Artefact, convergence CSV and plot file names of a tuning called ``name``."""
+    return f"{name}.json", f"{name}_convergence.csv", f"{name}_convergence.png"
+
+
+def write_convergence(out: Path, name: str, outcome) -> None:
+    """The best cost after each iteration, as CSV and PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    _, csv_name, png_name = convergence_files(name)
+    frame = pd.DataFrame(outcome.artefact["history"]).set_index("iteration")
+    frame = frame.rename(columns={"evaluations": "evaluations_count", "best_cost": "best_cost"})
+    write_history(out / csv_name, frame)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(frame.index, frame["best_cost"], marker=".")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("best cost")
+    ax.set_yscale("log" if (frame["best_cost"] > 0).all() else "linear")
+    ax.grid(True, alpha=0.3)
+    a = outcome.artefact
+    ax.set_title(f"{name} on the {a['plant']} ({a['scenario']}, {a['objective']}), seed {a['seed']}", fontsize=9)
+    fig.tight_layout()
+    atomic_write(out / png_name, lambda tmp: fig.savefig(tmp, dpi=100, format="png", metadata={"Software": None}))
+    plt.close(fig)
+
+
+def write_training_data(path: Path, data) -> None:
+    """The ANFIS training set as CSV: inputs, target and which split each row is in."""
+    frame = pd.DataFrame({"error_v": data.inputs[:, 0], "error_integral_v_s": data.inputs[:, 1],
+                          "controller_output_v": data.target})
+    frame.index.name = "sample"
+    write_history(path, frame)

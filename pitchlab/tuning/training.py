@@ -1,0 +1,65 @@
+"""ANFIS training data, as the thesis's "anfis12_5": a teacher controller flies the 12.5 deg
+scenario, and the inputs it saw and its output are logged, shuffled and split 90/10.
+
+The teacher is the fuzzy-PID on the plant's own base gains. A PI or PID teacher would make
+the ANFIS an exact copy of a linear controller (its first-order Sugeno rules can represent
+U = Kp e + Ki integral(e) exactly: docs/controllers.md), which would empty the ANFIS-against-PI
+comparison; the fuzzy-PID's gain scheduling is the non-linear behaviour worth learning.
+The ANFIS inputs are e and its integral (``e_ie``), made from the log by
+:func:`pitchlab.controllers.anfis.anfis_features` exactly as the ANFIS controller will make them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controllers import AnfisControllerParams, train_anfis
+from ..controllers.anfis import anfis_features, split_training_data
+from ..run import simulate
+from ..scenarios import Scenario
+from ..settings import RunSettings
+
+TEACHER = "fuzzy-pid"
+INPUTS = "e_ie"
+EPOCHS = 100
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """Logged teacher flight: ``inputs`` (N, 2) and ``target`` (N,), split 90/10 by ``seed``."""
+
+    inputs: np.ndarray
+    target: np.ndarray
+    train_inputs: np.ndarray
+    train_target: np.ndarray
+    check_inputs: np.ndarray
+    check_target: np.ndarray
+    teacher: dict
+
+
+def teacher_data(scenario: Scenario, settings: RunSettings, teacher_spec, seed: int = 1, models=None) -> TrainingData:
+    """Fly ``teacher_spec`` on ``scenario`` and log what an ANFIS would see and do."""
+    from dataclasses import replace
+
+    result = simulate(scenario, replace(settings, seed=seed), teacher_spec, models=models)
+    if not result.ok:
+        raise ValueError(f"the teacher flight ended {result.status}: {result.message}")
+    h = result.history
+    every = int(round(1.0 / (scenario.dt_s * result.meta["controller_rate_hz"])))
+    log = h.iloc[::every]
+    dt = scenario.dt_s * every
+    base = teacher_spec.base
+    inputs = anfis_features(log["error_v"].to_numpy(), log["controller_output_v"].to_numpy(), dt, INPUTS, base)
+    target = log["controller_output_v"].to_numpy()
+    # row k of the log holds the output computed from the error of row k
+    split = split_training_data(inputs, target, seed=seed)
+    return TrainingData(inputs, target, *split, teacher=teacher_spec.as_dict())
+
+
+def train_controller(data: TrainingData, base, seed: int = 1, epochs: int = EPOCHS) -> AnfisControllerParams:
+    """An ANFIS controller trained on ``data`` (genfis3 start, hybrid learning, best checking epoch)."""
+    fis = train_anfis(data.train_inputs, data.train_target, seed=seed, epochs=epochs,
+                      check=(data.check_inputs, data.check_target))
+    return AnfisControllerParams(fis=fis, base=base, inputs=INPUTS)

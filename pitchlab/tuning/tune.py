@@ -1,0 +1,140 @@
+"""Tuning fuzzy-PI, fuzzy-PID and ANFIS with PSO, FPA or GA (thesis Chapter 5, appendix).
+
+The optimiser searches multiplicative factors x on the controller's parameter vector p0 (the
+appendix's p = x * p0, |x| < 1e-5 set to +-1e-5), the first particle at x = 1 (the untuned
+controller). Two objectives:
+
+- ``flight``: the closed-loop cost of :mod:`.flight_cost` on the scenario, mean over the
+  training seeds; the result is then reported on held-out seeds it never saw.
+- ``fit`` (ANFIS only): the appendix's RMSE on the training data.
+
+Bounds: the appendix's [-40, 40] for ANFIS. The fuzzy controllers' vector (input ranges and
+base gains) must stay positive, and gains above a few times the plant's own destabilise the
+aircraft, so their factors are searched in [0, 4].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..api import drive_output_limit_v, resolve_settings, untuned_spec
+from ..artefacts import FORMAT, default_artefact_path, load_artefact
+from ..errors import PitchlabError
+from ..optimisers import OPTIMISERS
+from ..optimisers.executor import make_executor
+from ..optimisers.objectives import FitObjective
+from ..plants.jsbsim_model import ModelCache
+from ..scenarios import Scenario, load_scenario
+from .flight_cost import FlightObjective
+
+TRAINING_SEEDS = (1, 2)
+HELDOUT_SEEDS = (101, 102, 103)
+BOUNDS = {"anfis": (-40.0, 40.0), "fuzzy-pi": (0.0, 4.0), "fuzzy-pid": (0.0, 4.0)}
+OBJECTIVES = ("flight", "fit")
+
+
+def _worker_init(plant: str, dt_s: float, root):
+    """Once in each worker: its JSBSim models (a ModelCache), and the fuzzy gain surfaces."""
+    from ..controllers.fuzzy_pid import gain_surface
+
+    gain_surface("pi")
+    gain_surface("pid")
+    return ModelCache(root) if plant == "aircraft" else None
+
+
+@dataclass
+class TuneOutcome:
+    """An artefact (JSON-ready) and the optimiser's result."""
+
+    artefact: dict
+    result: object
+    spec: object
+
+
+def base_spec(scenario: Scenario, settings, base: str, root=None):
+    """The untuned controller the search starts from."""
+    if base == "anfis":
+        return load_artefact(default_artefact_path("anfis", settings.plant, root), controller="anfis",
+                             plant=settings.plant).spec
+    return untuned_spec(scenario, settings, base, root)[0]
+
+
+def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str | None = None,
+         objective: str = "flight", workers: int = 1, seed: int = 1, population: int | None = None,
+         iterations: int | None = None, root: Path | None = None, progress=None, command: str = "") -> TuneOutcome:
+    """Tune ``controller`` (fuzzy-pi, fuzzy-pid, anfis) with ``optimiser`` (pso, fpa, ga).
+
+    ``population`` and ``iterations`` default to the appendix's (PSO 30 x 50, FPA 20 x 100,
+    GA 30 x 50). ``progress(iteration, best_cost)`` after each iteration.
+    """
+    if controller not in BOUNDS:
+        raise PitchlabError(f"unknown tunable controller {controller!r}; allowed: {', '.join(BOUNDS)}")
+    if optimiser not in OPTIMISERS:
+        raise PitchlabError(f"unknown optimiser {optimiser!r}; allowed: {', '.join(OPTIMISERS)}")
+    if objective not in OBJECTIVES:
+        raise PitchlabError(f"unknown objective {objective!r}; allowed: {', '.join(OBJECTIVES)}")
+    if objective == "fit" and controller != "anfis":
+        raise PitchlabError("the fit objective tunes ANFIS only (the fuzzy controllers have no training data)")
+    if not (isinstance(workers, int) and workers >= 1):
+        raise PitchlabError(f"workers = {workers}: at least 1")
+    for name, value in (("population", population), ("iterations", iterations)):
+        if value is not None and not (isinstance(value, int) and value >= 1):
+            raise PitchlabError(f"{name} = {value}: a whole number of at least 1")
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
+    settings = resolve_settings(sc, plant=plant, controller=controller, seed=seed)
+    spec0 = base_spec(sc, settings, controller, root)
+    limit = drive_output_limit_v(settings.plant)
+    flight = FlightObjective(sc, settings, spec0, TRAINING_SEEDS, limit)
+    if objective == "fit":
+        from .training import teacher_data
+
+        teacher = untuned_spec(sc, settings, "fuzzy-pid", root)[0]
+        data = teacher_data(sc, settings, teacher)
+        search = FitObjective(spec0.fis, data.train_inputs, data.train_target)
+    else:
+        search = flight
+    sizes = {"pso": "n_particles", "fpa": "n_flowers", "ga": "n_individuals"}
+    options = {}
+    if population is not None:
+        options[sizes[optimiser]] = population
+    if iterations is not None:
+        options["iterations"] = iterations
+    dim = search.dim
+    with make_executor(workers, _worker_init, (settings.plant, sc.dt_s, root)) as executor:
+        result = OPTIMISERS[optimiser](search, dim, BOUNDS[controller], seed, executor=executor,
+                                       x0=np.ones(dim), progress=progress, **options)
+        if objective == "fit":
+            tuned = replace(spec0, fis=search.params(result.best_x))
+        else:
+            tuned = flight.spec(result.best_x)
+        # training and held-out flight costs of the untuned and the tuned controller
+        jobs = [(spec, seeds) for spec in (spec0, tuned) for seeds in (TRAINING_SEEDS, HELDOUT_SEEDS)]
+        costs = executor.map(_FlightCostJob(flight), jobs)
+    name = f"{controller}-{optimiser}"
+    artefact = {
+        "format": FORMAT, "controller": name, "base_controller": controller, "plant": settings.plant,
+        "scenario": sc.name, "optimiser": optimiser, "objective": objective, "seed": seed,
+        "optimiser_settings": result.settings, "bounds": list(BOUNDS[controller]),
+        "training_seeds": list(TRAINING_SEEDS), "heldout_seeds": list(HELDOUT_SEEDS),
+        "params": tuned.as_dict(), "untuned_params": spec0.as_dict(),
+        "factors": [float(v) for v in result.best_x], "best_search_cost": result.best_cost,
+        "flight_cost": {"untuned_training": costs[0], "untuned_heldout": costs[1],
+                        "tuned_training": costs[2], "tuned_heldout": costs[3]},
+        "history": [{"iteration": int(i), "evaluations": int(n), "best_cost": float(c)} for i, n, c in result.history],
+        "n_evaluations": result.n_evaluations, "command": command, "pitchlab_version": __version__,
+    }
+    return TuneOutcome(artefact, result, tuned)
+
+
+@dataclass(frozen=True)
+class _FlightCostJob:
+    objective: FlightObjective
+
+    def __call__(self, job) -> float:
+        spec, seeds = job
+        return self.objective.cost_of(spec, seeds)
