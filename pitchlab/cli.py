@@ -94,6 +94,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=_seed, default=1)
     train.add_argument("--out", type=Path, help="output folder (default results/train-anfis-PLANT)")
     train.add_argument("--force", action="store_true")
+    gyro = sub.add_parser("gyro", help="the MEMS gyroscope on its own")
+    gyro_sub = gyro.add_subparsers(dest="gyro_command", required=True, parser_class=_Parser)
+    characterise = gyro_sub.add_parser("characterise", help="the thesis's Chapter 3 study of the gyroscope")
+    characterise.add_argument("--design", type=Path, help="design JSON (GyroDesign fields, SI); default the shipped design")
+    characterise.add_argument("--out", type=Path, default=Path("results") / "gyro", help="output folder (default results/gyro)")
+    characterise.add_argument("--force", action="store_true")
     sub.add_parser("list", help="name the scenarios, controllers, plants and gyro presets")
     return parser
 
@@ -223,6 +229,18 @@ def cmd_train_anfis(args, argv=None) -> int:
     return 0
 
 
+def cmd_gyro(args) -> int:
+    from .mems.characterise import run_characterisation
+
+    report, done = _progress(sys.stderr)
+    summary = run_characterisation(str(args.design) if args.design else None, args.out, force=args.force,
+                                   progress=report)
+    done()
+    print(summary.to_string(index=False))
+    print(f"  wrote         {args.out}")
+    return 0
+
+
 def cmd_list(args) -> int:
     from .controllers import CONTROLLERS
     from .gyro import PRESETS
@@ -249,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_tune(args, argv)
         if args.command == "train-anfis":
             return cmd_train_anfis(args, argv)
-        handler = {"fly": cmd_fly, "list": cmd_list}[args.command]
+        handler = {"fly": cmd_fly, "list": cmd_list, "gyro": cmd_gyro}[args.command]
         return handler(args)
     except PitchlabError as exc:
         print(f"pitchlab: error: {exc}", file=sys.stderr)

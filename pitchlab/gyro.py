@@ -319,6 +319,12 @@ def with_overrides(params: GyroParams, **changes) -> GyroParams:
     return new
 
 
-def make_gyro(preset_name: str, seed: int = 0) -> MemsGyro:
-    """The in-loop gyro of a preset: the one place the run loop gets its gyro from."""
-    return MemsGyro(preset(preset_name), seed=seed)
+def make_gyro(preset_name: str, seed: int = 0):
+    """The in-loop gyro of a preset: the one place the run loop gets its gyro from.
+
+    Since the physical model (:mod:`pitchlab.mems`) this is the reduced 3-DoF model of the
+    preset's design; :class:`MemsGyro` stays as the behavioural reference.
+    """
+    from .mems.presets import make_physical_gyro
+
+    return make_physical_gyro(preset_name, seed=seed)
