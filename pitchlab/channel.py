@@ -76,8 +76,8 @@ class PitchChannel:
         self.error_v = 0.0
         self._countdown = 1
         self.output = 0.0
-        # bound once: a frame's budget is a few microseconds
-        self._gyro_step = self.gyro.step
+        # bound once: a frame's budget is a few microseconds (not the gyro's: it may pick a
+        # faster step method of its own after the first step)
         self._pitch_tx_step = self.pitch_transmitter.step
         self._followup_tx_step = self.followup_transmitter.step
         self._controller_step = self.controller.step
@@ -100,10 +100,10 @@ class PitchChannel:
             Servo output angle, rad (positive nose up).
         """
         if self.feedback:
-            self.theta_meas += self._gyro_step(dt, q) * dt
+            self.theta_meas += self.gyro.step(dt, q) * dt
             self.theta_ref = theta_cmd
         else:
-            self.theta_ref = self._gyro_step(dt, theta_cmd)
+            self.theta_ref = self.gyro.step(dt, theta_cmd)
             self.theta_meas = theta
         countdown = self._countdown - 1
         if countdown <= 0:

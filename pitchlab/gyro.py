@@ -205,7 +205,7 @@ class MemsGyro:
         Seeds every random draw of this gyro (turn-on errors and all noise streams).
     """
 
-    TEMPERATURE_RESOLUTION_K = 0.01
+    TEMPERATURE_RESOLUTION_K = 0.1
     """Changes smaller than this keep the scale factor and bias (saves work every frame)."""
 
     def __init__(self, params: GyroParams, seed: int = 0):

@@ -126,18 +126,32 @@ def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
     )
 
 
-_RECORDED = ("theta_cmd_deg", "theta_deg", "theta_meas_deg", "theta_ref_deg", "q_dps", "gyro_output_dps",
-             "gyro_temperature_K", "fault_temperature", "fault_noise", "error_v", "controller_output_v",
-             "servo_voltage_v", "servo_current_a", "servo_angle_deg", "servo_rate_dps")
+_RECORDED = ("theta_deg", "theta_meas_deg", "q_dps", "gyro_output_dps", "gyro_temperature_K",
+             "controller_output_v", "servo_voltage_v", "servo_current_a", "servo_angle_deg", "servo_rate_dps")
+"""Recorded every frame; the command and fault switches are recorded when they change, and
+the reference and error voltage are rebuilt from them (the same arithmetic as the channel's)."""
 
 
-def _history_frame(rows: list, start_s: float, dt: float, feedback: bool, plant) -> pd.DataFrame:
+def _history_frame(rows: list, changes: list, start_s: float, dt: float, channel: PitchChannel, plant) -> pd.DataFrame:
     """The recorded rows (SI, the plant's raw units) as the time history of ``CHANNEL_COLUMNS``."""
     extra = plant.EXTRA_COLUMNS
     names = _RECORDED + extra
     data = np.fromiter(rows, dtype=float, count=len(rows)).reshape(-1, len(names))
     n = data.shape[0]
     columns = {name: data[:, i] for i, name in enumerate(names)}
+    # piecewise-constant command and fault switches, from their change frames
+    frames = np.array([c[0] for c in changes], dtype=int)
+    held = np.searchsorted(frames, np.arange(n), side="right") - 1
+    for i, name in enumerate(("theta_cmd_deg", "fault_temperature", "fault_noise"), start=1):
+        columns[name] = np.array([float(c[i]) for c in changes])[held]
+    feedback = channel.feedback
+    theta_ref = columns["theta_cmd_deg"] if feedback else columns["gyro_output_dps"]
+    # the error voltage of each controller update, held until the next one
+    error = (channel.pitch_transmitter.gain_v_per_rad * theta_ref
+             - channel.followup_transmitter.gain_v_per_rad * columns["theta_meas_deg"])
+    every = channel.controller_every
+    columns["error_v"] = error[(np.arange(n) // every) * every]
+    columns["theta_ref_deg"] = theta_ref
     for name in _DEGREE_COLUMNS & set(columns):
         columns[name] = columns[name] * RAD_TO_DEG
     plant.convert_raw(columns)
@@ -240,6 +254,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     report_every = max(1, n_frames // 100)
     eps = 1e-9 * max(1.0, abs(scenario.end_s))
     changed = True
+    changes: list[tuple] = []  # (frame, command, temperature on, noise on) at every change
     last = n_frames - 1
     for k in range(n_frames):
         t = scenario.start_s + k * dt
@@ -265,14 +280,14 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
             gyro.set_noise(noise_on, get_noise_scale())
             if not temp_on:
                 gyro.set_temperature(reference_temperature)
+            changes.append((k, theta_cmd, temp_on, noise_on))
             changed = False
         if not sample.in_envelope:
             envelope.time_s = t
             plant.check(envelope)
             if envelope.status != OK:
-                append((theta_cmd, sample.theta_rad, channel.theta_meas, channel.theta_ref, sample.q_rad_s,
-                        gyro.output, gyro.temperature_K, temp_on, noise_on, channel.error_v, controller.output,
-                        servo.voltage, servo.current_a, servo.output, servo.rate) + sample.raw)
+                append((sample.theta_rad, channel.theta_meas, sample.q_rad_s, gyro.output, gyro.temperature_K,
+                        controller.output, servo.voltage, servo.current_a, servo.output, servo.rate) + sample.raw)
                 break
         if temp_on:
             gyro.set_temperature(sample.ambient_K + temp_offset)
@@ -281,15 +296,14 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         if servo.at_stop:
             envelope.time_s = t
             envelope.check_servo(True, angle * RAD_TO_DEG)
-        append((theta_cmd, sample.theta_rad, channel.theta_meas, channel.theta_ref, sample.q_rad_s,
-                gyro.output, gyro.temperature_K, temp_on, noise_on, channel.error_v, controller.output,
-                servo.voltage, servo.current_a, angle, servo.rate) + sample.raw)
+        append((sample.theta_rad, channel.theta_meas, sample.q_rad_s, gyro.output, gyro.temperature_K,
+                controller.output, servo.voltage, servo.current_a, angle, servo.rate) + sample.raw)
         if k != last:
             plant_step(dt, angle, servo.rate)
         if progress is not None and k % report_every == 0:
             progress(k / n_frames)
 
-    frame = _history_frame(rows, scenario.start_s, dt, channel.feedback, plant)
+    frame = _history_frame(rows, changes, scenario.start_s, dt, channel, plant)
     if envelope.status == OK and not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all():
         envelope.fail("diverged", "non-finite values in the channel")
     if progress is not None:

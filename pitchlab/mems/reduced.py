@@ -18,7 +18,8 @@ and the quadrature force; the read-out keeps its T0 calibration.
 
 Cost: :meth:`ReducedGyro.step` is pure-Python scalar arithmetic on precomputed coefficients
 (about 1-2 us); normal deviates come in blocks. Coefficients are recomputed, in closed form
-(about 20 us), when ``dt`` changes or the temperature moves by 0.01 K or more.
+(about 20 us), when ``dt`` changes or the temperature moves by 0.1 K or more (6 ppm of
+scale factor in the thesis preset: far below its noise, and a frame-rate saving).
 """
 
 from __future__ import annotations
@@ -112,7 +113,7 @@ class ReducedGyro:
         ``numpy.random.SeedSequence(seed).spawn(2)``.
     """
 
-    TEMPERATURE_RESOLUTION_K = 0.01
+    TEMPERATURE_RESOLUTION_K = 0.1
     """Temperature changes smaller than this keep the coefficients."""
 
     def __init__(self, params: PhysicalParams, seed: int = 0, device: Device | None = None):
@@ -204,7 +205,7 @@ class ReducedGyro:
 
     # -- operating conditions -------------------------------------------------------------
     def set_temperature(self, temperature_K: float) -> None:
-        """Set the device temperature, K; coefficients follow when it moves by 0.01 K or more."""
+        """Set the device temperature, K; coefficients follow when it moves by 0.1 K or more."""
         if not abs(temperature_K - self.temperature_K) < self.TEMPERATURE_RESOLUTION_K:
             self.temperature_K = float(temperature_K)
             self._coefficients()
