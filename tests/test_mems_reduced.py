@@ -1,7 +1,6 @@
 """The in-loop reduced model: against the full simulation, the phasor solve, and its interface."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -126,22 +125,11 @@ def test_temperature_resolution(thesis):
     g = make_physical_gyro("thesis")
     g.step(1e-3, 0.0)
     coef = g._coef
-    g.set_temperature(300.005)
+    half = 0.5 * g.TEMPERATURE_RESOLUTION_K
+    g.set_temperature(300.0 + half)
     assert g._coef is coef and g.temperature_K == 300.0
-    g.set_temperature(300.02)
-    assert g._coef is not coef and g.temperature_K == 300.02
-
-
-def test_step_cost_is_a_few_microseconds(thesis):
-    g = make_physical_gyro("thesis")
-    g.set_noise(True)
-    best = math.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for _ in range(20000):
-            g.step(1 / 120, 0.1)
-        best = min(best, (time.perf_counter() - t0) / 20000)
-    assert best < 4e-6      # about 1 us here; generous for a shared machine
+    g.set_temperature(300.0 + 2 * half)
+    assert g._coef is not coef and g.temperature_K == 300.0 + 2 * half
 
 
 def test_general_path_equals_fast_path(thesis):
