@@ -208,7 +208,6 @@ def cmd_train_anfis(args, argv=None) -> int:
     teacher = api.untuned_spec(scenario, settings, TEACHER)[0]
     data = teacher_data(scenario, settings, teacher, seed=args.seed)
     spec = train_controller(data, teacher.base, seed=args.seed)
-    from .controllers.anfis import AnfisParams  # noqa: F401  (type of spec.fis)
     import numpy as np
 
     def rmse(x, y):

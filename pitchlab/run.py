@@ -21,7 +21,6 @@ import pandas as pd
 from . import __version__
 from . import jsbsim_properties as P
 from .channel import PitchChannel
-from .controllers import PIDGains
 from .envelope import ERROR, OK, EnvelopeMonitor
 from .errors import PitchlabError
 from .gyro import make_gyro

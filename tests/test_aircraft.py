@@ -8,7 +8,7 @@ from pitchlab.paths import project_root
 from pitchlab.plants.aircraft import AircraftPlant, HINGE, REFERENCE_QBAR_PA, aircraft_servo_params
 from pitchlab.plants.bench import BENCH
 from pitchlab.plants.jsbsim_model import new_fdm
-from pitchlab.units import DEG, FT, PSF_TO_PA, RANKINE_TO_KELVIN
+from pitchlab.units import DEG, FT, RANKINE_TO_KELVIN
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,5 @@
 """Scenario files: JSBSim's own load_script accepts each; pitchlab reads them and refuses bad ones."""
 
-from pathlib import Path
-
 import jsbsim
 import pytest
 

@@ -19,7 +19,6 @@ def test_zoh_matches_lsim_of_continuous_model(load):
     params = ServoParams()
     dt = 1.0 / 120.0
     n = 240
-    t = np.arange(n) * dt
     rng = np.random.default_rng(3)
     voltages = np.repeat(rng.uniform(-5, 5, n // 12), 12)  # piecewise constant
     servo = DCServo(params, load)

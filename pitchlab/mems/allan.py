@@ -65,7 +65,7 @@ def angle_random_walk(tau, sigma, tau_range: tuple[float, float] | None = None) 
         keep = (tau >= tau_range[0]) & (tau <= tau_range[1])
     else:
         ok = np.abs(log_slopes(tau, sigma) + 0.5) <= 0.1
-        best, start, run = (0, 0), None, 0
+        best, start = (0, 0), None
         for i, flag in enumerate(ok):
             if flag:
                 start = i if start is None else start

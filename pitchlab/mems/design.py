@@ -63,7 +63,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 TOPOLOGIES = ("2dof-drive", "2dof-sense")
 """The 3-DoF topologies: 2-DoF drive and 1-DoF sense (thesis), 1-DoF drive and 2-DoF sense."""

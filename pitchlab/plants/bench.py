@@ -15,7 +15,6 @@ see :mod:`pitchlab.calibration` and docs/bench_calibration.md. Nothing else is f
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from ..errors import PitchlabError

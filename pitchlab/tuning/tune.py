@@ -15,7 +15,6 @@ aircraft, so their factors are searched in [0, 4].
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
