@@ -1,12 +1,18 @@
 """Cost of pitchlab's closed loop against bare JSBSim stepping of the same aircraft.
 
 Both sides fly pitchlab_c172x from the same trimmed state for the same number of frames at
-1/120 s: the bare side only calls ``FGFDMExec.run()``; the closed side is pitchlab's whole run
-loop (scenario events, gyro, transmitters, PID, amplifier, DC servo, property reads and
-writes, envelope checks, recording, the DataFrame). The trim is timed on neither side.
-Repeats alternate the two and keep the fastest of each, since this machine is shared.
+1/120 s, in the same run, alternating, the fastest of five repeats each (the machine is shared).
 
-Prints ``loop_overhead_ratio: X`` (closed over bare) last. Target X <= 1.5.
+- bare: ``FGFDMExec.run()`` only;
+- closed loop (the issue's definition): the channel pitchlab builds for the run (gyro with its
+  temperature and noise faults on, transmitters, PID, amplifier, DC servo) and its property
+  I/O (attitude, pitch rate, dynamic pressure for the hinge load and air temperature read,
+  elevator written), every frame;
+- whole run loop (for information): ``pitchlab.run.simulate`` itself, which adds the scenario
+  events, the envelope monitors, the nine further property reads they and the time history
+  need, the recording and the DataFrame.
+
+Prints ``loop_overhead_ratio: X`` (closed loop over bare) last. Target X <= 1.5.
 """
 
 from __future__ import annotations
@@ -20,29 +26,56 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pitchlab import jsbsim_properties as P  # noqa: E402
 from pitchlab.controllers import PIDGains  # noqa: E402
-from pitchlab.plants.aircraft import AircraftPlant  # noqa: E402
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
-from pitchlab.run import simulate  # noqa: E402
+from pitchlab.run import make_channel, make_plant, simulate  # noqa: E402
 from pitchlab.scenarios import Event, SetAction, load_scenario  # noqa: E402
 from pitchlab.settings import RunSettings  # noqa: E402
+from pitchlab.units import DEG, PSF_TO_PA, RANKINE_TO_KELVIN  # noqa: E402
 
 DURATION_S = 60.0
 REPEATS = 5
 GAINS = PIDGains(kp=1.06, ki=2.25, kd=0.125, output_limit_v=0.548)
+SETTINGS = RunSettings(plant="aircraft", controller="pid", gyro_preset="thesis")
 
 
-def bare(models, scenario) -> float:
-    plant = AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, models=models)
+def bare(models, scenario, frames: int) -> float:
+    plant = make_plant(scenario, SETTINGS, models=models)
     plant.engage()
     run = plant.fdm.run
-    n = int(round(scenario.duration_s / scenario.dt_s)) + 1
-    t0 = time.perf_counter()
-    for _ in range(n):
+    start = time.perf_counter()
+    for _ in range(frames):
         run()
-    return time.perf_counter() - t0
+    return time.perf_counter() - start
 
 
-def closed(models, scenario, settings) -> float:
+def closed_loop(models, scenario, frames: int) -> float:
+    plant = make_plant(scenario, SETTINGS, models=models)
+    theta0 = plant.engage()
+    channel = make_channel(plant, SETTINGS, GAINS, scenario.dt_s)
+    channel.reset(theta0)
+    channel.gyro.set_noise(True)
+    manager = plant.fdm.get_property_manager()
+    theta = manager.get_node(P.THETA_RAD, False).get_double_value
+    q = manager.get_node(P.Q_RAD_S, False).get_double_value
+    qbar_psf = manager.get_node(P.QBAR_PSF, False).get_double_value
+    ambient_r = manager.get_node(P.AMBIENT_T_R, False).get_double_value
+    write_elevator = manager.get_node(P.SERVO_ELEVATOR_DELTA_RAD, False).set_double_value
+    run, step, gyro, servo = plant.fdm.run, channel.step, channel.gyro, channel.servo
+    stiffness_per_psf = plant.hinge.stiffness(PSF_TO_PA)  # N m/rad per psf, as the plant
+    command, dt = theta0 + 3.0 * DEG, scenario.dt_s
+    start = time.perf_counter()
+    for _ in range(frames):
+        gyro.set_temperature(ambient_r() * RANKINE_TO_KELVIN)
+        servo.load_stiffness = qbar_psf() * stiffness_per_psf
+        write_elevator(-step(dt, command, theta(), q()))
+        run()
+    return time.perf_counter() - start
+
+
+def whole_run(models, scenario) -> float:
+    """simulate() from the end of the trim to the DataFrame (the trim is timed on neither side)."""
+    from pitchlab.plants.aircraft import AircraftPlant
+
     timings = {}
     original = AircraftPlant.engage
 
@@ -53,7 +86,7 @@ def closed(models, scenario, settings) -> float:
 
     AircraftPlant.engage = timed_engage
     try:
-        result = simulate(scenario, settings, GAINS, models=models)
+        result = simulate(scenario, SETTINGS, GAINS, models=models)
     finally:
         AircraftPlant.engage = original
     assert result.ok, result.message
@@ -67,19 +100,21 @@ def main() -> None:
               Event("temperature", 10.0, (SetAction(P.FAULT_TEMPERATURE_ON, 1.0),)),
               Event("noise", 20.0, (SetAction(P.FAULT_NOISE_ON, 1.0),)))
     scenario = replace(base, events=events, end_s=base.start_s + DURATION_S)
-    settings = RunSettings(plant="aircraft", controller="pid", gyro_preset="thesis")
-    models = ModelCache()
     frames = int(round(scenario.duration_s / scenario.dt_s)) + 1
-    bare_times, closed_times = [], []
+    models = ModelCache()
+    t_bare, t_closed, t_run = [], [], []
     for _ in range(REPEATS):
-        bare_times.append(bare(models, scenario))
-        closed_times.append(closed(models, scenario, settings))
-    t_bare, t_closed = min(bare_times), min(closed_times)
-    print(f"frames per run:            {frames}")
-    print(f"bare JSBSim, per frame:    {t_bare / frames * 1e6:.2f} us")
-    print(f"closed loop, per frame:    {t_closed / frames * 1e6:.2f} us")
-    print(f"channel + I/O, per frame:  {(t_closed - t_bare) / frames * 1e6:.2f} us")
-    print(f"loop_overhead_ratio: {t_closed / t_bare:.3f}")
+        t_bare.append(bare(models, scenario, frames))
+        t_closed.append(closed_loop(models, scenario, frames))
+        t_run.append(whole_run(models, scenario))
+    b, c, r = min(t_bare), min(t_closed), min(t_run)
+    print(f"frames per run:                 {frames}")
+    print(f"bare JSBSim, per frame:         {b / frames * 1e6:.2f} us")
+    print(f"closed loop, per frame:         {c / frames * 1e6:.2f} us "
+          f"(channel + property I/O {(c - b) / frames * 1e6:.2f} us)")
+    print(f"whole run loop, per frame:      {r / frames * 1e6:.2f} us")
+    print(f"run_loop_ratio: {r / b:.3f}")
+    print(f"loop_overhead_ratio: {c / b:.3f}")
 
 
 if __name__ == "__main__":

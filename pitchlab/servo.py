@@ -121,9 +121,11 @@ class DCServo:
         self._theta_max = params.travel_max_deg * DEG * self._n
         self._omega_max = params.rate_limit_dps * DEG * self._n
         self._v_band = params.resistance_ohm * params.current_limit_a
+        self._current_limited = math.isfinite(self._v_band)
         self._kb = params.back_emf_v_s_per_rad
         self._dt = None
         self._k_discretised = None
+        self._k_low = self._k_high = math.nan
         self.load_stiffness = float(load_stiffness_n_m_per_rad)
         self.reset()
 
@@ -145,18 +147,19 @@ class DCServo:
         phi, gamma = zoh(a, b, dt)
         self._coefficients = tuple(phi.ravel().tolist()) + tuple(gamma[:, 0].tolist())
         self._dt = dt
-        self._k_discretised = self.load_stiffness
+        k = self.load_stiffness
+        self._k_discretised = k
+        band = self.rediscretise_tol * max(abs(k), 1e-12)
+        self._k_low, self._k_high = k - band, k + band
 
     def step(self, dt: float, u: float) -> float:
         """Advance by ``dt`` s with armature voltage ``u`` (V); return the output angle (rad)."""
         k = self.load_stiffness
-        if k != self._k_discretised or dt != self._dt:
-            kd = self._k_discretised
-            if dt != self._dt or abs(k - kd) > self.rediscretise_tol * max(abs(kd), 1e-12):
-                self._discretise(dt)
+        if not (self._k_low <= k <= self._k_high) or dt != self._dt:
+            self._discretise(dt)
         p00, p01, p02, p10, p11, p12, p20, p21, p22, g0, g1, g2 = self._coefficients
         i, th, om = self.current_a, self._theta_m, self._omega_m
-        if self._v_band != math.inf:
+        if self._current_limited:
             back_emf = self._kb * om
             if u > back_emf + self._v_band:
                 u = back_emf + self._v_band

@@ -69,6 +69,9 @@ class PIDController:
     def __init__(self, gains: PIDGains):
         gains.validate()
         self.gains = gains
+        # the gains as plain attributes: read every frame
+        self._kp, self._ki, self._kd = gains.kp, gains.ki, gains.kd
+        self._tf, self._limit = gains.derivative_filter_s, gains.output_limit_v
         self.reset()
 
     def reset(self) -> None:
@@ -79,27 +82,26 @@ class PIDController:
 
     def step(self, dt: float, u: float) -> float:
         """Advance by ``dt`` s with error ``u`` (V); return the output (V)."""
-        g = self.gains
         e = u
-        if self._previous_error is None:
-            self._previous_error = e
-        if g.kd > 0.0:
-            tf = g.derivative_filter_s
-            self.derivative = (tf * self.derivative + g.kd * (e - self._previous_error)) / (tf + dt)
+        previous = self._previous_error
+        if previous is None:
+            previous = e
+        if self._kd > 0.0:
+            tf = self._tf
+            self.derivative = (tf * self.derivative + self._kd * (e - previous)) / (tf + dt)
         self._previous_error = e
-        candidate = self.integral + g.ki * e * dt
-        unclipped = g.kp * e + candidate + self.derivative
-        limit = g.output_limit_v
-        if unclipped > limit:
+        candidate = self.integral + self._ki * e * dt
+        out = self._kp * e + candidate + self.derivative
+        limit = self._limit
+        if out > limit:
             out = limit
             if e < 0.0:
                 self.integral = candidate
-        elif unclipped < -limit:
+        elif out < -limit:
             out = -limit
             if e > 0.0:
                 self.integral = candidate
         else:
-            out = unclipped
             self.integral = candidate
         self.output = out
         return out
