@@ -24,6 +24,7 @@ from .artefacts import default_artefact_path, load_artefact
 from .controllers import TABLE_4_1_PI, TABLE_4_1_PID, FuzzyPIDParams, PIDGains, split_name
 from .errors import PitchlabError
 from .metrics import run_metrics
+from .paths import portable_path
 from .plants.aircraft import aircraft_servo_params
 from .plants.bench import BENCH, BenchParams
 from .run import RunResult, check_run, simulate
@@ -170,5 +171,5 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str |
     run_progress = None if progress is None else (lambda f: progress("flying", f))
     result = simulate(sc, settings, gains, root=root, models=models, progress=run_progress)
     if artefact is not None:
-        result.meta["artefact"] = str(artefact.path)
+        result.meta["artefact"] = portable_path(artefact.path, root)
     return Flight(sc, settings, gains, result, run_metrics(result.history), ultimate)

@@ -45,3 +45,14 @@ def jsbsim_data_dir() -> Path:
     import jsbsim
 
     return Path(jsbsim.get_default_root_dir())
+
+
+def portable_path(path: Path, root: Path | None = None) -> str:
+    """``path`` relative to the project root when it lies inside it (so results name the same
+    file the same way in any checkout), else as given."""
+    path = Path(path)
+    try:
+        base = project_root() if root is None else root
+        return str(path.resolve().relative_to(base.resolve()))
+    except (ValueError, PitchlabError):
+        return str(path)

@@ -26,6 +26,7 @@ from .errors import PitchlabError
 from .gyro import make_gyro
 from .plants.aircraft import EXTRA_COLUMNS as AIRCRAFT_COLUMNS, AircraftPlant, TrimError, aircraft_servo_params
 from .plants.bench import BENCH, BenchParams, BenchPlant
+from .paths import portable_path
 from .scenarios import Scenario
 from .servo import DCServo
 from .settings import RunSettings
@@ -210,7 +211,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     dt = scenario.dt_s
     plant = make_plant(scenario, settings, root, models, bench)
     meta = {
-        "pitchlab_version": __version__, "scenario": scenario.name, "scenario_file": str(scenario.path),
+        "pitchlab_version": __version__, "scenario": scenario.name, "scenario_file": portable_path(scenario.path, root),
         "plant": settings.plant, "controller": settings.controller, "gyro_preset": settings.gyro_preset,
         "gyro_placement": settings.placement, "seed": settings.seed, "frame_dt_s": dt,
         "controller_rate_hz": settings.controller_rate_hz or 1.0 / dt, "gains": gains.as_dict(),

@@ -13,7 +13,9 @@ BASE_CONTROLLERS = ("pi", "pid", "fuzzy-pi", "fuzzy-pid", "anfis")
 """The thesis's five controllers."""
 OPTIMISED = ("fuzzy-pi-pso", "fuzzy-pid-pso", "fuzzy-pi-fpa", "fuzzy-pid-fpa", "anfis-pso", "anfis-fpa")
 """The six optimised variants (Chapter 5): a base controller tuned by PSO or FPA."""
-CONTROLLERS = BASE_CONTROLLERS + OPTIMISED
+GA_VARIANTS = ("fuzzy-pi-ga", "fuzzy-pid-ga", "anfis-ga")
+"""Tuned by the appendix's optional GA: flown from an artefact (``--params``), none shipped."""
+CONTROLLERS = BASE_CONTROLLERS + OPTIMISED + GA_VARIANTS
 """Controller names the CLI accepts."""
 TUNABLE = ("fuzzy-pi", "fuzzy-pid", "anfis")
 
@@ -48,4 +50,4 @@ def spec_from_dict(data: dict):
 
 __all__ = ["PIDController", "PIDGains", "TABLE_4_1_PI", "TABLE_4_1_PID", "FuzzyPIDController", "FuzzyPIDParams",
            "AnfisController", "AnfisControllerParams", "AnfisParams", "train_anfis", "BASE_CONTROLLERS",
-           "OPTIMISED", "CONTROLLERS", "TUNABLE", "split_name", "spec_from_dict"]
+           "OPTIMISED", "GA_VARIANTS", "CONTROLLERS", "TUNABLE", "split_name", "spec_from_dict"]

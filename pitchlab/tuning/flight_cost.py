@@ -1,13 +1,15 @@
 """The closed-loop cost a tuned controller is judged by, and the objective the optimisers search.
 
-Cost of one flight (lower is better), from the step onwards:
+Cost of one flight (lower is better):
 
-    J = ITAE / A  +  overshoot_pct / 100  +  0.1 mean(U^2) / U_max^2
+    J = ITAE / A  +  overshoot_pct / 100  +  0.1 mean(U^2) / U_max^2  +  10 IAE_before / A
 
-ITAE = integral of t |theta - command| dt (deg s^2, t from the step), A the step size (deg),
-so J is in seconds-squared-ish units that do not depend on the command; the overshoot term
-penalises what ITAE forgives, and the effort term (U over the drive's saturation voltage)
-discourages bang-bang solutions. A flight that ends in trouble costs ``TROUBLE_COST`` plus the
+ITAE = integral of t |theta - command| dt from the step (deg s^2, t from the step), A the step
+size (deg), so J does not depend on the command's size; the overshoot term penalises what
+ITAE forgives, and the effort term (U over the drive's saturation voltage, after the step)
+discourages bang-bang solutions. IAE_before, the integral of |theta - command| from
+engagement to the step, makes a controller hold the trim it engages at: without it a tuned
+controller may bump the aircraft off trim before the step, where nothing else looks. A flight that ends in trouble costs ``TROUBLE_COST`` plus the
 fraction of the run it did not complete, so that longer survival is still better. A
 candidate is judged by the mean over several noise seeds.
 """
@@ -28,6 +30,7 @@ from ..settings import RunSettings
 TROUBLE_COST = 1000.0
 EFFORT_WEIGHT = 0.1
 OVERSHOOT_WEIGHT = 1.0
+BEFORE_STEP_WEIGHT = 10.0
 
 
 def flight_cost(result: RunResult, metrics: dict, output_limit_v: float) -> float:
@@ -46,7 +49,13 @@ def flight_cost(result: RunResult, metrics: dict, output_limit_v: float) -> floa
     itae = float(np.trapezoid(t * error, t)) / amplitude
     overshoot = metrics["overshoot_pct"] if math.isfinite(metrics["overshoot_pct"]) else 100.0
     u = after["controller_output_v"].to_numpy() / output_limit_v
-    return itae + OVERSHOOT_WEIGHT * overshoot / 100.0 + EFFORT_WEIGHT * float(np.mean(u * u))
+    before = h[h.index <= metrics["step_time_s"]]
+    iae_before = 0.0
+    if len(before) > 1:
+        drift = np.abs(before["theta_deg"].to_numpy() - before["theta_cmd_deg"].to_numpy())
+        iae_before = float(np.trapezoid(drift, before.index.to_numpy())) / amplitude
+    return (itae + OVERSHOOT_WEIGHT * overshoot / 100.0 + EFFORT_WEIGHT * float(np.mean(u * u))
+            + BEFORE_STEP_WEIGHT * iae_before)
 
 
 @dataclass(frozen=True, eq=False)
