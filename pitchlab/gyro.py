@@ -1,4 +1,8 @@
-"""Behavioural MEMS vibratory gyroscope: the rate sensor of the pitch channel.
+"""Behavioural MEMS vibratory gyroscope, and :func:`make_gyro`, where the loop gets its gyro.
+
+The loop flies the physical model of :mod:`pitchlab.mems` (see :func:`make_gyro`); the
+behavioural model below stood in for it first and stays as a compact reference with the same
+interface and the same preset targets.
 
 The model maps a true angular rate (rad/s) to the rate the gyro reports (rad/s, after its
 nominal scale factor), in this order:
