@@ -1,7 +1,7 @@
 """Cost of pitchlab's closed loop against bare JSBSim stepping of the same aircraft.
 
 Both sides fly pitchlab_c172x from the same trimmed state for the same number of frames at
-1/120 s, in the same run, alternating, the fastest of five repeats each (the machine is shared).
+1/120 s, in the same run, alternating, the fastest of nine repeats each (the machine is shared).
 
 - bare: ``FGFDMExec.run()`` only;
 - closed loop (the issue's definition): the channel pitchlab builds for the run (gyro with its
@@ -33,7 +33,7 @@ from pitchlab.settings import RunSettings  # noqa: E402
 from pitchlab.units import DEG, PSF_TO_PA, RANKINE_TO_KELVIN  # noqa: E402
 
 DURATION_S = 60.0
-REPEATS = 5
+REPEATS = 9
 GAINS = PIDGains(kp=1.06, ki=2.25, kd=0.125, output_limit_v=0.548)
 SETTINGS = RunSettings(plant="aircraft", controller="pid", gyro_preset="thesis")
 

@@ -83,6 +83,16 @@ class PitchChannel:
         self._controller_step = self.controller.step
         self._amplifier_step = self.amplifier.step
         self._servo_step = self.servo.step
+        # pitchlab's transmitters and amplifier are static gains (with the supply's clip): the
+        # channel applies them as such, the same arithmetic as their step(), three calls a frame
+        # cheaper; other blocks in their place are stepped
+        self._static_gains = (type(self.pitch_transmitter) is Transmitter
+                              and type(self.followup_transmitter) is Transmitter
+                              and type(self.amplifier) is ServoAmplifier)
+        self._k_pitch = getattr(self.pitch_transmitter, "gain_v_per_rad", None)
+        self._k_followup = getattr(self.followup_transmitter, "gain_v_per_rad", None)
+        self._ksa = getattr(self.amplifier, "gain", None)
+        self._supply_v = getattr(self.amplifier, "limit_v", None)
 
     def step(self, dt: float, theta_cmd: float, theta: float, q: float) -> float:
         """Advance one frame of ``dt`` s.
@@ -108,9 +118,20 @@ class PitchChannel:
         countdown = self._countdown - 1
         if countdown <= 0:
             countdown = self.controller_every
-            self.error_v = (self._pitch_tx_step(dt, self.theta_ref)
-                            - self._followup_tx_step(dt, self.theta_meas))
+            if self._static_gains:
+                self.error_v = self._k_pitch * self.theta_ref - self._k_followup * self.theta_meas
+            else:
+                self.error_v = (self._pitch_tx_step(dt, self.theta_ref)
+                                - self._followup_tx_step(dt, self.theta_meas))
             self._controller_step(dt * countdown, self.error_v)
         self._countdown = countdown
-        self.output = self._servo_step(dt, self._amplifier_step(dt, self.controller.output))
+        if self._static_gains:
+            v = self._ksa * self.controller.output
+            if v > self._supply_v:
+                v = self._supply_v
+            elif v < -self._supply_v:
+                v = -self._supply_v
+        else:
+            v = self._amplifier_step(dt, self.controller.output)
+        self.output = self._servo_step(dt, v)
         return self.output

@@ -51,7 +51,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .pid import PIDGains
+from .pid import PIDGains, limit_with_conditional_integration
 
 INPUT_MODES = {"e_ie": ("error_v", "error_integral_v_s"), "e_de": ("error_v", "error_rate_v_per_s")}
 """Controller input signals: the error and its integral, or the error and its rate."""
@@ -610,17 +610,8 @@ class AnfisController:
         if self._integral_mode:
             candidate = self.integral + e * dt
             self.x2 = candidate
-            out = self.fis_output(e, candidate)
-            if out > limit:
-                out = limit
-                if e < 0.0:
-                    self.integral = candidate
-            elif out < -limit:
-                out = -limit
-                if e > 0.0:
-                    self.integral = candidate
-            else:
-                self.integral = candidate
+            out, self.integral = limit_with_conditional_integration(
+                self.fis_output(e, candidate), candidate, self.integral, e, limit)
         else:
             prev = self._previous_error
             if prev is None:

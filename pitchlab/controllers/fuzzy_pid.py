@@ -40,7 +40,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .pid import PIDGains
+from .pid import PIDGains, limit_with_conditional_integration
 
 INPUT_TERMS = ("NB", "NM", "NS", "Z", "PS", "PM", "PB")
 """Sets of the error and the error rate, in order."""
@@ -463,17 +463,7 @@ class FuzzyPIDController:
             self.factors = (fp, fi, fd)
         else:
             self.factors = (fp, fi)
-        limit = self._limit
-        if unclipped > limit:
-            out = limit
-            if e < 0.0:
-                self.integral = candidate
-        elif unclipped < -limit:
-            out = -limit
-            if e > 0.0:
-                self.integral = candidate
-        else:
-            out = unclipped
-            self.integral = candidate
+        out, self.integral = limit_with_conditional_integration(unclipped, candidate, self.integral, e,
+                                                                self._limit)
         self.output = out
         return out

@@ -57,6 +57,21 @@ class PIDGains:
         return PIDController(self)
 
 
+def limit_with_conditional_integration(unclipped: float, candidate: float, integral: float, error: float,
+                                       limit: float) -> tuple[float, float]:
+    """The output limit and its anti-windup, shared by every controller with an integral.
+
+    Returns ``(output, integral)``: the output clipped to +-``limit`` (V), and the integral
+    advanced to ``candidate`` unless the output is saturated in the direction the ``error``
+    pushes (conditional integration).
+    """
+    if unclipped > limit:
+        return limit, candidate if error < 0.0 else integral
+    if unclipped < -limit:
+        return -limit, candidate if error > 0.0 else integral
+    return unclipped, candidate
+
+
 TABLE_4_1_PI = PIDGains(kp=0.207, ki=2.067)
 """Table 4.1, PI (Ziegler-Nichols on the thesis's servo)."""
 TABLE_4_1_PID = PIDGains(kp=0.207, ki=2.067, kd=1.7e-3)
@@ -91,17 +106,7 @@ class PIDController:
             self.derivative = (tf * self.derivative + self._kd * (e - previous)) / (tf + dt)
         self._previous_error = e
         candidate = self.integral + self._ki * e * dt
-        out = self._kp * e + candidate + self.derivative
-        limit = self._limit
-        if out > limit:
-            out = limit
-            if e < 0.0:
-                self.integral = candidate
-        elif out < -limit:
-            out = -limit
-            if e > 0.0:
-                self.integral = candidate
-        else:
-            self.integral = candidate
+        out, self.integral = limit_with_conditional_integration(
+            self._kp * e + candidate + self.derivative, candidate, self.integral, e, self._limit)
         self.output = out
         return out
