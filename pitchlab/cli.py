@@ -7,6 +7,8 @@
                   [--plant aircraft|bench] [--objective flight|fit] [--workers N] [--seed N]
                   [--population N] [--iterations N] [--out DIR] [--force]
     pitchlab train-anfis [--scenario S] [--plant aircraft|bench] [--seed N] [--out DIR] [--force]
+    pitchlab compare [SCENARIO ...] [--controllers all|LIST] [--plant aircraft|bench] [--seeds N]
+                     [--seed N] [--executor local|dask] [--scheduler ADDRESS] [--workers N] [--out DIR]
     pitchlab list
 
 Bad input gives one line on stderr and exit status 2; a flight that ends in trouble
@@ -94,6 +96,20 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=_seed, default=1)
     train.add_argument("--out", type=Path, help="output folder (default results/train-anfis-PLANT)")
     train.add_argument("--force", action="store_true")
+    compare = sub.add_parser("compare", help="compare controllers over scenarios, sweeps and seeds: tables and an HTML report")
+    compare.add_argument("scenarios", nargs="*", metavar="SCENARIO",
+                         help="scenario or sweep names or files (default: the thesis's two cases on both plants)")
+    compare.add_argument("--controllers", default="all", help="all (the eleven) or a comma-separated list")
+    compare.add_argument("--plant", choices=PLANTS, help="fly every scenario on this plant (default: each scenario's own)")
+    compare.add_argument("--seeds", type=_seed, default=5, help="noise seeds per case (default 5)")
+    compare.add_argument("--seed", type=_seed, default=1, help="campaign seed; every run's seed derives from it (default 1)")
+    compare.add_argument("--executor", choices=("local", "dask"), default="local",
+                         help="local process pool (default) or dask.distributed")
+    compare.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://host:8786 (default: a LocalCluster)")
+    compare.add_argument("--workers", type=_seed, help="worker processes (default 2; with --scheduler: ignored)")
+    compare.add_argument("--gyro-preset", choices=tuple(PRESETS), help="gyro preset for every run (default thesis)")
+    compare.add_argument("--out", type=Path, default=Path("results") / "compare",
+                         help="campaign folder (default results/compare); rerun the same command to resume")
     gyro = sub.add_parser("gyro", help="the MEMS gyroscope on its own")
     gyro_sub = gyro.add_subparsers(dest="gyro_command", required=True, parser_class=_Parser)
     characterise = gyro_sub.add_parser("characterise", help="the thesis's Chapter 3 study of the gyroscope")
@@ -240,6 +256,37 @@ def cmd_gyro(args) -> int:
     return 0
 
 
+def cmd_compare(args, argv=None) -> int:
+    from .campaign import THESIS_SCENARIOS, compare
+    from .campaign.plan import parse_controllers
+
+    controllers = parse_controllers(args.controllers)
+    if args.workers is not None and args.workers < 1:
+        raise PitchlabError(f"--workers {args.workers}: must be at least 1")
+    interactive = sys.stderr.isatty()
+
+    def progress(line: str) -> None:
+        if interactive and line.startswith("campaign: ") and "/" in line.split()[1]:
+            sys.stderr.write("\r" + line.ljust(70))
+            sys.stderr.flush()
+        else:
+            sys.stderr.write(line + "\n")
+
+    command = "pitchlab " + " ".join(sys.argv[1:] if argv is None else argv)
+    result = compare(args.scenarios or THESIS_SCENARIOS, controllers=controllers, plant=args.plant,
+                     seeds=args.seeds, seed=args.seed, executor=args.executor, workers=args.workers,
+                     scheduler=args.scheduler, out=args.out, gyro_preset=args.gyro_preset,
+                     progress=progress, command=command)
+    if interactive:
+        sys.stderr.write("\n")
+    m = result.metrics
+    bad = int((m["status"] != "ok").sum()) if len(m) else 0
+    print(f"{len(m)} runs ({result.flown} flown now, {result.skipped} already finished), {bad} not ok")
+    for name in ("metrics.csv", "summary.csv", "claims.csv", "report.html"):
+        print(f"  {result.out / name}")
+    return 0
+
+
 def cmd_list(args) -> int:
     from .controllers import CONTROLLERS
     from .gyro import PRESETS
@@ -251,6 +298,16 @@ def cmd_list(args) -> int:
         try:
             sc = load_scenario(name)
             print(f"  {name:28s} {sc.description}")
+        except PitchlabError as exc:
+            print(f"  {name:28s} (does not load: {exc})")
+    from .sweeps import available_sweeps, load_sweep
+    from .paths import scenarios_dir
+
+    print("sweeps:")
+    for name in available_sweeps():
+        try:
+            points = load_sweep(scenarios_dir() / f"{name}.toml")
+            print(f"  {name:28s} {len(points)} points: {points[0].description}")
         except PitchlabError as exc:
             print(f"  {name:28s} (does not load: {exc})")
     print("controllers: " + ", ".join(CONTROLLERS))
@@ -266,6 +323,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_tune(args, argv)
         if args.command == "train-anfis":
             return cmd_train_anfis(args, argv)
+        if args.command == "compare":
+            return cmd_compare(args, argv)
         handler = {"fly": cmd_fly, "list": cmd_list, "gyro": cmd_gyro}[args.command]
         return handler(args)
     except PitchlabError as exc:

@@ -29,6 +29,15 @@ SCENARIO_PROPERTIES = {
 
 # -- JSBSim's own -------------------------------------------------------------------------
 SIM_TIME_S = "simulation/sim-time-sec"
+RANDOM_SEED = "simulation/randomseed"
+"""JSBSim's random generator (turbulence); set from the run's seed at every engagement."""
+IC_ALTITUDE_FT = "ic/h-sl-ft"
+IC_CAS_KTS = "ic/vc-kts"
+TURBULENCE_TYPE = "atmosphere/turb-type"
+"""0 none, 3 MIL-F-8785C (Milspec), 4 Tustin (JSBSim's FGWinds)."""
+TURBULENCE_SEVERITY = "atmosphere/turbulence/milspec/severity"
+"""Milspec/Tustin probability-of-exceedance index, 0-7 (3: moderate, 1e-3)."""
+TURBULENCE_WIND_20FT_FPS = "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"
 DO_SIMPLE_TRIM = "simulation/do_simple_trim"
 SET_RUNNING = "propulsion/set-running"
 ROLL_AUTOPILOT_ON = "ap/autopilot-roll-on"

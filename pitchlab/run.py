@@ -98,7 +98,8 @@ def make_plant(scenario: Scenario, settings: RunSettings, root: Path | None = No
     """The plant ``settings.plant`` for ``scenario``."""
     if settings.plant == "bench":
         return BenchPlant(bench, scenario.initial_altitude_m, scenario.dt_s)
-    return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, models=models)
+    return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, models=models,
+                         ic_overrides=scenario.ic_overrides)
 
 
 def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
@@ -212,13 +213,14 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     plant = make_plant(scenario, settings, root, models, bench)
     meta = {
         "pitchlab_version": __version__, "scenario": scenario.name, "scenario_file": portable_path(scenario.path, root),
+        **({"case": scenario.case, "ic_overrides": dict(scenario.ic_overrides)} if scenario.case != scenario.name else {}),
         "plant": settings.plant, "controller": settings.controller, "gyro_preset": settings.gyro_preset,
         "gyro_placement": settings.placement, "seed": settings.seed, "frame_dt_s": dt,
         "controller_rate_hz": settings.controller_rate_hz or 1.0 / dt, "gains": gains.as_dict(),
     }
     extra_columns = AIRCRAFT_COLUMNS if settings.plant == "aircraft" else ()
     try:
-        theta0 = plant.engage()
+        theta0 = plant.engage(settings.seed)
     except TrimError as exc:
         empty = pd.DataFrame(columns=list(CHANNEL_COLUMNS[1:]) + list(extra_columns),
                              index=pd.Index([], name="time_s"), dtype=float)

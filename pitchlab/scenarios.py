@@ -77,7 +77,17 @@ class Scenario:
     settings : dict
         The ``<pitchlab>`` element's attributes, as text.
     initial_altitude_m : float
-        Altitude in the initial-conditions file, m.
+        Altitude in the initial-conditions file (or its override), m.
+    ic_overrides : tuple of (str, float)
+        JSBSim ``ic/...`` properties set once after the initial-conditions file is loaded,
+        before any trim: how a sweep (:mod:`pitchlab.sweeps`) moves the entry condition.
+    case : str
+        The scenario's identity in a campaign: ``name``, or ``name[parameter=value]`` for a
+        sweep point.
+    design_scenario : str
+        The scenario the controllers are designed on (Ziegler-Nichols gains, shipped
+        artefacts' scenario): itself, or a sweep's base scenario, so a sweep flies the
+        nominal design off-nominal.
     """
 
     name: str
@@ -92,6 +102,15 @@ class Scenario:
     initial: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
     initial_altitude_m: float = 0.0
+    ic_overrides: tuple = ()
+    case: str = ""
+    design_scenario: str = ""
+
+    def __post_init__(self):
+        if not self.case:
+            object.__setattr__(self, "case", self.name)
+        if not self.design_scenario:
+            object.__setattr__(self, "design_scenario", self.name)
 
     @property
     def duration_s(self) -> float:
@@ -106,6 +125,16 @@ def available_scenarios(root: Path | None = None) -> list[str]:
     """Names of the bundled scenarios."""
     folder = scenarios_dir(root)
     return sorted(p.stem for p in folder.glob("*.xml")) if folder.is_dir() else []
+
+
+def scenario_index(scenarios) -> dict[str, Scenario]:
+    """Scenarios by their ``case``; a repeated case is refused."""
+    out: dict[str, Scenario] = {}
+    for sc in scenarios:
+        if sc.case in out:
+            raise PitchlabError(f"scenario {sc.case!r} is given twice")
+        out[sc.case] = sc
+    return out
 
 
 def resolve_scenario(name_or_path: str, root: Path | None = None) -> Path:

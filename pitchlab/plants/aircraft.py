@@ -98,12 +98,14 @@ class AircraftPlant:
 
     def __init__(self, aircraft: str, initialize: str, dt_s: float, root: Path | None = None,
                  hinge: HingeParams = HINGE, models: ModelCache | None = None,
-                 limits: EnvelopeLimits = EnvelopeLimits()):
+                 limits: EnvelopeLimits = EnvelopeLimits(), ic_overrides: tuple = ()):
         self.frame_dt_s = dt_s
         self.initialize = initialize
         self.hinge = hinge
         self.root = root
-        self.fdm = (models or ModelCache(root)).get(aircraft, initialize, dt_s)
+        models = models or ModelCache(root)
+        self.fdm = models.get(aircraft, initialize, dt_s, ic_overrides)
+        self._pristine = models.pristine_values(self.fdm)
         self.fdm.set_dt(dt_s)
         manager = self.fdm.get_property_manager()
         self._manager = manager
@@ -141,8 +143,11 @@ class AircraftPlant:
         self._elevator_low, self._elevator_high = self._travel_rad[0] + margin, self._travel_rad[1] - margin
         self._read = self._make_reader()
 
-    def engage(self) -> float:
+    def engage(self, seed: int = 0) -> float:
+        """Reset, trim and engage; JSBSim's random generator (turbulence) is seeded with ``seed``."""
         fdm = self.fdm
+        for name, value in self._pristine.items():  # what earlier scenarios set
+            fdm[name] = value
         self._set_servo(0.0)
         for name, default in P.SCENARIO_PROPERTIES.items():
             self._node(name).set_double_value(0.0 if default is None else default)
@@ -160,6 +165,7 @@ class AircraftPlant:
         except Exception as exc:  # jsbsim.TrimFailureError
             raise TrimError(f"JSBSim trim failed at {self.initialize!r}: {exc}") from None
         fdm[P.ROLL_AUTOPILOT_ON] = 1
+        fdm[P.RANDOM_SEED] = int(seed) % 2_147_483_647
         self.trim = {
             "theta_deg": self._theta() / DEG,
             "alpha_deg": self._alpha() / DEG,
@@ -176,7 +182,11 @@ class AircraftPlant:
         return self._sample.theta_rad
 
     def node(self, name: str):
+        """(getter, setter) of a JSBSim property; its fresh-model value is remembered, so the
+        next engagement restores it."""
         n = self._node(name)
+        if name not in self._pristine and name not in P.SCENARIO_PROPERTIES:
+            self._pristine[name] = n.get_double_value()
         return n.get_double_value, n.set_double_value
 
     def servo_travel_deg(self) -> tuple[float, float]:

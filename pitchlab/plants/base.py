@@ -39,7 +39,7 @@ class Plant(Protocol):
     name: str
     frame_dt_s: float
 
-    def engage(self) -> float:
+    def engage(self, seed: int = 0) -> float:
         """Trim and fix the initial state; return the initial attitude, rad."""
 
     def node(self, name: str) -> tuple[Callable[[], float], Callable[[float], None]]:

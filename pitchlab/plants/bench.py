@@ -85,7 +85,8 @@ class BenchPlant:
                             for name, default in SCENARIO_PROPERTIES.items()}
         self._sample = PlantSample(0.0, 0.0, self.ambient_K, params.load_stiffness_n_m_per_rad)
 
-    def engage(self) -> float:
+    def engage(self, seed: int = 0) -> float:
+        """Level and at rest; the bench draws no random numbers, so ``seed`` is unused."""
         self._sample.theta_rad = 0.0
         self._sample.q_rad_s = 0.0
         return 0.0

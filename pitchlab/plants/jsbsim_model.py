@@ -53,11 +53,29 @@ class ModelCache:
         self.root = root
         self._models: dict = {}
 
-    def get(self, aircraft: str, initialize: str, dt_s: float):
-        """The model of ``aircraft`` with ``initialize`` loaded, at frame step ``dt_s``."""
-        key = (aircraft, initialize, dt_s)
+        self._pristine: dict = {}
+
+    def get(self, aircraft: str, initialize: str, dt_s: float, ic_overrides: tuple = ()):
+        """The model of ``aircraft`` with ``initialize`` loaded, at frame step ``dt_s``.
+
+        ``ic_overrides`` ((JSBSim ``ic/`` property, value) pairs) are applied once, when the
+        model is built, so every reuse resets to the same initial conditions.
+        """
+        key = (aircraft, initialize, dt_s, tuple(ic_overrides))
         if key not in self._models:
             fdm = new_fdm(aircraft, self.root, dt_s)
             load_initial_conditions(fdm, initialize, self.root)
+            for name, value in ic_overrides:
+                fdm[name] = value
             self._models[key] = fdm
+            self._pristine[id(fdm)] = {}
         return self._models[key]
+
+    def pristine_values(self, fdm) -> dict:
+        """Values, as the fresh model had them, of the properties runs of ``fdm`` have set
+        (filled in by the plant): a reused model restores them before its next run, so a
+        scenario's turbulence, say, does not leak into the next scenario."""
+        return self._pristine.setdefault(id(fdm), {})
+
+    def __len__(self) -> int:
+        return len(self._models)

@@ -1,0 +1,177 @@
+"""The thesis's conclusions (thesis.md section 6), checked against a campaign's summary.
+
+Each claim is a statement about places in one group's ranking (:func:`.tables.summary_table`,
+faulted runs) on one plant and case:
+
+- ``holds``: true of the order, and every comparison it makes is beyond the noise and the
+  metric's resolution;
+- ``within noise``: true of the order, or false only between controllers that share a rank;
+- ``does not hold``: false.
+
+A controller none of whose runs ended ok cannot be first: its claims do not hold, and its
+figure says so. ``figures`` lists the means (``-``: no value, such as a step that never
+settled) in ranking order, so a reader sees by how much.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pandas as pd
+
+from .tables import RESOLUTION
+
+HOLDS, WITHIN_NOISE, FAILS, NO_DATA = "holds", "within noise", "does not hold", "no data"
+BASE_ORDER = ("anfis", "fuzzy-pid", "fuzzy-pi", "pi", "pid")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    claim: str
+    verdict: str
+    figures: str
+
+
+def _fmt(metric: str, value: float) -> str:
+    if not math.isfinite(value):
+        return "-"
+    if metric.endswith("_s"):
+        return f"{value * 1000:.0f} ms" if value < 1 else f"{value:.2f} s"
+    unit = {"overshoot_pct": " %", "slew_rate_dps": " deg/s"}.get(metric, " deg")
+    return f"{value:.3g}{unit}"
+
+
+def _ranked(summary: pd.DataFrame, metric: str, controllers) -> pd.DataFrame:
+    """Rows of ``metric`` in the groups of ``controllers``, in ranking order."""
+    groups = set(summary[summary["controller"].isin(controllers)]["group"])
+    part = summary[(summary["metric"] == metric) & summary["group"].isin(groups)]
+    return part.sort_values(["position", "controller"])
+
+
+def _figures(ranked: pd.DataFrame, metric: str) -> str:
+    out = []
+    for r in ranked.itertuples():
+        text = f"{r.controller} {_fmt(metric, r.mean)}" if r.n_ok else f"{r.controller}: no run ended ok"
+        if r.n_ok and r.n_values < r.n_ok:
+            text += f" ({r.n_ok - r.n_values} of {r.n_ok} without a value)"
+        out.append(text)
+    return ", ".join(out)
+
+
+def _present(ranked: pd.DataFrame, controllers) -> bool:
+    return set(controllers) <= set(ranked["controller"])
+
+
+def _top(summary, controllers, metric, label) -> Verdict:
+    """``controllers`` take the first len(controllers) places of their group."""
+    ranked = _ranked(summary, metric, controllers)
+    if not _present(ranked, controllers):
+        return Verdict(label, NO_DATA, "")
+    k = len(controllers)
+    figures = _figures(ranked, metric)
+    mine = ranked[ranked["controller"].isin(controllers)]
+    if (mine["n_ok"] == 0).any():
+        return Verdict(label, FAILS, figures)
+    others = ranked[~ranked["controller"].isin(controllers)]
+    if (mine["position"] <= k).all():
+        tied = any(int(r.rank) in set(others["rank"]) for r in mine.itertuples())
+        return Verdict(label, WITHIN_NOISE if tied else HOLDS, figures)
+    # out of place, but only among controllers that share its rank
+    if (mine["rank"] <= k).all():
+        return Verdict(label, WITHIN_NOISE, figures)
+    return Verdict(label, FAILS, figures)
+
+
+def _last(summary, controller, metric, label) -> Verdict:
+    """``controller`` takes the last place of its group."""
+    ranked = _ranked(summary, metric, [controller])
+    if not _present(ranked, [controller]):
+        return Verdict(label, NO_DATA, "")
+    figures = _figures(ranked, metric)
+    ranked_ok = ranked[ranked["n_ok"] > 0]
+    r = ranked[ranked["controller"] == controller].iloc[0]
+    if r.n_ok == 0:
+        return Verdict(label, FAILS, figures)
+    n = len(ranked_ok)
+    if int(r.position) == int(ranked_ok["position"].max()):
+        return Verdict(label, WITHIN_NOISE if r.rank_shared else HOLDS, figures)
+    size = int((ranked["rank"] == r["rank"]).sum())
+    if r.rank_shared and r["rank"] + size - 1 >= n:
+        return Verdict(label, WITHIN_NOISE, figures)
+    return Verdict(label, FAILS, figures)
+
+
+def _second(summary, controller, metric, label) -> Verdict:
+    """``controller`` takes the second place of its group."""
+    ranked = _ranked(summary, metric, [controller])
+    if not _present(ranked, [controller]):
+        return Verdict(label, NO_DATA, "")
+    figures = _figures(ranked, metric)
+    r = ranked[ranked["controller"] == controller].iloc[0]
+    if r.n_ok == 0:
+        return Verdict(label, FAILS, figures)
+    if int(r.position) == 2:
+        return Verdict(label, WITHIN_NOISE if r.rank_shared else HOLDS, figures)
+    size = int((ranked["rank"] == r["rank"]).sum())
+    if r.rank_shared and r["rank"] <= 2 <= r["rank"] + size - 1:
+        return Verdict(label, WITHIN_NOISE, figures)
+    return Verdict(label, FAILS, figures)
+
+
+def _order(summary, controllers, metric, label) -> Verdict:
+    """``controllers`` come in this order (other controllers aside)."""
+    ranked = _ranked(summary, metric, controllers)
+    if not _present(ranked, controllers):
+        return Verdict(label, NO_DATA, "")
+    rows = {r.controller: r for r in ranked.itertuples()}
+    figures = " < ".join(f"{c} {_fmt(metric, rows[c].mean)}" for c in controllers)
+    if any(rows[c].n_ok == 0 for c in controllers):
+        return Verdict(label, FAILS, figures)
+    verdict = HOLDS
+    for a, b in zip(controllers, controllers[1:]):
+        if rows[a].rank == rows[b].rank:
+            verdict = WITHIN_NOISE
+        elif rows[a].position > rows[b].position:
+            return Verdict(label, FAILS, figures)
+    return Verdict(label, verdict, figures)
+
+
+def _less(summary, better, worse, metric, label) -> Verdict:
+    """``better``'s mean is below ``worse``'s by more than the metric's resolution."""
+    rows = {r.controller: r for r in summary[summary["metric"] == metric].itertuples()}
+    if better not in rows or worse not in rows:
+        return Verdict(label, NO_DATA, "")
+    a, b = rows[better], rows[worse]
+    figures = f"{better} {_fmt(metric, a.mean)}, {worse} {_fmt(metric, b.mean)}"
+    if a.n_values == 0 or b.n_values == 0:
+        return Verdict(label, FAILS if a.n_values == 0 else HOLDS, figures)
+    res = RESOLUTION.get(metric, 0.0)
+    if a.mean < b.mean - res:
+        return Verdict(label, HOLDS, figures)
+    return Verdict(label, WITHIN_NOISE if abs(a.mean - b.mean) <= res else FAILS, figures)
+
+
+def check_claims(summary: pd.DataFrame) -> list[Verdict]:
+    """The section 6 claims on one plant and case (``summary``: its faulted rows)."""
+    s = summary
+    out = []
+    for metric, word in (("overshoot_pct", "overshoot"), ("settling_time_s", "settling time"),
+                         ("slew_rate_dps", "slew rate"), ("rmse_deg", "RMSE")):
+        out.append(_top(s, ["anfis"], metric, f"ANFIS has the best {word} of the five base controllers"))
+    for metric, word in (("overshoot_pct", "overshoot"), ("settling_time_s", "settling time")):
+        out.append(_order(s, BASE_ORDER, metric, f"{word}: ANFIS, then fuzzy-PID, fuzzy-PI, PI, PID"))
+    out.append(_top(s, ["pi", "pid"], "rise_time_s", "PI and PID rise fastest of the base controllers"))
+    out.append(_top(s, ["pi", "pid"], "rmse_noise_deg",
+                    "fuzzy and ANFIS controllers oscillate more than PI and PID once the noise is on "
+                    "(PI and PID lowest RMSE with noise on)"))
+    for metric, word in (("overshoot_pct", "overshoot"), ("settling_time_s", "settling time"), ("rmse_deg", "RMSE")):
+        out.append(_top(s, ["anfis-pso"], metric, f"ANFIS-PSO has the best {word} of the six variants"))
+        out.append(_second(s, "anfis-fpa", metric, f"ANFIS-FPA comes next ({word})"))
+    out.append(_less(s, "anfis-pso", "anfis", "rmse_noise_deg",
+                     "ANFIS-PSO removes ANFIS's remnant oscillation (lower RMSE with noise on)"))
+    out.append(_top(s, ["fuzzy-pi-pso"], "slew_rate_dps", "fuzzy-PI-PSO has the gentlest slew rate of the variants"))
+    out.append(_last(s, "fuzzy-pi-pso", "rise_time_s", "fuzzy-PI-PSO rises slowest of the variants"))
+    out.append(_top(s, ["fuzzy-pid-pso", "fuzzy-pid-fpa"], "rise_time_s",
+                    "fuzzy-PID-PSO and fuzzy-PID-FPA rise fastest of the variants"))
+    return out

@@ -1,0 +1,219 @@
+"""Where a campaign's runs are flown: a local process pool, or a dask.distributed cluster.
+
+Both call ``on_record(record)`` in the calling process as each run ends, in completion order
+(which varies; the tables do not depend on it). A run whose worker dies is retried once, then
+recorded as ``failed`` with the reason; every other run goes on.
+
+- :class:`LocalExecutor` keeps ``workers`` spawned processes, each building its JSBSim models
+  once (:func:`.worker.initialise`) and flying one run at a time through its own pipe, so the
+  pool always knows which run a dead worker held. A dead worker is replaced.
+- :class:`DaskExecutor` submits every run to a ``distributed`` scheduler (an address, or a
+  ``LocalCluster`` of ``workers`` single-threaded processes started here). Each dask worker
+  process builds its models on first use and keeps them. Dask reschedules the runs of a worker
+  that dies; the local cluster allows one such retry (``distributed.scheduler.allowed-failures``
+  = 1), after which the run is recorded as failed.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections import deque
+from multiprocessing.connection import wait
+from pathlib import Path
+
+from ..errors import PitchlabError
+from . import worker
+
+MAX_ATTEMPTS = 2
+"""A run is flown at most twice when its worker dies (retried once)."""
+EXECUTORS = ("local", "dask")
+_BLAS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _died_record(task, attempts: int, exitcode) -> dict:
+    return {"run_id": task.run_id, "status": "failed", "attempts": attempts, "metrics": {}, "history_csv_gz": None,
+            "message": f"worker process died (exit code {exitcode}) on each of {attempts} attempts"}
+
+
+def _worker_main(conn, root) -> None:
+    worker.initialise(root)
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):  # the campaign is gone: so are we
+            return
+        if task is None:
+            return
+        conn.send(worker.execute(task))
+
+
+class _Worker:
+    def __init__(self, ctx, root):
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_worker_main, args=(child, root), daemon=True)
+        self.process.start()
+        child.close()
+        self.task = None
+
+    def stop(self, kill: bool = False) -> None:
+        try:
+            if kill:
+                self.process.kill()
+            else:
+                self.conn.send(None)
+        except (OSError, ValueError):
+            pass
+        self.process.join(timeout=5)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+        self.conn.close()
+
+
+class LocalExecutor:
+    """A pool of ``workers`` spawned processes (see the module docstring)."""
+
+    name = "local"
+
+    def __init__(self, workers: int = 2, root: Path | None = None):
+        if workers < 1:
+            raise PitchlabError(f"--workers {workers}: must be at least 1")
+        self.workers = workers
+        self.root = root
+
+    def check(self) -> None:
+        """Nothing to check before a campaign: the pool starts with the first run."""
+
+    def pids(self) -> list[int]:
+        """Process ids of the live workers (for tests that kill one)."""
+        return [w.process.pid for w in getattr(self, "_pool", []) if w.process.is_alive()]
+
+    def run(self, tasks, on_record) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        saved = {k: os.environ.get(k) for k in _BLAS}
+        os.environ.update({k: "1" for k in _BLAS})
+        pending = deque(tasks)
+        attempts: dict[str, int] = {}
+        self._pool = []
+        try:
+            self._pool = [_Worker(ctx, self.root) for _ in range(min(self.workers, max(len(pending), 1)))]
+            while pending or any(w.task is not None for w in self._pool):
+                for w in self._pool:
+                    if w.task is None and pending:
+                        w.task = pending.popleft()
+                        attempts[w.task.run_id] = attempts.get(w.task.run_id, 0) + 1
+                        w.conn.send(w.task)
+                busy = [w for w in self._pool if w.task is not None]
+                ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
+                for i, w in enumerate(list(self._pool)):
+                    if w.task is None or (w.conn not in ready and w.process.sentinel not in ready):
+                        continue
+                    record = None
+                    try:
+                        if w.conn.poll():
+                            record = w.conn.recv()
+                    except (EOFError, OSError):
+                        record = None
+                    if record is not None:
+                        w.task = None
+                        on_record(record)
+                        continue
+                    if w.process.is_alive() and w.conn not in ready:
+                        continue
+                    task, w.task = w.task, None  # the worker died holding this run
+                    w.process.join(timeout=5)
+                    exitcode = w.process.exitcode
+                    w.stop(kill=True)
+                    self._pool[self._pool.index(w)] = _Worker(ctx, self.root)
+                    if attempts[task.run_id] < MAX_ATTEMPTS:
+                        pending.appendleft(task)
+                    else:
+                        on_record(_died_record(task, attempts[task.run_id], exitcode))
+        finally:
+            for w in self._pool:
+                w.stop(kill=w.task is not None)
+            self._pool = []
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+
+def _dask_execute(task, root):
+    return worker.execute(task, root)
+
+
+class DaskExecutor:
+    """Runs on a ``distributed`` scheduler at ``address``, or on a local cluster of ``workers``."""
+
+    name = "dask"
+
+    def __init__(self, address: str | None = None, workers: int = 2, root: Path | None = None,
+                 connect_timeout_s: float = 5.0):
+        if workers < 1:
+            raise PitchlabError(f"--workers {workers}: must be at least 1")
+        self.address = address
+        self.workers = workers
+        self.root = root
+        self.connect_timeout_s = connect_timeout_s
+
+    def check(self) -> None:
+        """Refuse an unreachable scheduler before the campaign starts (a local cluster is not started)."""
+        if self.address is not None:
+            client, _ = self._client()
+            client.close()
+
+    def _client(self):
+        try:
+            import dask
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise PitchlabError("--executor dask needs dask.distributed: pip install 'pitchlab[dask]'") from None
+        if self.address is None:
+            with dask.config.set({"distributed.scheduler.allowed-failures": MAX_ATTEMPTS - 1,
+                                  "distributed.worker.daemon": False}):
+                cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=40,
+                                       env={k: "1" for k in _BLAS})
+            return Client(cluster), cluster
+        try:
+            return Client(self.address, timeout=f"{self.connect_timeout_s}s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise PitchlabError(f"--scheduler {self.address}: cannot reach the dask scheduler "
+                                f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'no answer'})") from None
+
+    def run(self, tasks, on_record) -> None:
+        if not tasks:
+            return
+        from distributed import as_completed
+
+        client, cluster = self._client()
+        try:
+            futures = {client.submit(_dask_execute, t, self.root, key=f"pitchlab-{t.run_id}", pure=False): t
+                       for t in tasks}
+            for future in as_completed(futures):
+                task = futures[future]
+                try:
+                    record = future.result()
+                except Exception as exc:  # noqa: BLE001 - KilledWorker and the like
+                    record = {"run_id": task.run_id, "status": "failed", "metrics": {}, "history_csv_gz": None,
+                              "message": f"dask: {type(exc).__name__}: {exc}".splitlines()[0]}
+                on_record(record)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def make_executor(kind: str, workers: int | None, scheduler: str | None = None, root: Path | None = None):
+    """``local`` or ``dask`` (``scheduler``: a dask scheduler address, dask only)."""
+    if kind not in EXECUTORS:
+        raise PitchlabError(f"unknown executor {kind!r}; allowed: {', '.join(EXECUTORS)}")
+    if scheduler is not None and kind != "dask":
+        raise PitchlabError("--scheduler needs --executor dask")
+    n = workers if workers is not None else min(2, os.cpu_count() or 1)
+    if kind == "local":
+        return LocalExecutor(n, root)
+    return DaskExecutor(scheduler, n, root)

@@ -1,0 +1,139 @@
+"""A campaign's plan: which runs, with which scenario, controller and seed.
+
+A campaign flies every controller on every scenario (case) and seed, each twice: with the
+scenario's faults (``faulted``) and without them (``fault-free``, the baseline). Each run is
+identified by plant, case, controller, condition and seed index, and its random seed is
+derived from the campaign seed and the run's plant, case and seed index by SHA-256
+(:func:`run_seed`), not from a counter: a run's result does not depend on which worker flies
+it, in which order, or whether the campaign was interrupted. The controller and condition are
+left out of the derivation on purpose, so every controller of a seed meets the same noise and
+turbulence (common random numbers): differences between controllers are then paired.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from .. import jsbsim_properties as props
+from ..controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED
+from ..errors import PitchlabError
+from ..scenarios import Scenario
+from ..settings import PLANTS, RunSettings
+
+CONDITIONS = ("faulted", "fault-free")
+"""Every case is flown with its faults and, as the baseline, without them."""
+FAULT_PROPERTIES = (props.FAULT_TEMPERATURE_ON, props.FAULT_NOISE_ON)
+ALL_CONTROLLERS = BASE_CONTROLLERS + OPTIMISED
+"""``--controllers all``: the thesis's five and its six optimised variants."""
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run of a campaign: everything a worker needs, nothing it must look up.
+
+    Attributes
+    ----------
+    run_id : str
+        File-safe identity, ``plant--case--controller--condition--seedK``.
+    plant, case, controller, condition : str
+    seed_index : int
+        0 .. seeds - 1.
+    scenario : Scenario
+        As flown (the fault events removed for ``fault-free``).
+    settings : RunSettings
+        Plant, controller and the derived seed.
+    spec : controller specification
+        The parameters flown (designed on the case's design scenario).
+    """
+
+    run_id: str
+    plant: str
+    case: str
+    controller: str
+    condition: str
+    seed_index: int
+    scenario: Scenario
+    settings: RunSettings
+    spec: object = field(repr=False)
+
+
+def run_seed(campaign_seed: int, plant: str, case: str, seed_index: int) -> int:
+    """The seed of a run, in [0, 2**31): SHA-256 of the campaign seed and the run's identity."""
+    text = f"pitchlab-campaign|{campaign_seed}|{plant}|{case}|{seed_index}"
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big") & 0x7FFFFFFF
+
+
+def slug(text: str) -> str:
+    """``text`` safe in a file name."""
+    return re.sub(r"[^A-Za-z0-9_.=+-]+", "_", text).strip("_")
+
+
+def run_id(plant: str, case: str, controller: str, condition: str, seed_index: int) -> str:
+    return f"{plant}--{slug(case)}--{controller}--{condition}--seed{seed_index}"
+
+
+def without_faults(sc: Scenario) -> Scenario:
+    """``sc`` with every fault switch left off: the fault-free baseline of the same flight."""
+    events = []
+    for ev in sc.events:
+        sets = tuple(s for s in ev.sets if s.prop not in FAULT_PROPERTIES)
+        if sets:
+            events.append(replace(ev, sets=sets))
+    initial = {k: v for k, v in sc.initial.items() if k not in FAULT_PROPERTIES}
+    return replace(sc, events=tuple(events), initial=initial)
+
+
+def parse_controllers(text: str) -> tuple[str, ...]:
+    """``all`` or a comma-separated list; unknown names are refused, all of them at once."""
+    if text.strip() == "all":
+        return ALL_CONTROLLERS
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise PitchlabError("--controllers is empty; give 'all' or a comma-separated list")
+    unknown = [n for n in names if n not in CONTROLLERS]
+    if unknown:
+        raise PitchlabError(f"unknown controller{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
+                            f"in --controllers; allowed: all, {', '.join(CONTROLLERS)}")
+    if len(set(names)) != len(names):
+        raise PitchlabError("--controllers names a controller twice")
+    return tuple(names)
+
+
+def plan_runs(cases: list[tuple[str, Scenario]], controllers: tuple[str, ...], seeds: int, campaign_seed: int,
+              specs: dict, gyro_preset: str | None = None) -> list[RunTask]:
+    """Every run of the campaign, in a fixed order (plant, case, controller, condition, seed).
+
+    ``cases`` are (plant, scenario) pairs; ``specs`` maps (plant, case, controller) to the
+    parameters flown.
+    """
+    if seeds < 1:
+        raise PitchlabError(f"--seeds {seeds}: must be at least 1")
+    tasks = []
+    for plant, sc in cases:
+        if plant not in PLANTS:
+            raise PitchlabError(f"unknown plant {plant!r}; allowed: {', '.join(PLANTS)}")
+        flown = {"faulted": sc, "fault-free": without_faults(sc)}
+        for controller in controllers:
+            spec = specs[(plant, sc.case, controller)]
+            for condition in CONDITIONS:
+                for k in range(seeds):
+                    settings = RunSettings(plant=plant, controller=controller,
+                                           seed=run_seed(campaign_seed, plant, sc.case, k))
+                    if "gyro_preset" in sc.settings:
+                        settings = settings.with_text_values({"gyro_preset": sc.settings["gyro_preset"]}, str(sc.path))
+                    if gyro_preset is not None:
+                        settings = replace(settings, gyro_preset=gyro_preset)
+                    for key in ("gyro_placement", "controller_rate_hz"):
+                        if key in sc.settings:
+                            settings = settings.with_text_values({key: sc.settings[key]}, str(sc.path))
+                    tasks.append(RunTask(run_id(plant, sc.case, controller, condition, k), plant, sc.case,
+                                         controller, condition, k, flown[condition], settings, spec))
+    return tasks
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 of a file's bytes, for a campaign's identity."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

@@ -1,0 +1,192 @@
+"""A campaign's tables: the tidy metrics of every run, and the statistics over seeds.
+
+``metrics_table`` has one row per run (plant, case, controller, condition, seed index). Its
+order is the plan's, never the completion order, and it holds nothing that depends on the
+worker or the wall clock, so the same campaign gives the same bytes on any executor.
+
+``summary_table`` has one row per plant, case, condition, controller and metric: the number
+of finished runs, the mean, and its 95 % interval, mean +- t(0.975, n-1) s / sqrt(n) (Student
+t over the seeds). The ranking is made within each of the thesis's groups, the five base
+controllers (Table 4.5) and the six optimised variants (Tables 5.1/5.2): lower is better for
+every metric (for slew rate, as the thesis reads it, gentler is better). Two controllers are
+told apart only when their paired difference over the seeds they share (every controller of a
+seed meets the same noise: :mod:`.plan`) is significant by a two-sided paired t-test at 5 %
+and larger than the metric's resolution (:data:`RESOLUTION`); a controller not told apart
+from the one leading its group shares that group's rank, written ``2=``. Runs where a metric
+has no value (a step that never settles within its window) rank after those where it has one.
+Only runs that ended ``ok`` enter the statistics; ``n_ok`` counts them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from ..controllers import BASE_CONTROLLERS, OPTIMISED
+
+SUMMARY_METRICS = ("rise_time_s", "overshoot_pct", "settling_time_s", "slew_rate_dps", "rmse_deg")
+"""The thesis's five metrics (Tables 4.5, 5.1, 5.2), in its order."""
+EXTRA_METRICS = ("final_10pct_max_error_deg", "rmse_noise_deg")
+"""Also summarised: the hold at the end, and the error once the noise is on."""
+METRIC_COLUMNS = ("step_time_s", "initial_theta_deg", "target_theta_deg", "rise_time_s", "overshoot_pct",
+                  "peak_time_s", "settling_time_s", "slew_rate_dps", "rmse_deg", "rmse_fault_free_deg",
+                  "rmse_temperature_deg", "rmse_noise_deg", "final_10pct_max_error_deg",
+                  "final_10pct_mean_error_deg", "step_window_end_s", "end_time_s")
+KEY_COLUMNS = ("plant", "case", "scenario", "design_scenario", "controller", "condition", "seed_index", "run_seed")
+GROUPS = {"base": BASE_CONTROLLERS, "optimised": OPTIMISED}
+"""Ranking groups: the thesis's Table 4.5 and Tables 5.1/5.2."""
+ALPHA = 0.05
+
+
+def group_of(controller: str) -> str:
+    for name, members in GROUPS.items():
+        if controller in members:
+            return name
+    return "other"
+
+
+def metrics_table(tasks, records: dict[str, dict]) -> pd.DataFrame:
+    """One row per planned run, in plan order; unfinished runs are left out."""
+    rows = []
+    for t in tasks:
+        rec = records.get(t.run_id)
+        if rec is None:
+            continue
+        m = rec.get("metrics") or {}
+        row = {"plant": t.plant, "case": t.case, "scenario": t.scenario.name, "design_scenario": _stem(t.scenario),
+               "controller": t.controller, "condition": t.condition, "seed_index": t.seed_index,
+               "run_seed": t.settings.seed, "status": rec.get("status", "error"),
+               "message": " ".join(str(rec.get("message") or "").split())}
+        for col in METRIC_COLUMNS:
+            value = m.get(col)
+            row[col] = math.nan if value is None else float(value)
+        rows.append(row)
+    columns = list(KEY_COLUMNS) + ["status", "message"] + list(METRIC_COLUMNS)
+    return pd.DataFrame(rows, columns=columns)
+
+
+def _stem(sc) -> str:
+    from pathlib import Path
+
+    return Path(sc.design_scenario).stem
+
+
+def mean_interval(values: np.ndarray) -> tuple[int, float, float, float]:
+    """(n, mean, low, high) of the finite values: the mean's 95 % Student-t interval."""
+    v = values[np.isfinite(values)]
+    n = int(v.size)
+    if n == 0:
+        return 0, math.nan, math.nan, math.nan
+    mean = float(np.mean(v))
+    if n == 1:
+        return 1, mean, math.nan, math.nan
+    half = float(stats.t.ppf(0.975, n - 1) * np.std(v, ddof=1) / math.sqrt(n))
+    return n, mean, mean - half, mean + half
+
+
+RESOLUTION = {"rise_time_s": 0.01, "settling_time_s": 0.01, "peak_time_s": 0.01, "overshoot_pct": 0.1,
+              "slew_rate_dps": 0.1, "rmse_deg": 0.001, "rmse_noise_deg": 0.001, "final_10pct_max_error_deg": 0.001}
+"""Differences smaller than this are ties whatever the statistics say: about a frame for
+times (the aircraft's is 8.3 ms), 0.1 % of overshoot, 0.1 deg/s, 0.001 deg. Without it, a metric
+the noise never reaches (zero spread) would separate controllers by 1e-6 s."""
+
+
+def _rank_key(values: np.ndarray) -> tuple[float, float]:
+    """Sort key of a controller's per-seed values: the share of runs without a value (a step
+    that never settled, say) first, then the mean of the others."""
+    if values.size == 0:
+        return (1.0, math.inf)
+    finite = values[np.isfinite(values)]
+    missing = 1.0 - finite.size / values.size
+    return (missing, float(np.mean(finite)) if finite.size else math.inf)
+
+
+def paired_different(a: pd.Series, b: pd.Series, resolution: float = 0.0) -> bool:
+    """Whether ``a`` and ``b`` (indexed by seed) differ beyond the noise, paired over shared seeds.
+
+    Different shares of missing values (NaN: not settled, say) always differ; otherwise the
+    paired t-test runs on the seeds where both have a value, and a mean difference below
+    ``resolution`` is a tie.
+    """
+    if _rank_key(a.to_numpy(dtype=float))[0] != _rank_key(b.to_numpy(dtype=float))[0]:
+        return True
+    both = pd.concat([a, b], axis=1, join="inner").dropna()
+    if len(both) == 0:
+        return False
+    d = (both.iloc[:, 0] - both.iloc[:, 1]).to_numpy()
+    if abs(float(np.mean(d))) < resolution:
+        return False
+    if len(d) < 2:
+        return False
+    scale = max(1.0, float(np.max(np.abs(both.to_numpy()))))
+    spread = float(np.std(d, ddof=1))
+    if spread <= 1e-12 * scale:
+        return abs(float(np.mean(d))) > 1e-9 * scale
+    t = float(np.mean(d)) / (spread / math.sqrt(len(d)))
+    return bool(2.0 * stats.t.sf(abs(t), len(d) - 1) < ALPHA)
+
+
+def rank_within_noise(by_controller: dict[str, pd.Series], resolution: float = 0.0) -> dict[str, tuple[int, bool, int]]:
+    """(rank, shared, position) of each controller from its per-seed values (lower is better).
+
+    ``position`` is the place in the order of :func:`_rank_key`; ``rank`` is the position of
+    the first controller of its tie group (a controller joins the group of the one leading it
+    when :func:`paired_different` cannot tell them apart), ``shared`` whether the group has
+    more than one member.
+    """
+    keys = {c: _rank_key(s.to_numpy(dtype=float)) for c, s in by_controller.items()}
+    order = sorted(by_controller, key=lambda c: (keys[c], c))
+    groups: list[list[str]] = []
+    for c in order:
+        if groups and keys[c][1] != math.inf and keys[groups[-1][0]][1] != math.inf and \
+                not paired_different(by_controller[groups[-1][0]], by_controller[c], resolution):
+            groups[-1].append(c)
+        else:
+            groups.append([c])
+    ranks: dict[str, tuple[int, bool, int]] = {}
+    position = 1
+    for g in groups:
+        for i, c in enumerate(g):
+            ranks[c] = (position, len(g) > 1, position + i)
+        position += len(g)
+    return ranks
+
+
+def summary_table(metrics: pd.DataFrame, metric_names=SUMMARY_METRICS + EXTRA_METRICS) -> pd.DataFrame:
+    """Statistics over seeds of each controller's metrics, and their ranking (module docstring)."""
+    columns = ["plant", "case", "condition", "group", "controller", "metric", "n_runs", "n_ok", "n_values",
+               "mean", "ci95_low", "ci95_high", "position", "rank", "rank_shared"]
+    rows = []
+    if metrics.empty:
+        return pd.DataFrame(columns=columns)
+    ok = metrics["status"] == "ok"
+    for (plant, case, condition), part in metrics.groupby(["plant", "case", "condition"], sort=False):
+        part_ok = part[ok.loc[part.index]]
+        for group in list(GROUPS) + ["other"]:
+            controllers = [c for c in part["controller"].unique() if group_of(c) == group]
+            if not controllers:
+                continue
+            for metric in metric_names:
+                series = {c: part_ok[part_ok["controller"] == c].set_index("seed_index")[metric] for c in controllers}
+                ranks = rank_within_noise(series, RESOLUTION.get(metric, 0.0))
+                for c in controllers:
+                    n, mean, low, high = mean_interval(series[c].to_numpy(dtype=float))
+                    rank, shared, position = ranks[c]
+                    rows.append({"plant": plant, "case": case, "condition": condition, "group": group,
+                                 "controller": c, "metric": metric,
+                                 "n_runs": int((part["controller"] == c).sum()), "n_ok": int(series[c].size),
+                                 "n_values": n, "mean": mean, "ci95_low": low, "ci95_high": high,
+                                 "position": position, "rank": rank, "rank_shared": shared})
+    return pd.DataFrame(rows, columns=columns)
+
+
+def rank_label(rank: int, shared: bool) -> str:
+    return f"{rank}{'=' if shared else ''}"
+
+
+def to_csv_text(frame: pd.DataFrame) -> str:
+    """The canonical text of a table (the bytes compared across executors)."""
+    return frame.to_csv(index=False, lineterminator="\n")

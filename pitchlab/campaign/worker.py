@@ -1,0 +1,70 @@
+"""What a campaign worker does with one :class:`~.plan.RunTask`: fly it, measure it, pack it.
+
+The worker keeps one :class:`~pitchlab.plants.jsbsim_model.ModelCache` per process (built by
+:func:`initialise`, or on first use): JSBSim models are loaded once and reset between runs,
+which is bit-identical to a fresh model. The result is a plain dict (picklable, JSON-ready
+apart from the compressed history), so the process that receives it, local or across a dask
+cluster, writes it without a shared file system.
+"""
+
+from __future__ import annotations
+
+import gzip
+import math
+import traceback
+from pathlib import Path
+
+from ..metrics import run_metrics
+from ..plants.jsbsim_model import ModelCache
+from ..run import simulate
+
+HISTORY_FLOAT_FORMAT = "%.9g"
+"""Per-run CSV precision (the metrics are computed before rounding, at full precision)."""
+
+_models: ModelCache | None = None
+_root: Path | None = None
+
+
+def initialise(root: Path | None = None) -> None:
+    """Build this process's model cache (a pool initializer)."""
+    global _models, _root
+    _root = root
+    _models = ModelCache(root)
+
+
+def models() -> ModelCache:
+    if _models is None:
+        initialise(_root)
+    return _models
+
+
+def history_csv_gz(history) -> bytes:
+    """The time history as gzip-compressed CSV, byte-reproducible (no time stamp in the header)."""
+    text = history.to_csv(float_format=HISTORY_FLOAT_FORMAT, lineterminator="\n")
+    return gzip.compress(text.encode(), compresslevel=6, mtime=0)
+
+
+def _clean(value):
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def execute(task, root: Path | None = None) -> dict:
+    """Fly ``task`` and return its record: status, message, metrics and the compressed history.
+
+    Exceptions become a record with status ``error`` (a deterministic failure is not retried:
+    only a worker that dies is).
+    """
+    record = {"run_id": task.run_id, "status": "error", "message": "", "metrics": {}, "history_csv_gz": None}
+    try:
+        result = simulate(task.scenario, task.settings, task.spec, root=root if root is not None else _root,
+                          models=models())
+        record["status"] = result.status
+        record["message"] = result.message
+        record["status_time_s"] = _clean(result.status_time_s)
+        record["metrics"] = {k: _clean(v) for k, v in run_metrics(result.history).items()} if len(result.history) else {}
+        record["history_csv_gz"] = history_csv_gz(result.history)
+    except Exception as exc:  # noqa: BLE001 - a run's failure must not stop the campaign
+        last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+        where = f" ({Path(last.filename).name}:{last.lineno})" if last else ""
+        record["message"] = f"{type(exc).__name__}: {exc}{where}"
+    return record

@@ -1,0 +1,168 @@
+"""Sweeps: one scenario flown at a range of conditions, declared in a TOML file.
+
+A sweep file in ``scenarios/`` (``NAME.toml``) names a base scenario, one swept parameter and
+its values, and optionally parameters held fixed at other values than the base's::
+
+    description = "Altitude (and so air temperature) from near sea level to 5000 m"
+    base = "thesis_12p5deg_aircraft"
+    parameter = "altitude_m"
+    values = [50, 1000, 2000, 3084, 4000, 5000]
+
+    [fixed]
+    airspeed_kcas = 90
+
+Each value gives one :class:`~pitchlab.scenarios.Scenario` whose ``case`` is
+``NAME[parameter=value]`` and whose ``design_scenario`` is the base: the controllers keep the
+gains and artefacts of the nominal condition, so a sweep measures robustness, not retuning.
+
+Parameters (:data:`PARAMETERS`):
+
+- ``altitude_m``: entry altitude (JSBSim ``ic/h-sl-ft``); the air, and with the temperature
+  fault on the gyro, follow the standard atmosphere. On the bench, the ambient temperature.
+- ``airspeed_kcas``: entry calibrated airspeed (``ic/vc-kts``); aircraft only.
+- ``noise_scale``: multiplies every gyro noise amplitude once the noise fault is on
+  (``pitchlab/fault/noise-scale``; 1 is the preset's, the thesis's, severity).
+- ``turbulence_severity``: JSBSim's MIL-F-8785C turbulence (``atmosphere/turb-type`` 3) at this
+  probability-of-exceedance index (0-7); aircraft only. Seeded by the run's seed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+from . import jsbsim_properties as props
+from .errors import PitchlabError
+from .paths import scenarios_dir
+from .scenarios import Scenario, load_scenario
+from .units import FT
+
+PARAMETERS = {
+    "altitude_m": ("both", 0.0, 20000.0),
+    "airspeed_kcas": ("aircraft", 40.0, 200.0),
+    "noise_scale": ("both", 0.0, 100.0),
+    "turbulence_severity": ("aircraft", 0.0, 7.0),
+}
+"""Sweepable parameters: (plants it applies to, lowest and highest allowed value)."""
+
+_KEYS = {"description", "base", "parameter", "values", "fixed"}
+
+
+def available_sweeps(root: Path | None = None) -> list[str]:
+    """Names of the bundled sweep files."""
+    folder = scenarios_dir(root)
+    return sorted(p.stem for p in folder.glob("*.toml")) if folder.is_dir() else []
+
+
+def _sweep_path(name_or_path: str, root: Path | None) -> Path | None:
+    path = Path(name_or_path)
+    if path.suffix == ".toml":
+        if not path.is_file():
+            raise PitchlabError(f"sweep file not found: {path}")
+        return path
+    candidate = scenarios_dir(root) / f"{name_or_path}.toml"
+    return candidate if candidate.is_file() else None
+
+
+def _format_value(value: float) -> str:
+    return f"{value:g}"
+
+
+def apply_parameter(sc: Scenario, name: str, value: float, where: str) -> Scenario:
+    """``sc`` with the sweep parameter ``name`` set to ``value``."""
+    if name not in PARAMETERS:
+        raise PitchlabError(f"{where}: unknown parameter {name!r}; allowed: {', '.join(PARAMETERS)}")
+    plants, low, high = PARAMETERS[name]
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
+        raise PitchlabError(f"{where}: {name} = {value!r} is not a finite number")
+    if not low <= value <= high:
+        raise PitchlabError(f"{where}: {name} = {value:g} is outside [{low:g}, {high:g}]")
+    value = float(value)
+    initial = dict(sc.initial)
+    overrides = dict(sc.ic_overrides)
+    if name == "altitude_m":
+        overrides[props.IC_ALTITUDE_FT] = value / FT
+        sc = replace(sc, initial_altitude_m=value)
+    elif name == "airspeed_kcas":
+        overrides[props.IC_CAS_KTS] = value
+    elif name == "noise_scale":
+        initial[props.FAULT_NOISE_SCALE] = value
+    elif name == "turbulence_severity":
+        initial[props.TURBULENCE_TYPE] = 3.0 if value > 0 else 0.0
+        initial[props.TURBULENCE_SEVERITY] = value
+    return replace(sc, initial=initial, ic_overrides=tuple(sorted(overrides.items())))
+
+
+def parameter_plants(name: str) -> str:
+    """``"both"`` or ``"aircraft"``: where a parameter has a meaning."""
+    return PARAMETERS[name][0]
+
+
+def load_sweep(path: Path, root: Path | None = None) -> list[Scenario]:
+    """The scenarios of a sweep file, one per value, in the file's order."""
+    where = str(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise PitchlabError(f"{where}: malformed TOML: {exc}") from None
+    unknown = set(doc) - _KEYS
+    if unknown:
+        raise PitchlabError(f"{where}: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(sorted(_KEYS))}")
+    for key in ("base", "parameter", "values"):
+        if key not in doc:
+            raise PitchlabError(f"{where}: {key} is missing")
+    if not isinstance(doc["base"], str):
+        raise PitchlabError(f"{where}: base = {doc['base']!r} must name a scenario")
+    parameter = doc["parameter"]
+    if parameter not in PARAMETERS:
+        raise PitchlabError(f"{where}: parameter = {parameter!r}; allowed: {', '.join(PARAMETERS)}")
+    values = doc["values"]
+    if not isinstance(values, list) or not values:
+        raise PitchlabError(f"{where}: values must be a non-empty list of numbers")
+    if len({float(v) for v in values if isinstance(v, (int, float))}) != len(values):
+        raise PitchlabError(f"{where}: values must be distinct numbers")
+    fixed = doc.get("fixed", {})
+    if not isinstance(fixed, dict):
+        raise PitchlabError(f"{where}: [fixed] must be a table of parameter = value")
+    if parameter in fixed:
+        raise PitchlabError(f"{where}: {parameter} is both swept and fixed")
+    base_path = Path(doc["base"])
+    if not base_path.is_absolute() and base_path.suffix == ".xml":
+        base_path = path.parent / base_path
+    try:
+        base = load_scenario(str(base_path) if base_path.suffix == ".xml" else doc["base"], root)
+    except PitchlabError as exc:
+        raise PitchlabError(f"{where}: base: {exc}") from None
+    for name, value in fixed.items():
+        base = apply_parameter(base, name, value, f"{where}: [fixed]")
+    description = str(doc.get("description", "")).strip()
+    out = []
+    for value in values:
+        sc = apply_parameter(base, parameter, value, where)
+        label = _format_value(float(value))
+        out.append(replace(sc, case=f"{path.stem}[{parameter}={label}]", design_scenario=str(base.path),
+                           description=description or sc.description))
+    return out
+
+
+def load_scenarios(name_or_path: str, root: Path | None = None) -> list[Scenario]:
+    """A scenario name or file (one scenario), or a sweep name or ``.toml`` file (several)."""
+    sweep = _sweep_path(name_or_path, root)
+    if sweep is not None:
+        return load_sweep(sweep, root)
+    return [load_scenario(name_or_path, root)]
+
+
+def check_plant(sc: Scenario, plant: str) -> None:
+    """Refuse a scenario the plant cannot fly (JSBSim-only properties on the bench)."""
+    if plant != "bench":
+        return
+    jsbsim_only = sorted(name for name in sc.initial if name not in props.SCENARIO_PROPERTIES)
+    jsbsim_only += sorted({s.prop for e in sc.events for s in e.sets if s.prop not in props.SCENARIO_PROPERTIES})
+    if sc.ic_overrides and any(name != props.IC_ALTITUDE_FT for name, _ in sc.ic_overrides):
+        jsbsim_only.append("entry airspeed")
+    if jsbsim_only:
+        raise PitchlabError(f"{sc.case} sets {jsbsim_only[0]!r}, which the bench does not have; "
+                            "fly it on the aircraft")

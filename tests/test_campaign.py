@@ -1,0 +1,265 @@
+"""Comparison campaigns: seeds, statistics, executors, resuming, failures and bad input."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from pitchlab.campaign import compare
+from pitchlab.campaign.executors import DaskExecutor, LocalExecutor
+from pitchlab.campaign.plan import parse_controllers, run_seed, without_faults
+from pitchlab.campaign.tables import mean_interval, paired_different, rank_within_noise
+from pitchlab.campaign.worker import execute
+from pitchlab.controllers import PIDGains
+from pitchlab.errors import PitchlabError
+from pitchlab.scenarios import load_scenario
+from pitchlab.settings import RunSettings
+
+CONTROLLERS = ("pi", "fuzzy-pid")
+TABLES = ("metrics.csv", "summary.csv", "claims.csv")
+
+
+def short_scenarios(tmp_path: Path) -> list[str]:
+    """The two thesis cases cut short (aircraft 6 s, bench 1.2 s), faults kept."""
+    out = []
+    for name, end, times in (("thesis_12p5deg_aircraft", "6.0", ("5.0", "7.0", "3.0", "4.5")),
+                             ("thesis_12p5deg_bench", "1.2", ("2.0", "3.0", "0.6", "0.9"))):
+        text = (Path(__file__).parents[1] / "scenarios" / f"{name}.xml").read_text()
+        text = re.sub(r'end="[0-9.]+"', f'end="{end}"', text)
+        text = text.replace(f"ge {times[0]} ", f"ge {times[2]} ").replace(f"ge {times[1]} ", f"ge {times[3]} ")
+        path = tmp_path / f"short_{name}.xml"
+        path.write_text(text)
+        out.append(str(path))
+    return out
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """A small campaign (2 cases x 2 controllers x 2 conditions x 2 seeds = 16 runs), flown once
+    on one local worker: the reference the other executors must match byte for byte."""
+    base = tmp_path_factory.mktemp("campaign")
+    scenarios = short_scenarios(base)
+    out = base / "serial"
+    result = compare(scenarios, controllers=CONTROLLERS, seeds=2, workers=1, out=out)
+    return {"scenarios": scenarios, "out": out, "result": result, "base": base}
+
+
+def table_bytes(out: Path) -> dict[str, bytes]:
+    return {name: (Path(out) / name).read_bytes() for name in TABLES}
+
+
+def test_run_seed_depends_on_identity_not_on_controller_or_order():
+    a = run_seed(1, "aircraft", "thesis_12p5deg_aircraft", 0)
+    assert a == run_seed(1, "aircraft", "thesis_12p5deg_aircraft", 0)
+    others = {run_seed(2, "aircraft", "thesis_12p5deg_aircraft", 0), run_seed(1, "bench", "thesis_12p5deg_aircraft", 0),
+              run_seed(1, "aircraft", "thesis_33deg_aircraft", 0), run_seed(1, "aircraft", "thesis_12p5deg_aircraft", 1)}
+    assert a not in others and len(others) == 4
+    assert 0 <= a < 2 ** 31
+
+
+def test_fault_free_baseline_drops_only_the_fault_switches():
+    sc = load_scenario("thesis_12p5deg_aircraft")
+    free = without_faults(sc)
+    assert [s.prop for e in free.events for s in e.sets] == ["pitchlab/cmd/theta-deg"]
+    assert free.event_times("pitchlab/cmd/theta-deg") == sc.event_times("pitchlab/cmd/theta-deg")
+
+
+def test_interval_and_paired_test_match_scipy():
+    rng = np.random.default_rng(3)
+    x = rng.normal(2.0, 0.5, 7)
+    n, mean, low, high = mean_interval(x)
+    ref = stats.t.interval(0.95, 6, loc=np.mean(x), scale=stats.sem(x))
+    assert n == 7 and mean == pytest.approx(np.mean(x)) and (low, high) == pytest.approx(ref)
+    for shift in (0.05, 0.3, 1.0):
+        y = x + shift + rng.normal(0, 0.2, 7)
+        expected = stats.ttest_rel(x, y).pvalue < 0.05
+        assert paired_different(pd.Series(x), pd.Series(y)) == expected
+
+
+def test_ranking_shares_ranks_within_noise_and_puts_missing_values_last():
+    seeds = range(5)
+    noise = np.array([0.0, 0.1, -0.1, 0.05, -0.05])
+    series = {"a": pd.Series(1.0 + noise, index=seeds), "b": pd.Series(1.01 + noise[::-1], index=seeds),
+              "c": pd.Series(3.0 + noise, index=seeds), "d": pd.Series([0.5, np.nan, 0.5, 0.5, 0.5], index=seeds)}
+    ranks = rank_within_noise(series)
+    assert ranks["a"][:2] == (1, True) and ranks["b"][:2] == (1, True)
+    assert ranks["c"][:2] == (3, False)
+    assert ranks["d"][0] == 4  # lowest mean, but one run has no value
+    # a difference below the resolution is a tie even with no spread at all
+    flat = {"x": pd.Series([2.0] * 3), "y": pd.Series([2.004] * 3)}
+    assert rank_within_noise(flat, resolution=0.01)["y"][:2] == (1, True)
+    assert rank_within_noise(flat)["y"][:2] == (2, False)
+
+
+def test_small_campaign_tables_and_report(small):
+    out, result = small["out"], small["result"]
+    m = result.metrics
+    assert len(m) == 16 and (m["status"] == "ok").all()
+    assert list(m.columns[:8]) == ["plant", "case", "scenario", "design_scenario", "controller", "condition",
+                                   "seed_index", "run_seed"]
+    # common random numbers: every controller of a seed meets the same seed
+    seeds = m.groupby(["plant", "case", "seed_index"])["run_seed"].nunique()
+    assert (seeds == 1).all()
+    # the baseline never sees a fault, the faulted run does
+    for r in m.itertuples():
+        h = pd.read_csv(out / "runs" / f"{r.plant}--{r.case}--{r.controller}--{r.condition}--seed{r.seed_index}.csv.gz",
+                        index_col="time_s")
+        assert (h["fault_noise"].max() == 1) == (r.condition == "faulted")
+        # the tidy row holds the metrics of its own history
+        if r.condition == "faulted":
+            tail = h[h.index >= h.index[-1] * 0.9]
+            assert r.final_10pct_max_error_deg == pytest.approx((tail["theta_deg"] - tail["theta_cmd_deg"]).abs().max(),
+                                                                 abs=1e-6)
+    s = result.summary
+    one = s[(s["plant"] == "aircraft") & (s["condition"] == "faulted") & (s["controller"] == "pi")
+            & (s["metric"] == "rmse_deg")].iloc[0]
+    values = m[(m["plant"] == "aircraft") & (m["condition"] == "faulted") & (m["controller"] == "pi")]["rmse_deg"]
+    assert one["mean"] == pytest.approx(values.mean()) and one["n_ok"] == 2
+    page = (out / "report.html").read_text()
+    assert page.count("<img") == 2 and "data:image/png;base64," in page
+    assert "Table 4.5 layout" in page and "claims" in page
+    # self-contained: nothing fetched from elsewhere
+    assert not re.search(r"""(src|href)=["'](?!data:)""", page)
+    assert {p.name for p in (out / "plots").iterdir()} == {
+        f"overlay_{plant}--{Path(sc).stem}.png" for plant, sc in zip(("aircraft", "bench"), small["scenarios"])}
+
+
+def test_two_workers_and_dask_give_the_same_bytes(small):
+    reference = table_bytes(small["out"])
+    two = small["base"] / "two"
+    compare(small["scenarios"], controllers=CONTROLLERS, seeds=2, workers=2, out=two)
+    assert table_bytes(two) == reference
+    dask_out = small["base"] / "dask"
+    compare(small["scenarios"], controllers=CONTROLLERS, seeds=2, executor="dask", workers=2, out=dask_out)
+    assert table_bytes(dask_out) == reference
+    # the per-run histories too
+    for path in (small["out"] / "runs").glob("*.csv.gz"):
+        assert (dask_out / "runs" / path.name).read_bytes() == path.read_bytes()
+
+
+def test_rerun_skips_finished_runs(small):
+    result = compare(small["scenarios"], controllers=CONTROLLERS, seeds=2, workers=1, out=small["out"])
+    assert result.flown == 0 and result.skipped == 16
+
+
+def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path):
+    """SIGKILL the whole campaign (master and worker) midway, rerun the command: the tables
+    are those of an uninterrupted run (48 runs, so there is a middle to kill in)."""
+    reference = tmp_path / "uninterrupted"
+    compare(small["scenarios"], controllers=CONTROLLERS, seeds=6, workers=2, out=reference)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "pitchlab", "compare", *small["scenarios"], "--controllers", ",".join(CONTROLLERS),
+           "--seeds", "6", "--workers", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "runs").glob("*.json"))) < 5:
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = len(list((out / "runs").glob("*.json")))
+    assert 5 <= done < 48, "the campaign must be killed midway"
+    assert not (out / "metrics.csv").exists()
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert f"{48 - done} flown now, {done} already finished" in again.stdout
+    assert table_bytes(out) == table_bytes(reference)
+
+
+def test_a_killed_worker_costs_only_a_retry(small, tmp_path):
+    out = tmp_path / "worker-killed"
+    ex = LocalExecutor(workers=2)
+    state = {}
+
+    def fly():
+        state["result"] = compare(small["scenarios"], controllers=CONTROLLERS, seeds=2, runner=ex, out=out)
+
+    thread = threading.Thread(target=fly)
+    thread.start()
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "runs").glob("*.json"))) < 3:
+        time.sleep(0.02)
+    pids = ex.pids()
+    assert pids, "the pool should be running"
+    os.kill(pids[0], signal.SIGKILL)
+    thread.join(timeout=300)
+    m = state["result"].metrics
+    assert len(m) == 16 and (m["status"] == "ok").all()
+    assert table_bytes(out) == table_bytes(small["out"])
+
+
+class _DiesInWorker:
+    """A task whose every attempt kills the worker process flying it."""
+
+    run_id = "dies"
+
+    @property
+    def scenario(self):
+        os._exit(7)
+
+
+def test_a_run_that_kills_its_worker_twice_is_marked_failed_and_others_go_on():
+    sc = load_scenario("thesis_12p5deg_bench")
+    from pitchlab.campaign.plan import RunTask
+
+    good = RunTask("good", "bench", sc.name, "pi", "faulted", 0, sc, RunSettings(plant="bench", controller="pi"),
+                   PIDGains(kp=1.0, ki=1.0))
+    records = []
+    LocalExecutor(workers=1).run([_DiesInWorker(), good], records.append)
+    by_id = {r["run_id"]: r for r in records}
+    assert by_id["dies"]["status"] == "failed" and "exit code 7" in by_id["dies"]["message"]
+    assert by_id["dies"]["attempts"] == 2
+    assert by_id["good"]["status"] == "ok"
+
+
+def test_a_diverging_controller_is_marked_not_raised():
+    sc = load_scenario("thesis_33deg_aircraft")
+    from pitchlab.campaign.plan import RunTask
+
+    wild = RunTask("wild", "aircraft", sc.name, "pid", "faulted", 0, sc, RunSettings(controller="pid"),
+                   PIDGains(kp=5.0, ki=50.0))  # pulls beyond the load-factor limits
+    record = execute(wild)
+    assert record["status"] == "diverged" and "load factor" in record["message"]
+    assert record["history_csv_gz"]
+
+
+def test_bad_input_is_refused_before_any_run(small, tmp_path):
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "pitchlab", "compare", *args], capture_output=True, text=True,
+                              timeout=120)
+
+    r = cli("--controllers", "pi,nosuch")
+    assert r.returncode == 2 and "nosuch" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<runscript><use aircraft='pitchlab_c172x'/></runscript>")
+    out = tmp_path / "refused"
+    r = cli("nosuch_scenario", str(bad), "sweep_airspeed", "--plant", "bench", "--out", str(out))
+    assert r.returncode == 2 and "3 problems" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "nosuch_scenario" in r.stderr and "bad.xml" in r.stderr and "sweep_airspeed" in r.stderr
+    assert not out.exists()
+    r = cli(*small["scenarios"], "--controllers", ",".join(CONTROLLERS), "--seeds", "3", "--out", str(small["out"]))
+    assert r.returncode == 2 and "different campaign" in r.stderr and "seeds" in r.stderr
+    assert table_bytes(small["out"])  # untouched
+    r = cli("--workers", "0")
+    assert r.returncode == 2 and "--workers" in r.stderr
+    with pytest.raises(PitchlabError, match="cannot reach the dask scheduler"):
+        DaskExecutor("tcp://127.0.0.1:9", connect_timeout_s=1.0).check()
+    r = cli("--executor", "dask", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "d"))
+    assert r.returncode == 2 and "cannot reach the dask scheduler" in r.stderr
+
+
+def test_parse_controllers():
+    assert len(parse_controllers("all")) == 11
+    assert parse_controllers("pi, anfis-pso") == ("pi", "anfis-pso")
+    with pytest.raises(PitchlabError, match="twice"):
+        parse_controllers("pi,pi")
