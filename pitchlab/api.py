@@ -157,7 +157,9 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str |
         root: Path | None = None, models=None, progress: Callable[[str, float], None] | None = None) -> Flight:
     """Fly a scenario (a name, a path or a :class:`Scenario`).
 
-    Keyword arguments override the scenario's ``<pitchlab>`` settings. ``gains`` (any
+    Keyword arguments override the scenario's ``<pitchlab>`` settings. The controller is
+    designed on the scenario's ``design_scenario`` (itself unless it names another, as a sweep
+    point or a ``<pitchlab design=...>`` scenario does). ``gains`` (any
     controller specification) skips finding the controller; ``params_file`` flies an
     artefact. ``progress`` is called with a stage name and a fraction done.
     """
@@ -167,7 +169,9 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str |
     ultimate = artefact = None
     if gains is None:
         zn_progress = None if progress is None else (lambda n, kc: progress(f"Ziegler-Nichols trial {n}, Kc {kc:.3g}", 0.0))
-        gains, ultimate, artefact = controller_gains(sc, settings, root, models, zn_progress, params_file)
+        design = sc if sc.design_scenario == sc.name else load_scenario(sc.design_scenario, root)
+        design_settings = replace(resolve_settings(design), plant=settings.plant, controller=settings.controller)
+        gains, ultimate, artefact = controller_gains(design, design_settings, root, models, zn_progress, params_file)
     run_progress = None if progress is None else (lambda f: progress("flying", f))
     result = simulate(sc, settings, gains, root=root, models=models, progress=run_progress)
     if artefact is not None:

@@ -263,14 +263,23 @@ def cmd_compare(args, argv=None) -> int:
     controllers = parse_controllers(args.controllers)
     if args.workers is not None and args.workers < 1:
         raise PitchlabError(f"--workers {args.workers}: must be at least 1")
+    import time
+
     interactive = sys.stderr.isatty()
+    last = {"t": -math.inf}
 
     def progress(line: str) -> None:
-        if interactive and line.startswith("campaign: ") and "/" in line.split()[1]:
+        counting = line.startswith("campaign: ") and "/" in line.split()[1]
+        if interactive and counting:
             sys.stderr.write("\r" + line.ljust(70))
             sys.stderr.flush()
-        else:
-            sys.stderr.write(line + "\n")
+            return
+        if counting:  # a log, not a terminal: a line every 10 s, and the last
+            done, total = line.split()[1].split("/")
+            if time.monotonic() - last["t"] < 10.0 and done != total:
+                return
+            last["t"] = time.monotonic()
+        sys.stderr.write(line + "\n")
 
     command = "pitchlab " + " ".join(sys.argv[1:] if argv is None else argv)
     result = compare(args.scenarios or THESIS_SCENARIOS, controllers=controllers, plant=args.plant,

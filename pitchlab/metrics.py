@@ -101,7 +101,8 @@ def run_metrics(history: pd.DataFrame) -> dict:
 
     The step is the first time ``theta_cmd_deg`` leaves the initial attitude (the command
     at engagement, the trim attitude); y0 is the attitude just before it, the target the
-    command then. Windows are given in the result (s).
+    command then. The step metrics cover the step's window: from the step to the first fault
+    onset or the next command change, whichever is first. Windows are given in the result (s).
     """
     cmd = history["theta_cmd_deg"]
     theta = history["theta_deg"]
@@ -117,6 +118,9 @@ def run_metrics(history: pd.DataFrame) -> dict:
     target = float(cmd.iloc[i_step])
     onsets = [t for t in (_first_change(history["fault_temperature"], 0), _first_change(history["fault_noise"], 0))
               if t is not None and t > t_step]
+    later = np.flatnonzero(np.abs(cmd.to_numpy()[i_step:] - target) > 1e-6)
+    if later.size:  # a multi-step command: the next step ends the first one's window
+        onsets.append(float(times[i_step + later[0]]))
     t_fault = min(onsets) if onsets else math.inf
     step_window = history[(history.index >= t_step) & (history.index < t_fault)]
     metrics = step_metrics(step_window.index.to_numpy(), step_window["theta_deg"].to_numpy(), target, y0)

@@ -12,8 +12,9 @@ scripted pitch-hold needs, and refuses anything else with a message naming the e
   FGScript: ``type`` FG_VALUE (default) or FG_DELTA, ``action`` FG_STEP (default), FG_RAMP
   or FG_EXP over ``tc`` seconds. ``<notify>`` and ``<description>`` are allowed and ignored.
 - pitchlab's own ``<pitchlab plant=... controller=... gyro_preset=... gyro_placement=...
-  seed=... controller_rate_hz=.../>`` element holds the run settings a script cannot;
-  JSBSim's own ``load_script`` ignores it.
+  seed=... controller_rate_hz=... design=.../>`` element holds the run settings a script
+  cannot; JSBSim's own ``load_script`` ignores it. ``design`` names the scenario the
+  controllers are designed on (Ziegler-Nichols gains), when it is not the scenario itself.
 
 Each file stays a valid JSBSim script: ``FGFDMExec.load_script`` accepts it.
 """
@@ -85,9 +86,9 @@ class Scenario:
         The scenario's identity in a campaign: ``name``, or ``name[parameter=value]`` for a
         sweep point.
     design_scenario : str
-        The scenario the controllers are designed on (Ziegler-Nichols gains, shipped
-        artefacts' scenario): itself, or a sweep's base scenario, so a sweep flies the
-        nominal design off-nominal.
+        The scenario the controllers are designed on (Ziegler-Nichols gains): its own
+        name, the path of the ``<pitchlab design=...>`` scenario, or a sweep's base
+        scenario's path, so a sweep or a variant case flies the nominal design off-nominal.
     """
 
     name: str
@@ -261,9 +262,16 @@ def load_scenario(name_or_path: str, root: Path | None = None) -> Scenario:
             raise PitchlabError(f"{where}: element <{child.tag}> in <run> not supported")
     settings_el = doc.find("pitchlab")
     settings = dict(settings_el.attrib) if settings_el is not None else {}
+    design = settings.pop("design", None)
+    design_path = ""
+    if design is not None:
+        try:
+            design_path = str(resolve_scenario(design.strip(), root))
+        except PitchlabError as exc:
+            raise PitchlabError(f"{where}: <pitchlab design={design!r}>: {exc}") from None
     description = (doc.findtext("description") or doc.get("name") or "").strip()
     events.sort(key=lambda e: e.time_s)
     return Scenario(name=path.stem, path=path, description=" ".join(description.split()),
                     aircraft=aircraft, initialize=initialize, start_s=start, end_s=end, dt_s=dt,
                     events=tuple(events), initial=initial, settings=settings,
-                    initial_altitude_m=altitude)
+                    initial_altitude_m=altitude, design_scenario=design_path)

@@ -142,7 +142,8 @@ def load_sweep(path: Path, root: Path | None = None) -> list[Scenario]:
     for value in values:
         sc = apply_parameter(base, parameter, value, where)
         label = _format_value(float(value))
-        out.append(replace(sc, case=f"{path.stem}[{parameter}={label}]", design_scenario=str(base.path),
+        design = base.design_scenario if base.design_scenario != base.name else str(base.path)
+        out.append(replace(sc, case=f"{path.stem}[{parameter}={label}]", design_scenario=design,
                            description=description or sc.description))
     return out
 

@@ -202,6 +202,35 @@ def test_exact_pi_and_pd_fis_fly_as_pid():
                                                                 rel=1e-10, abs=1e-12)
 
 
+def test_exact_pd_fis_with_the_integral_path_flies_as_pid():
+    """``e_de_i``: a plane (kp, kd, r) on (e, de) plus ki integral(e) is a PID; the FIS's value at
+    rest (r) is taken off, saturation and anti-windup included."""
+    dt = 1 / 120
+    errors = error_sequence()
+    gains = PIDGains(kp=0.9, ki=2.5, kd=0.05, output_limit_v=0.55)
+    anfis = AnfisController(AnfisControllerParams(random_fis(3, (0.9, 0.05, 0.3)), gains, "e_de_i"))
+    pid = PIDController(gains)
+    a = [anfis.step(dt, e) for e in errors]
+    b = [pid.step(dt, e) for e in errors]
+    assert max(b) == pytest.approx(0.55) and a == pytest.approx(b, rel=1e-9, abs=1e-12)
+
+
+def test_training_target_without_the_teachers_integral():
+    """Replaying a PID teacher on its errors and taking off its integral leaves kp e + kd de,
+    a function of the ``e_de_i`` inputs (the unsaturated samples only)."""
+    from pitchlab.tuning.training import without_integral
+
+    dt = 1 / 120
+    gains = PIDGains(kp=0.9, ki=2.5, kd=0.05, output_limit_v=0.55)
+    e, u = teacher_log(gains)
+    feats = anfis_features(e, u, dt, "e_de_i", gains)
+    x, y = without_integral(gains, e, u, dt, feats)
+    assert 0.2 < len(y) / len(u) < 1.0
+    assert y == pytest.approx(gains.kp * x[:, 0] + gains.kd * x[:, 1], rel=1e-9, abs=1e-12)
+    with pytest.raises(ValueError, match="replaying"):
+        without_integral(gains, e, u + 0.01, dt, feats)
+
+
 def teacher_log(gains: PIDGains, dt=1 / 120):
     teacher = PIDController(gains)
     errors = error_sequence()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import signal
@@ -263,3 +264,40 @@ def test_parse_controllers():
     assert parse_controllers("pi, anfis-pso") == ("pi", "anfis-pso")
     with pytest.raises(PitchlabError, match="twice"):
         parse_controllers("pi,pi")
+
+
+def _summary_of(values: dict[str, list[float]], metric: str) -> pd.DataFrame:
+    """A faulted summary of one metric from per-seed values per controller (NaN: no value)."""
+    rows = []
+    for c, v in values.items():
+        for k, x in enumerate(v):
+            rows.append({"plant": "bench", "case": "c", "scenario": "c", "design_scenario": "c", "controller": c,
+                         "condition": "faulted", "seed_index": k, "run_seed": k, "status": "ok", "message": "",
+                         metric: x})
+    from pitchlab.campaign.tables import summary_table
+
+    m = pd.DataFrame(rows)
+    return summary_table(m, metric_names=(metric,))
+
+
+def test_claims_verdicts_follow_the_ranking():
+    from pitchlab.campaign.claims import FAILS, HOLDS, NO_DATA, WITHIN_NOISE, check_claims
+
+    def verdict(values, metric, claim_start):
+        out = [v for v in check_claims(_summary_of(values, metric)) if v.claim.startswith(claim_start)]
+        return out[0].verdict
+
+    noise = [0.0, 0.1, -0.1, 0.05, -0.05]
+    clear = {"anfis": [1 + n for n in noise], "fuzzy-pid": [2 + n for n in noise], "fuzzy-pi": [3 + n for n in noise],
+             "pi": [4 + n for n in noise], "pid": [5 + n for n in noise]}
+    assert verdict(clear, "overshoot_pct", "ANFIS has the best overshoot") == HOLDS
+    assert verdict(clear, "overshoot_pct", "overshoot: ANFIS, then") == HOLDS
+    assert verdict(clear, "rise_time_s", "PI and PID rise fastest") == FAILS
+    close = dict(clear, **{"fuzzy-pid": [1.01 + n for n in noise[::-1]]})
+    assert verdict(close, "overshoot_pct", "ANFIS has the best overshoot") == WITHIN_NOISE
+    swapped = dict(close, anfis=[1.02 + n for n in noise])
+    assert verdict(swapped, "overshoot_pct", "ANFIS has the best overshoot") == WITHIN_NOISE
+    unsettled = dict(clear, anfis=[math.nan] * 5)
+    assert verdict(unsettled, "settling_time_s", "ANFIS has the best settling") == FAILS
+    nothing = {c: [math.nan] * 5 for c in clear}
+    assert verdict(nothing, "settling_time_s", "ANFIS has the best settling") == NO_DATA

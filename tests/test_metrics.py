@@ -50,3 +50,23 @@ def test_unsettled_response_has_no_settling_time():
     t = np.linspace(0, 5, 501)
     y = 1 - np.exp(-0.1 * t)
     assert math.isnan(step_metrics(t, y, 1.0, 0.0)["settling_time_s"])
+
+
+def test_a_second_step_ends_the_first_steps_window():
+    """Two commanded steps, first-order responses (tau 0.2 s): the first step's metrics are
+    those of its own window, as if the second never came (exact rise time tau ln 9)."""
+    import pandas as pd
+
+    from pitchlab.metrics import run_metrics
+
+    t = np.round(np.arange(0.0, 6.0, 0.001), 6)
+    tau = 0.2
+    cmd = np.where(t < 1.0, 0.0, np.where(t < 3.0, 5.0, 12.0))
+    theta = np.where(t < 1.0, 0.0, 5.0 * (1 - np.exp(-(t - 1.0) / tau)))
+    theta = np.where(t < 3.0, theta, theta + 7.0 * (1 - np.exp(-(t - 3.0) / tau)))
+    h = pd.DataFrame({"theta_cmd_deg": cmd, "theta_deg": theta, "fault_temperature": 0, "fault_noise": 0},
+                     index=pd.Index(t, name="time_s"))
+    m = run_metrics(h)
+    assert m["target_theta_deg"] == 5.0 and m["step_window_end_s"] == pytest.approx(3.0)
+    assert m["rise_time_s"] == pytest.approx(tau * math.log(9.0), rel=1e-3)
+    assert m["overshoot_pct"] == pytest.approx(0.0, abs=1e-9)

@@ -77,3 +77,17 @@ def test_bad_sweep_files_name_the_file_and_the_problem(tmp_path, text, message):
     with pytest.raises(PitchlabError, match="my_sweep.toml") as err:
         load_scenarios(str(path))
     assert message in str(err.value)
+
+
+def test_design_scenario_gives_the_gains(tmp_path):
+    """``<pitchlab design=...>``: the controller is designed on the named scenario, as a sweep
+    point is on its base (the same Ziegler-Nichols gains as flying the design itself)."""
+    from pitchlab.scenarios import load_scenario
+
+    hold = load_scenario("multistep_aircraft")
+    assert hold.design_scenario.endswith("thesis_12p5deg_aircraft.xml")
+    assert api.fly(hold, controller="pi").gains == api.fly("thesis_12p5deg_aircraft", controller="pi").gains
+    text = (tmp_path / "x.xml")
+    text.write_text(hold.path.read_text().replace('design="thesis_12p5deg_aircraft"', 'design="nosuch"'))
+    with pytest.raises(PitchlabError, match="design='nosuch'"):
+        load_scenario(str(text))

@@ -24,7 +24,7 @@ def run(*args, cwd=None):
                           cwd=cwd or ROOT, timeout=600)
 
 
-@pytest.mark.parametrize("controller", ("fuzzy-pi", "fuzzy-pid") + OPTIMISED)
+@pytest.mark.parametrize("controller", ("fuzzy-pi", "fuzzy-pid", "anfis") + OPTIMISED)
 def test_every_controller_holds_12p5_deg_in_the_aircraft(flight, controller):
     f = flight("thesis_12p5deg_aircraft", controller)
     assert f.run.ok, f.run.message
@@ -32,14 +32,12 @@ def test_every_controller_holds_12p5_deg_in_the_aircraft(flight, controller):
     assert (tail["theta_deg"] - 12.5).abs().max() < 1.0
 
 
-def test_untuned_anfis_holds_12p5_deg_with_a_remnant_oscillation(flight):
-    """The untuned ANFIS (trained on the fuzzy-PID teacher) settles into a limit cycle of about
-    +-1.6 deg around the command (README, Results): within 2 deg, not the 1 deg the others hold."""
-    f = flight("thesis_12p5deg_aircraft", "anfis")
-    assert f.run.ok, f.run.message
-    tail = f.run.history.iloc[int(0.9 * len(f.run.history)):]
-    assert (tail["theta_deg"] - 12.5).abs().max() < 2.0
-    assert (tail["theta_deg"] - 12.5).abs().mean() < 1.0
+@pytest.mark.parametrize("controller", ("anfis",) + tuple(c for c in OPTIMISED if c.startswith("anfis")))
+def test_anfis_controllers_hold_the_trim_before_the_step(flight, controller):
+    """Their FIS is taken relative to its value at rest: no transient at engagement."""
+    h = flight("thesis_12p5deg_aircraft", controller).run.history
+    before = h.loc[:0.99, "theta_deg"]
+    assert (before - before.iloc[0]).abs().max() < 0.05
 
 
 @pytest.mark.parametrize("controller", ("fuzzy-pid", "anfis") + OPTIMISED)

@@ -8,8 +8,9 @@ faulted runs) on one plant and case:
 - ``within noise``: true of the order, or false only between controllers that share a rank;
 - ``does not hold``: false.
 
-A controller none of whose runs ended ok cannot be first: its claims do not hold, and its
-figure says so. ``figures`` lists the means (``-``: no value, such as a step that never
+A controller without a value (no run ended ok, or its step never settled in the window)
+cannot be first: its claims do not hold, and its figure says so. When no controller of the
+group has a value, the claim cannot be judged (``no data``). ``figures`` lists the means (``-``: no value, such as a step that never
 settled) in ranking order, so a reader sees by how much.
 """
 
@@ -63,6 +64,20 @@ def _present(ranked: pd.DataFrame, controllers) -> bool:
     return set(controllers) <= set(ranked["controller"])
 
 
+def _no_values(ranked: pd.DataFrame, metric: str, label: str):
+    """NO_DATA when no controller of the group has a value (no step settled in its window,
+    say): the claim cannot be judged. None otherwise."""
+    if (ranked["n_values"] == 0).all():
+        return Verdict(label, NO_DATA, f"no controller has a value of {metric}")
+    return None
+
+
+def _without_value(ranked: pd.DataFrame, controllers) -> bool:
+    """Some of ``controllers`` have no value at all (no ok run, or never settled)."""
+    mine = ranked[ranked["controller"].isin(controllers)]
+    return bool((mine["n_values"] == 0).any())
+
+
 def _top(summary, controllers, metric, label) -> Verdict:
     """``controllers`` take the first len(controllers) places of their group."""
     ranked = _ranked(summary, metric, controllers)
@@ -71,7 +86,9 @@ def _top(summary, controllers, metric, label) -> Verdict:
     k = len(controllers)
     figures = _figures(ranked, metric)
     mine = ranked[ranked["controller"].isin(controllers)]
-    if (mine["n_ok"] == 0).any():
+    if _no_values(ranked, metric, label):
+        return _no_values(ranked, metric, label)
+    if _without_value(ranked, controllers):
         return Verdict(label, FAILS, figures)
     others = ranked[~ranked["controller"].isin(controllers)]
     if (mine["position"] <= k).all():
@@ -89,9 +106,11 @@ def _last(summary, controller, metric, label) -> Verdict:
     if not _present(ranked, [controller]):
         return Verdict(label, NO_DATA, "")
     figures = _figures(ranked, metric)
-    ranked_ok = ranked[ranked["n_ok"] > 0]
+    if _no_values(ranked, metric, label):
+        return _no_values(ranked, metric, label)
+    ranked_ok = ranked[ranked["n_values"] > 0]
     r = ranked[ranked["controller"] == controller].iloc[0]
-    if r.n_ok == 0:
+    if r.n_values == 0:
         return Verdict(label, FAILS, figures)
     n = len(ranked_ok)
     if int(r.position) == int(ranked_ok["position"].max()):
@@ -108,8 +127,10 @@ def _second(summary, controller, metric, label) -> Verdict:
     if not _present(ranked, [controller]):
         return Verdict(label, NO_DATA, "")
     figures = _figures(ranked, metric)
+    if _no_values(ranked, metric, label):
+        return _no_values(ranked, metric, label)
     r = ranked[ranked["controller"] == controller].iloc[0]
-    if r.n_ok == 0:
+    if r.n_values == 0:
         return Verdict(label, FAILS, figures)
     if int(r.position) == 2:
         return Verdict(label, WITHIN_NOISE if r.rank_shared else HOLDS, figures)
@@ -126,7 +147,9 @@ def _order(summary, controllers, metric, label) -> Verdict:
         return Verdict(label, NO_DATA, "")
     rows = {r.controller: r for r in ranked.itertuples()}
     figures = " < ".join(f"{c} {_fmt(metric, rows[c].mean)}" for c in controllers)
-    if any(rows[c].n_ok == 0 for c in controllers):
+    if _no_values(ranked, metric, label):
+        return _no_values(ranked, metric, label)
+    if any(rows[c].n_values == 0 for c in controllers):
         return Verdict(label, FAILS, figures)
     verdict = HOLDS
     for a, b in zip(controllers, controllers[1:]):

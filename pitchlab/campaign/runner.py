@@ -29,7 +29,7 @@ from ..settings import PLANTS
 from ..sweeps import check_plant, load_scenarios
 from . import report as campaign_report
 from .executors import make_executor
-from .plan import ALL_CONTROLLERS, file_digest, plan_runs, slug
+from .plan import ALL_CONTROLLERS, file_digest, plan_runs, run_id, slug
 from .store import CampaignStore
 from .tables import metrics_table, summary_table, to_csv_text
 
@@ -163,7 +163,7 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
 
 def _reader(store: CampaignStore):
     def read(row):
-        path = store.history_path(f"{row.plant}--{slug(row.case)}--{row.controller}--{row.condition}--seed{row.seed_index}")
+        path = store.history_path(run_id(row.plant, row.case, row.controller, row.condition, row.seed_index))
         if not path.is_file():
             return None
         return pd.read_csv(path, index_col="time_s")

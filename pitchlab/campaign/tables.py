@@ -20,6 +20,7 @@ Only runs that ended ``ok`` enter the statistics; ``n_ok`` counts them.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -69,8 +70,6 @@ def metrics_table(tasks, records: dict[str, dict]) -> pd.DataFrame:
 
 
 def _stem(sc) -> str:
-    from pathlib import Path
-
     return Path(sc.design_scenario).stem
 
 

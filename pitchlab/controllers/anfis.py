@@ -39,8 +39,11 @@ anfis returns. Our guard: a width never falls below 1e-3 of its input's span in 
 Controller (:class:`AnfisController`): the FIS maps two signals made from the error voltage
 to the output U (V), in pure-Python scalars. ``inputs="e_ie"`` (default): e (V) and its
 integral (V s), the integral with conditional integration as :class:`.pid.PIDController`;
-``inputs="e_de"``: e and its filtered rate (V/s, the PID's derivative filter). docs/controllers.md
-gives the reasons for the default; :func:`anfis_features` makes the same signals from a logged
+``inputs="e_de"``: e and its filtered rate (V/s, the PID's derivative filter).
+``inputs="e_de_i"``: the FIS sees e and its filtered rate, as the fuzzy controllers' rule
+tables do, and the integral of the error is added outside it with the base gains' ki; the
+FIS is taken relative to its value at rest, FIS(e, de) - FIS(0, 0), so a zero error holds
+the engaged trim. docs/controllers.md gives the reasons for each; :func:`anfis_features` makes the same signals from a logged
 teacher flight, so the training inputs are exactly what the ANFIS will see.
 """
 
@@ -53,8 +56,10 @@ import numpy as np
 
 from .pid import PIDGains, limit_with_conditional_integration
 
-INPUT_MODES = {"e_ie": ("error_v", "error_integral_v_s"), "e_de": ("error_v", "error_rate_v_per_s")}
-"""Controller input signals: the error and its integral, or the error and its rate."""
+INPUT_MODES = {"e_ie": ("error_v", "error_integral_v_s"), "e_de": ("error_v", "error_rate_v_per_s"),
+               "e_de_i": ("error_v", "error_rate_v_per_s")}
+"""Controller input signals: the error and its integral, or the error and its rate (``e_de_i``:
+with an integral path ki integral(e) outside the FIS)."""
 GENFIS3_CLUSTERS = 5
 FCM_EXPONENT = 2.0
 FCM_MAX_ITERATIONS = 100
@@ -492,9 +497,10 @@ class AnfisControllerParams:
     fis : AnfisParams
         Two inputs (see ``inputs``), output U in V.
     base : PIDGains
-        ``output_limit_v`` (V) and ``derivative_filter_s`` (s, for ``e_de``) act; kp, ki, kd
+        ``output_limit_v`` (V) and ``derivative_filter_s`` (s, for ``e_de`` and ``e_de_i``)
+        act, and for ``e_de_i`` ``ki`` (1/s), the integral path's gain; otherwise kp, ki, kd
         record the gains of the teacher the FIS was trained on.
-    inputs : {"e_ie", "e_de"}
+    inputs : {"e_ie", "e_de", "e_de_i"}
         The input signals (module docstring).
     """
 
@@ -555,9 +561,10 @@ class AnfisController:
     output : float
         Latest output, V.
     integral : float
-        Integral of the error, V s (``e_ie``).
+        Integral of the error, V s (``e_ie``); the integral path's output ki integral(e), V
+        (``e_de_i``).
     error_rate : float
-        Filtered de/dt, V/s (``e_de``).
+        Filtered de/dt, V/s (``e_de``, ``e_de_i``).
     x2 : float
         The FIS's second input at the latest step.
     """
@@ -570,8 +577,11 @@ class AnfisController:
             (fis.centers[0][m1], 1.0 / fis.sigmas[0][m1], fis.centers[1][m2], 1.0 / fis.sigmas[1][m2], p, q, r)
             for (m1, m2), (p, q, r) in zip(fis.rules, fis.consequents))
         self._integral_mode = params.inputs == "e_ie"
+        self._integral_path = params.inputs == "e_de_i"
         self._tf = params.base.derivative_filter_s
+        self._ki = params.base.ki
         self._limit = params.base.output_limit_v
+        self._rest = self.fis_output(0.0, 0.0) if self._integral_path else 0.0
         self.reset()
 
     def reset(self) -> None:
@@ -622,7 +632,11 @@ class AnfisController:
             self._previous_error = e
             self.x2 = rate
             out = self.fis_output(e, rate)
-            if out > limit:
+            if self._integral_path:
+                candidate = self.integral + self._ki * e * dt
+                out, self.integral = limit_with_conditional_integration(
+                    out - self._rest + candidate, candidate, self.integral, e, limit)
+            elif out > limit:
                 out = limit
             elif out < -limit:
                 out = -limit

@@ -39,8 +39,12 @@ def write_convergence(out: Path, name: str, outcome) -> None:
 
 
 def write_training_data(path: Path, data) -> None:
-    """The ANFIS training set as CSV: inputs, target and which split each row is in."""
-    frame = pd.DataFrame({"error_v": data.inputs[:, 0], "error_integral_v_s": data.inputs[:, 1],
-                          "controller_output_v": data.target})
+    """The ANFIS training set as CSV: its two inputs, named as :data:`INPUT_MODES` names them,
+    and the FIS's target: the teacher's output, less its integral term for ``e_de_i``."""
+    from ..controllers.anfis import INPUT_MODES
+
+    first, second = INPUT_MODES[data.inputs_mode]
+    target = "teacher_output_less_integral_v" if data.inputs_mode == "e_de_i" else "teacher_output_v"
+    frame = pd.DataFrame({first: data.inputs[:, 0], second: data.inputs[:, 1], target: data.target})
     frame.index.name = "sample"
     write_history(path, frame)

@@ -22,13 +22,14 @@ from ..scenarios import Scenario
 from ..settings import RunSettings
 
 TEACHER = "fuzzy-pid"
-INPUTS = "e_ie"
+INPUTS = "e_de_i"
 EPOCHS = 100
 
 
 @dataclass(frozen=True)
 class TrainingData:
-    """Logged teacher flight: ``inputs`` (N, 2) and ``target`` (N,), split 90/10 by ``seed``."""
+    """Logged teacher flight: ``inputs`` (N, 2) and ``target`` (N,), split 90/10 by ``seed``;
+    ``inputs_mode`` says what the inputs are (:data:`pitchlab.controllers.anfis.INPUT_MODES`)."""
 
     inputs: np.ndarray
     target: np.ndarray
@@ -37,6 +38,7 @@ class TrainingData:
     check_inputs: np.ndarray
     check_target: np.ndarray
     teacher: dict
+    inputs_mode: str = "e_de_i"
 
 
 def teacher_data(scenario: Scenario, settings: RunSettings, teacher_spec, seed: int = 1, models=None) -> TrainingData:
@@ -54,8 +56,31 @@ def teacher_data(scenario: Scenario, settings: RunSettings, teacher_spec, seed: 
     inputs = anfis_features(log["error_v"].to_numpy(), log["controller_output_v"].to_numpy(), dt, INPUTS, base)
     target = log["controller_output_v"].to_numpy()
     # row k of the log holds the output computed from the error of row k
+    if INPUTS == "e_de_i":
+        inputs, target = without_integral(teacher_spec, log["error_v"].to_numpy(), target, dt, inputs)
     split = split_training_data(inputs, target, seed=seed)
-    return TrainingData(inputs, target, *split, teacher=teacher_spec.as_dict())
+    return TrainingData(inputs, target, *split, teacher=teacher_spec.as_dict(), inputs_mode=INPUTS)
+
+
+def without_integral(teacher_spec, error_v, output_v, dt, inputs):
+    """The teacher's output less its own integral term, where it is not saturated: for
+    ``e_de_i``, whose FIS learns the rest (a function of e and de/dt for the fuzzy-PID) while
+    its integral path stands for the teacher's.
+
+    The teacher is replayed on the logged errors, which reproduces its outputs exactly (checked)
+    and gives its integral state at each update.
+    """
+    teacher = teacher_spec.build()
+    replayed, integral = [], []
+    for e in error_v:
+        replayed.append(teacher.step(dt, float(e)))
+        integral.append(teacher.integral)
+    replayed = np.array(replayed)
+    if not np.allclose(replayed, output_v, rtol=0.0, atol=1e-9):
+        raise ValueError("replaying the teacher on its logged errors does not give its logged outputs")
+    limit = getattr(teacher_spec, "base", teacher_spec).output_limit_v
+    free = np.abs(output_v) < limit * (1.0 - 1e-9)
+    return inputs[free], (output_v - np.array(integral))[free]
 
 
 def train_controller(data: TrainingData, base, seed: int = 1, epochs: int = EPOCHS) -> AnfisControllerParams:
