@@ -49,14 +49,17 @@ NIAPY = {
     "fpa": (FlowerPollinationAlgorithm, dict(population_size=20, p=0.8)),
     "ga": (GeneticAlgorithm, dict(population_size=30)),
 }
-FPA_SCATTER = 1.5
+FPA_SEEDS = range(30)
+FPA_MEDIAN_MARGIN = 1.05
 """Our FPA is niapy's (both follow Yang's code: global when rand > p, local steps added to the
-previous trial) except that ours is synchronous. Over 30 seeds their medians agree within 3 %
-(sphere 7.35 / 7.56, Rastrigin 75.2 / 74.7), while the ratio of two 5-seed medians scatters by
-about +-25 %, so for FPA "no worse" is asked beyond that scatter. On the sphere, random search
-(median 19.6) and an FPA that never accepts a trial (18.3) fail; on Rastrigin at this budget
-Yang's FPA itself is barely better than random search (78 and 80 against 81), so that case only
-checks that ours is not worse than niapy's."""
+previous trial), except that ours is synchronous: a generation is evaluated as one batch, as
+the executor needs, so every flower sees the best as it was at the generation's start, where
+niapy's sees it updated after each flower. The two are then different sample paths of one
+algorithm. The ratio of two 5-seed medians scatters by about +-25 % (5 seeds gave sphere 8.6
+against 6.8), so "no worse" is judged over 30 seeds: ours must not be significantly worse
+(one-sided Mann-Whitney U, 5 %), and its median must be within 5 % of niapy's. Measured:
+sphere 7.35 against 7.56, Rastrigin 75.2 against 74.7. On the sphere, random search (median
+19.6) and an FPA that never accepts a trial (18.3) fail both."""
 
 
 def niapy_best(alg: str, problem: str, seed: int) -> float:
@@ -66,7 +69,7 @@ def niapy_best(alg: str, problem: str, seed: int) -> float:
 
 
 @pytest.mark.parametrize("problem", sorted(PROBLEMS))
-@pytest.mark.parametrize("alg", ["pso", "fpa", "ga"])
+@pytest.mark.parametrize("alg", ["pso", "ga"])
 def test_median_no_worse_than_niapy(alg, problem):
     f = PROBLEMS[problem][0]
     results = [OURS[alg](f, s) for s in SEEDS]
@@ -74,8 +77,23 @@ def test_median_no_worse_than_niapy(alg, problem):
     assert all(r.best_cost == pytest.approx(f(r.best_x), rel=1e-12, abs=1e-300) for r in results)
     ours = np.median([r.best_cost for r in results])
     theirs = np.median([niapy_best(alg, problem, s) for s in SEEDS])
-    allowed = theirs * (FPA_SCATTER if alg == "fpa" else 1.0)
-    assert ours <= allowed, f"{alg} {problem}: our median {ours:.4g}, niapy's {theirs:.4g}"
+    assert ours <= theirs, f"{alg} {problem}: our median {ours:.4g}, niapy's {theirs:.4g}"
+
+
+@pytest.mark.parametrize("problem", sorted(PROBLEMS))
+def test_fpa_no_worse_than_niapy(problem):
+    """FPA over 30 seeds (FPA_SEEDS' docstring says why)."""
+    from scipy import stats
+
+    f = PROBLEMS[problem][0]
+    results = [OURS["fpa"](f, s) for s in FPA_SEEDS]
+    assert all(r.n_evaluations <= BUDGET for r in results)
+    ours = [r.best_cost for r in results]
+    theirs = [niapy_best("fpa", problem, s) for s in FPA_SEEDS]
+    worse = stats.mannwhitneyu(ours, theirs, alternative="greater").pvalue
+    assert worse >= 0.05, f"FPA {problem}: ours significantly worse (p {worse:.3g})"
+    assert np.median(ours) <= FPA_MEDIAN_MARGIN * np.median(theirs), \
+        f"FPA {problem}: our median {np.median(ours):.4g}, niapy's {np.median(theirs):.4g}"
 
 
 class Recorder:
