@@ -120,14 +120,16 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
     models = models or ModelCache(root)
     designs: dict = {}
     specs: dict = {}
+    announced: set = set()
     problems: list[str] = []
     for plant, sc in cases:
         design = load_scenario(sc.design_scenario, root) if sc.design_scenario != sc.name else sc
         for c in controllers:
             key = (plant, str(design.path), c)
             if key not in designs:
-                if progress is not None:
-                    progress(f"designing {c} on {design.name} ({plant})")
+                if progress is not None and (plant, str(design.path)) not in announced:
+                    announced.add((plant, str(design.path)))
+                    progress(f"designing the controllers on {design.name} ({plant})")
                 settings = replace(api.resolve_settings(design), plant=plant, controller=c)
                 try:
                     designs[key] = api.controller_gains(design, settings, root, models)[0]
