@@ -137,3 +137,14 @@ def plan_runs(cases: list[tuple[str, Scenario]], controllers: tuple[str, ...], s
 def file_digest(path: Path) -> str:
     """SHA-256 of a file's bytes, for a campaign's identity."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def tree_digest(folder: Path, pattern: str) -> str:
+    """SHA-256 of the names and bytes of every file under ``folder`` matching ``pattern``."""
+    h = hashlib.sha256()
+    folder = Path(folder)
+    for path in sorted(folder.rglob(pattern)):
+        if "__pycache__" in path.parts or not path.is_file():
+            continue
+        h.update(path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()

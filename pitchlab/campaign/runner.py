@@ -29,7 +29,7 @@ from ..settings import PLANTS
 from ..sweeps import check_plant, load_scenarios
 from . import report as campaign_report
 from .executors import make_executor
-from .plan import ALL_CONTROLLERS, file_digest, plan_runs, run_id, slug
+from .plan import ALL_CONTROLLERS, file_digest, plan_runs, run_id, slug, tree_digest
 from .store import CampaignStore
 from .tables import metrics_table, summary_table, to_csv_text
 
@@ -143,14 +143,21 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
 
 
 def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: str | None, root: Path | None) -> dict:
-    """What makes two campaigns the same one: cases (and their files' bytes), controllers
-    (and their artefacts' bytes), seeds and the code version."""
+    """What makes two campaigns the same one: cases (their scenario and design-scenario files'
+    bytes, and a sweep point's values), controllers (and their artefacts' bytes), seeds, and
+    the code and aircraft that fly them (digests of pitchlab's sources and the aircraft
+    folder): results of another version are never mixed into a resumed campaign."""
     root_ = project_root() if root is None else root
     scen = []
+    aircraft = set()
     for plant, sc in cases:
+        design = Path(sc.design_scenario) if sc.design_scenario != sc.name else sc.path
         scen.append({"plant": plant, "case": sc.case, "file": portable_path(sc.path, root),
-                     "sha256": file_digest(sc.path), "ic_overrides": {k: v for k, v in sc.ic_overrides},
+                     "sha256": file_digest(sc.path), "design_sha256": file_digest(design),
+                     "ic_overrides": {k: v for k, v in sc.ic_overrides},
                      "initial": dict(sorted(sc.initial.items()))})
+        if plant == "aircraft":
+            aircraft.add(sc.aircraft)
     artefacts = {}
     for plant in dict.fromkeys(p for p, _ in cases):
         for c in controllers:
@@ -159,8 +166,11 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
                 path = default_artefact_path(c, plant, root_)
                 if path.is_file():
                     artefacts[portable_path(path, root)] = file_digest(path)
+    code = tree_digest(Path(__file__).resolve().parent.parent, "*.py")
+    models = {name: tree_digest(root_ / "aircraft" / name, "*.xml") for name in sorted(aircraft)}
     return {"cases": scen, "controllers": list(controllers), "seeds": seeds, "seed": seed,
-            "gyro_preset": gyro_preset, "artefacts": artefacts, "pitchlab_version": __version__}
+            "gyro_preset": gyro_preset, "artefacts": artefacts, "pitchlab_version": __version__,
+            "code_sha256": code, "aircraft_sha256": models}
 
 
 def _reader(store: CampaignStore):
