@@ -23,7 +23,10 @@ Parameters (:data:`PARAMETERS`):
 - ``noise_scale``: multiplies every gyro noise amplitude once the noise fault is on
   (``pitchlab/fault/noise-scale``; 1 is the preset's, the thesis's, severity).
 - ``turbulence_severity``: JSBSim's MIL-F-8785C turbulence (``atmosphere/turb-type`` 3) at this
-  probability-of-exceedance index (0-7); aircraft only. Seeded by the run's seed.
+  probability-of-exceedance index (0-7); aircraft only. Seeded by the run's seed. The index sets
+  the intensity above 2000 ft above ground; below 1000 ft the model uses the wind speed at
+  20 ft instead (``atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps``, which a
+  scenario may set), so the index alone does little near the ground.
 """
 
 from __future__ import annotations
@@ -116,11 +119,14 @@ def load_sweep(path: Path, root: Path | None = None) -> list[Scenario]:
     if not isinstance(doc["base"], str):
         raise PitchlabError(f"{where}: base = {doc['base']!r} must name a scenario")
     parameter = doc["parameter"]
-    if parameter not in PARAMETERS:
+    if not isinstance(parameter, str) or parameter not in PARAMETERS:
         raise PitchlabError(f"{where}: parameter = {parameter!r}; allowed: {', '.join(PARAMETERS)}")
     values = doc["values"]
     if not isinstance(values, list) or not values:
         raise PitchlabError(f"{where}: values must be a non-empty list of numbers")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise PitchlabError(f"{where}: values: {v!r} is not a number")
     if len({float(v) for v in values if isinstance(v, (int, float))}) != len(values):
         raise PitchlabError(f"{where}: values must be distinct numbers")
     fixed = doc.get("fixed", {})

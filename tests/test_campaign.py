@@ -301,3 +301,105 @@ def test_claims_verdicts_follow_the_ranking():
     assert verdict(unsettled, "settling_time_s", "ANFIS has the best settling") == FAILS
     nothing = {c: [math.nan] * 5 for c in clear}
     assert verdict(nothing, "settling_time_s", "ANFIS has the best settling") == NO_DATA
+
+
+def test_a_worker_that_dies_idle_costs_nothing():
+    """A worker killed between runs (the OOM killer, say) is replaced; no run is lost or failed."""
+    import types
+
+    ex = LocalExecutor(workers=1)
+    tasks = [types.SimpleNamespace(run_id=f"t{i}") for i in range(3)]  # each ends as an 'error' record
+    seen = []
+
+    def on_record(record):
+        seen.append(record["run_id"])
+        if len(seen) == 1:
+            for pid in ex.pids():
+                os.kill(pid, signal.SIGKILL)
+            time.sleep(0.3)
+
+    ex.run(tasks, on_record)
+    assert sorted(seen) == ["t0", "t1", "t2"]
+
+
+class _AlsoDies(_DiesInWorker):
+    run_id = "also-dies"
+
+
+def test_workers_that_cannot_start_stop_the_campaign():
+    """Three deaths on a first run before any run has finished: the workers cannot run at all
+    (a script without a main guard, say), so the campaign stops with one line."""
+    with pytest.raises(PitchlabError, match="die before finishing any run"):
+        LocalExecutor(workers=1).run([_DiesInWorker(), _AlsoDies()], lambda record: None)
+
+
+def test_runs_failed_by_a_dead_worker_are_flown_again_on_resume(tmp_path):
+    from pitchlab.campaign.store import CampaignStore
+
+    store = CampaignStore(tmp_path / "c", {"x": 1})
+    store.open({})
+    store.save({"run_id": "a", "status": "ok", "metrics": {}, "history_csv_gz": b"x"})
+    store.save({"run_id": "b", "status": "failed", "metrics": {}, "history_csv_gz": None})
+    store.save({"run_id": "c", "status": "diverged", "metrics": {}, "history_csv_gz": b"y"})
+    assert sorted(store.finished()) == ["a", "c"]
+    with pytest.raises(PitchlabError, match="different campaign"):
+        CampaignStore(tmp_path / "c", {"x": 2}).check()
+
+
+def test_runs_that_end_in_trouble_rank_after_those_that_do_not():
+    seeds = range(5)
+    good = pd.Series([2.0, 2.1, 1.9, 2.05, 1.95], index=seeds)
+    flaky = pd.Series([1.0, np.nan, 1.1, np.nan, 0.9], index=seeds)  # two diverged runs
+    ranks = rank_within_noise({"good": good, "flaky": flaky})
+    assert ranks["good"][0] == 1 and ranks["flaky"][0] == 2
+    none = {"a": pd.Series([np.nan] * 3), "b": pd.Series([np.nan] * 3), "c": pd.Series([1.0, 1.1, 0.9])}
+    r = rank_within_noise(none)
+    assert r["c"][:2] == (1, False) and r["a"][:2] == r["b"][:2] == (2, True)
+    # one seed: the resolution decides
+    assert rank_within_noise({"x": pd.Series([1.0]), "y": pd.Series([1.5])}, resolution=0.1)["y"][:2] == (2, False)
+
+
+def test_a_scheduler_that_never_answers_is_refused_in_time():
+    import socket
+
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(5)
+    held = []
+    stop = threading.Event()
+
+    def accept():
+        listener.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                held.append(listener.accept()[0])
+            except OSError:
+                pass
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    start = time.time()
+    try:
+        with pytest.raises(PitchlabError, match="cannot reach the dask scheduler"):
+            DaskExecutor(f"tcp://127.0.0.1:{listener.getsockname()[1]}", connect_timeout_s=1.0).check()
+    finally:
+        stop.set()
+        thread.join()
+        listener.close()
+    assert time.time() - start < 20
+
+
+class _Hangs:
+    """A task whose every attempt hangs its worker."""
+
+    run_id = "hangs"
+
+    @property
+    def scenario(self):
+        time.sleep(3600)
+
+
+def test_a_hung_run_is_killed_retried_once_and_marked_failed():
+    records = []
+    LocalExecutor(workers=1, run_timeout_s=1.0).run([_Hangs()], records.append)
+    assert records[0]["status"] == "failed" and "no result after 1 s" in records[0]["message"]

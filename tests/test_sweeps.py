@@ -91,3 +91,15 @@ def test_design_scenario_gives_the_gains(tmp_path):
     text.write_text(hold.path.read_text().replace('design="thesis_12p5deg_aircraft"', 'design="nosuch"'))
     with pytest.raises(PitchlabError, match="design='nosuch'"):
         load_scenario(str(text))
+
+
+@pytest.mark.parametrize("text, message", [
+    ('base = "thesis_12p5deg_aircraft"\nparameter = ["altitude_m"]\nvalues = [1]', "parameter = ['altitude_m']"),
+    ('base = "thesis_12p5deg_aircraft"\nparameter = "altitude_m"\nvalues = [1000, "x"]', "'x' is not a number"),
+])
+def test_sweep_field_types(tmp_path, text, message):
+    path = tmp_path / "typed.toml"
+    path.write_text(text)
+    with pytest.raises(PitchlabError, match="typed.toml") as err:
+        load_scenarios(str(path))
+    assert message in str(err.value)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import time
 from collections import deque
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -27,6 +28,13 @@ from . import worker
 
 MAX_ATTEMPTS = 2
 """A run is flown at most twice when its worker dies (retried once)."""
+RUN_TIMEOUT_S = 900.0
+"""A local worker still on one run after this long is taken as hung, killed, and its run
+retried once (a 120 s hold flies in about 1 s here)."""
+START_DEATHS = 3
+"""Workers that die on their first run, before any run of the campaign has finished, in a row:
+the workers cannot start (a script without a main guard, a broken install), and the campaign
+stops instead of recording every run as failed."""
 EXECUTORS = ("local", "dask")
 _BLAS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -55,6 +63,8 @@ class _Worker:
         self.process.start()
         child.close()
         self.task = None
+        self.done = 0
+        self.started = 0.0
 
     def stop(self, kill: bool = False) -> None:
         try:
@@ -76,11 +86,12 @@ class LocalExecutor:
 
     name = "local"
 
-    def __init__(self, workers: int = 2, root: Path | None = None):
+    def __init__(self, workers: int = 2, root: Path | None = None, run_timeout_s: float = RUN_TIMEOUT_S):
         if workers < 1:
             raise PitchlabError(f"--workers {workers}: must be at least 1")
         self.workers = workers
         self.root = root
+        self.run_timeout_s = run_timeout_s
 
     def check(self) -> None:
         """Nothing to check before a campaign: the pool starts with the first run."""
@@ -95,19 +106,67 @@ class LocalExecutor:
         os.environ.update({k: "1" for k in _BLAS})
         pending = deque(tasks)
         attempts: dict[str, int] = {}
+        state = {"finished": 0, "start_deaths": 0}
         self._pool = []
+
+        def replace(w):
+            w.stop(kill=True)
+            self._pool[self._pool.index(w)] = _Worker(ctx, self.root)
+
+        def died(w, exitcode, hung: bool = False) -> None:
+            task, w.task = w.task, None
+            first_run = w.done == 0
+            replace(w)
+            if hung:
+                if attempts[task.run_id] < MAX_ATTEMPTS:
+                    pending.appendleft(task)
+                else:
+                    record = _died_record(task, attempts[task.run_id], exitcode)
+                    record["message"] = (f"no result after {self.run_timeout_s:g} s on each of "
+                                         f"{attempts[task.run_id]} attempts (worker killed)")
+                    on_record(record)
+                return
+            if first_run and state["finished"] == 0:
+                state["start_deaths"] += 1
+                if state["start_deaths"] >= START_DEATHS:
+                    raise PitchlabError(
+                        f"campaign worker processes die before finishing any run (exit code {exitcode}, "
+                        f"{START_DEATHS} in a row); a script that calls compare() needs an "
+                        "'if __name__ == \"__main__\":' guard (the workers are spawned)")
+            if attempts[task.run_id] < MAX_ATTEMPTS:
+                pending.appendleft(task)
+            else:
+                on_record(_died_record(task, attempts[task.run_id], exitcode))
+
         try:
             self._pool = [_Worker(ctx, self.root) for _ in range(min(self.workers, max(len(pending), 1)))]
             while pending or any(w.task is not None for w in self._pool):
-                for w in self._pool:
-                    if w.task is None and pending:
-                        w.task = pending.popleft()
-                        attempts[w.task.run_id] = attempts.get(w.task.run_id, 0) + 1
-                        w.conn.send(w.task)
+                for w in list(self._pool):
+                    if w.task is not None or not pending:
+                        continue
+                    if not w.process.is_alive():  # died idle: costs no attempt
+                        replace(w)
+                        continue
+                    task = pending.popleft()
+                    try:
+                        w.conn.send(task)
+                    except (OSError, ValueError):  # died idle, between the check and the send
+                        pending.appendleft(task)
+                        replace(w)
+                        continue
+                    w.task = task
+                    w.started = time.monotonic()
+                    attempts[task.run_id] = attempts.get(task.run_id, 0) + 1
                 busy = [w for w in self._pool if w.task is not None]
-                ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
-                for i, w in enumerate(list(self._pool)):
-                    if w.task is None or (w.conn not in ready and w.process.sentinel not in ready):
+                if not busy:
+                    continue
+                deadline = min(w.started for w in busy) + self.run_timeout_s
+                ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy],
+                                 timeout=max(0.0, deadline - time.monotonic())))
+                for w in busy:
+                    if w.conn not in ready and w.process.sentinel not in ready:
+                        if time.monotonic() - w.started >= self.run_timeout_s:
+                            died(w, None, hung=True)
                         continue
                     record = None
                     try:
@@ -117,19 +176,14 @@ class LocalExecutor:
                         record = None
                     if record is not None:
                         w.task = None
+                        w.done += 1
+                        state["finished"] += 1
                         on_record(record)
                         continue
                     if w.process.is_alive() and w.conn not in ready:
                         continue
-                    task, w.task = w.task, None  # the worker died holding this run
                     w.process.join(timeout=5)
-                    exitcode = w.process.exitcode
-                    w.stop(kill=True)
-                    self._pool[self._pool.index(w)] = _Worker(ctx, self.root)
-                    if attempts[task.run_id] < MAX_ATTEMPTS:
-                        pending.appendleft(task)
-                    else:
-                        on_record(_died_record(task, attempts[task.run_id], exitcode))
+                    died(w, w.process.exitcode)
         finally:
             for w in self._pool:
                 w.stop(kill=w.task is not None)
@@ -178,11 +232,24 @@ class DaskExecutor:
                                        dashboard_address=None, silence_logs=40,
                                        env={k: "1" for k in _BLAS})
             return Client(cluster), cluster
-        try:
-            return Client(self.address, timeout=f"{self.connect_timeout_s}s"), None
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise PitchlabError(f"--scheduler {self.address}: cannot reach the dask scheduler "
-                                f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'no answer'})") from None
+        import threading
+
+        result: dict = {}
+
+        def connect():  # under a hard deadline: a port that accepts but never answers hangs Client
+            try:
+                result["client"] = Client(self.address, timeout=f"{self.connect_timeout_s}s")
+            except BaseException as exc:  # noqa: BLE001 - reported as one line below
+                result["error"] = exc
+
+        thread = threading.Thread(target=connect, daemon=True)
+        thread.start()
+        thread.join(self.connect_timeout_s + 5.0)
+        if "client" in result:
+            return result["client"], None
+        exc = result.get("error")
+        why = "no answer" if exc is None else f"{type(exc).__name__}: {(str(exc).splitlines() or ['no answer'])[0]}"
+        raise PitchlabError(f"--scheduler {self.address}: cannot reach the dask scheduler ({why})")
 
     def run(self, tasks, on_record) -> None:
         if not tasks:
@@ -191,15 +258,16 @@ class DaskExecutor:
 
         client, cluster = self._client()
         try:
-            futures = {client.submit(_dask_execute, t, self.root, key=f"pitchlab-{t.run_id}", pure=False): t
-                       for t in tasks}
-            for future in as_completed(futures):
-                task = futures[future]
+            # keys are dask's own (random): two campaigns on one scheduler never share a result
+            futures = {client.submit(_dask_execute, t, self.root, pure=False): t for t in tasks}
+            for future in as_completed(list(futures)):
+                task = futures.pop(future)
                 try:
                     record = future.result()
                 except Exception as exc:  # noqa: BLE001 - KilledWorker and the like
                     record = {"run_id": task.run_id, "status": "failed", "metrics": {}, "history_csv_gz": None,
                               "message": f"dask: {type(exc).__name__}: {exc}".splitlines()[0]}
+                future.release()  # the history leaves the cluster's memory
                 on_record(record)
         finally:
             client.close()

@@ -73,8 +73,11 @@ class Progress:
                 f"{rate:.1f} runs/s, ETA {eta}")
 
 
-def resolve_cases(scenarios, plant: str | None, root: Path | None = None) -> list[tuple[str, object]]:
+def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
+                  gyro_preset: str | None = None) -> list[tuple[str, object]]:
     """(plant, scenario) of every case; every problem is collected into one refusal."""
+    from ..api import resolve_settings
+
     problems, cases = [], []
     if plant is not None and plant not in PLANTS:
         raise PitchlabError(f"unknown plant {plant!r}; allowed: {', '.join(PLANTS)}")
@@ -90,6 +93,7 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None) -> lis
                 if p not in PLANTS:
                     raise PitchlabError(f"{sc.path}: plant {p!r}; allowed: {', '.join(PLANTS)}")
                 check_plant(sc, p)
+                resolve_settings(sc, plant=p, gyro_preset=gyro_preset)  # the scenario's own settings
                 cases.append((p, sc))
             except PitchlabError as exc:
                 problems.append(f"{name}: {exc}" if len(loaded) > 1 else str(exc))
@@ -170,7 +174,20 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
     models = {name: tree_digest(root_ / "aircraft" / name, "*.xml") for name in sorted(aircraft)}
     return {"cases": scen, "controllers": list(controllers), "seeds": seeds, "seed": seed,
             "gyro_preset": gyro_preset, "artefacts": artefacts, "pitchlab_version": __version__,
-            "code_sha256": code, "aircraft_sha256": models}
+            "code_sha256": code, "aircraft_sha256": models, "libraries": _library_versions()}
+
+
+def _library_versions() -> dict:
+    """Versions of what else shapes a run's numbers and files (JSBSim ships its engines)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in ("jsbsim", "numpy", "scipy", "pandas"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
 
 
 def _reader(store: CampaignStore):
@@ -233,15 +250,16 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
     if seeds < 1:
         raise PitchlabError(f"--seeds {seeds}: must be at least 1")
     ex = runner or make_executor(executor, workers, scheduler, root)
-    cases = resolve_cases(list(scenarios), plant, root)
+    cases = resolve_cases(list(scenarios), plant, root, gyro_preset)
     ex.check()
     identity = campaign_identity(cases, controllers, seeds, seed, gyro_preset, root)
     request = {"scenarios": list(scenarios), "controllers": list(controllers), "plant": plant, "seeds": seeds,
                "seed": seed, "gyro_preset": gyro_preset, "pitchlab_version": __version__, "command": command}
     store = CampaignStore(Path(out), identity)
-    store.open(request)
+    store.check()  # a refused campaign writes nothing: the folder is created once all is known good
     specs = design_specs(cases, controllers, root, progress=progress)
     tasks = plan_runs(cases, controllers, seeds, seed, specs, gyro_preset)
+    store.open(request)
     records = store.finished()
     todo = [t for t in tasks if t.run_id not in records]
     skipped = len(tasks) - len(todo)

@@ -33,8 +33,8 @@ class CampaignStore:
         self.identity = identity
         self.runs_dir = self.out / RUNS
 
-    def open(self, request: dict) -> None:
-        """Create the folder, or check it holds this campaign; PitchlabError otherwise."""
+    def check(self) -> None:
+        """Refuse a folder that cannot take this campaign, writing nothing; PitchlabError."""
         out = self.out
         if out.exists() and not out.is_dir():
             raise PitchlabError(f"--out {out} is a file")
@@ -52,6 +52,12 @@ class CampaignStore:
                                     "or rerun that campaign's own command to resume it")
         elif out.exists() and any(p.name != RUNS for p in out.iterdir()):
             raise PitchlabError(f"--out {out} is not empty and holds no campaign; choose another --out")
+
+    def open(self, request: dict) -> None:
+        """Create the folder, or check it holds this campaign; PitchlabError otherwise."""
+        self.check()
+        manifest = self.out / MANIFEST
+        out = self.out
         try:
             self.runs_dir.mkdir(parents=True, exist_ok=True)
             if not manifest.exists():
@@ -60,14 +66,16 @@ class CampaignStore:
             raise PitchlabError(f"--out {out} is not writable: {exc.strerror or exc}") from None
 
     def finished(self) -> dict[str, dict]:
-        """Records of the runs already finished, by run id."""
+        """Records of the runs already finished, by run id. A run whose worker died (status
+        ``failed``) is not finished: a rerun flies it again, since its failure was the
+        machine's, not the run's."""
         out = {}
         for path in sorted(self.runs_dir.glob("*.json")):
             try:
                 record = json.loads(path.read_text())
             except (OSError, ValueError):
                 continue  # not ours (atomic writes never leave half a record)
-            if isinstance(record, dict) and record.get("run_id") == path.stem:
+            if isinstance(record, dict) and record.get("run_id") == path.stem and record.get("status") != "failed":
                 out[path.stem] = record
         return out
 

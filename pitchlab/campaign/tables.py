@@ -13,8 +13,9 @@ told apart only when their paired difference over the seeds they share (every co
 seed meets the same noise: :mod:`.plan`) is significant by a two-sided paired t-test at 5 %
 and larger than the metric's resolution (:data:`RESOLUTION`); a controller not told apart
 from the one leading its group shares that group's rank, written ``2=``. Runs where a metric
-has no value (a step that never settles within its window) rank after those where it has one.
-Only runs that ended ``ok`` enter the statistics; ``n_ok`` counts them.
+has no value (a step that never settles within its window, or a run that did not end ``ok``)
+rank after those where it has one: a controller that diverges on some seeds ranks below one that
+never does. Only runs that ended ``ok`` enter the means and intervals; ``n_ok`` counts them.
 """
 
 from __future__ import annotations
@@ -118,8 +119,8 @@ def paired_different(a: pd.Series, b: pd.Series, resolution: float = 0.0) -> boo
     d = (both.iloc[:, 0] - both.iloc[:, 1]).to_numpy()
     if abs(float(np.mean(d))) < resolution:
         return False
-    if len(d) < 2:
-        return False
+    if len(d) < 2:  # one seed: no spread to judge by, the resolution alone decides
+        return True
     scale = max(1.0, float(np.max(np.abs(both.to_numpy()))))
     spread = float(np.std(d, ddof=1))
     if spread <= 1e-12 * scale:
@@ -140,8 +141,16 @@ def rank_within_noise(by_controller: dict[str, pd.Series], resolution: float = 0
     order = sorted(by_controller, key=lambda c: (keys[c], c))
     groups: list[list[str]] = []
     for c in order:
-        if groups and keys[c][1] != math.inf and keys[groups[-1][0]][1] != math.inf and \
-                not paired_different(by_controller[groups[-1][0]], by_controller[c], resolution):
+        if not groups:
+            groups.append([c])
+            continue
+        leader = groups[-1][0]
+        if keys[c][1] == math.inf:  # no value at all: tied with the others that have none
+            tied = keys[leader][1] == math.inf
+        else:
+            tied = keys[leader][1] != math.inf and \
+                not paired_different(by_controller[leader], by_controller[c], resolution)
+        if tied:
             groups[-1].append(c)
         else:
             groups.append([c])
@@ -164,13 +173,16 @@ def summary_table(metrics: pd.DataFrame, metric_names=SUMMARY_METRICS + EXTRA_ME
     ok = metrics["status"] == "ok"
     for (plant, case, condition), part in metrics.groupby(["plant", "case", "condition"], sort=False):
         part_ok = part[ok.loc[part.index]]
+        part_all = part.copy()  # for ranking: a run that did not end ok is a missing value
+        part_all.loc[~ok.loc[part.index], list(metric_names)] = math.nan
         for group in list(GROUPS) + ["other"]:
             controllers = [c for c in part["controller"].unique() if group_of(c) == group]
             if not controllers:
                 continue
             for metric in metric_names:
                 series = {c: part_ok[part_ok["controller"] == c].set_index("seed_index")[metric] for c in controllers}
-                ranks = rank_within_noise(series, RESOLUTION.get(metric, 0.0))
+                every = {c: part_all[part_all["controller"] == c].set_index("seed_index")[metric] for c in controllers}
+                ranks = rank_within_noise(every, RESOLUTION.get(metric, 0.0))
                 for c in controllers:
                     n, mean, low, high = mean_interval(series[c].to_numpy(dtype=float))
                     rank, shared, position = ranks[c]

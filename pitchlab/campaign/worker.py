@@ -32,9 +32,11 @@ def initialise(root: Path | None = None) -> None:
     _models = ModelCache(root)
 
 
-def models() -> ModelCache:
-    if _models is None:
-        initialise(_root)
+def models(root: Path | None = None) -> ModelCache:
+    """This process's model cache (for ``root``, if given: a dask worker learns it from its
+    first task)."""
+    if _models is None or (root is not None and root != _root):
+        initialise(root if root is not None else _root)
     return _models
 
 
@@ -57,7 +59,7 @@ def execute(task, root: Path | None = None) -> dict:
     record = {"run_id": task.run_id, "status": "error", "message": "", "metrics": {}, "history_csv_gz": None}
     try:
         result = simulate(task.scenario, task.settings, task.spec, root=root if root is not None else _root,
-                          models=models())
+                          models=models(root))
         record["status"] = result.status
         record["message"] = result.message
         record["status_time_s"] = _clean(result.status_time_s)
