@@ -151,6 +151,23 @@ def controller_gains(scenario: Scenario, settings: RunSettings, root: Path | Non
     return spec, ultimate, None
 
 
+def design_scenario_of(scenario: Scenario, root: Path | None = None) -> Scenario:
+    """The scenario ``scenario``'s controllers are designed on: itself, a sweep point's base, or
+    the one its ``<pitchlab design=...>`` names."""
+    if scenario.design_scenario == scenario.name:
+        return scenario
+    return load_scenario(scenario.design_scenario, root)
+
+
+def designed_controller(scenario: Scenario, plant: str, controller: str, root: Path | None = None, models=None,
+                        progress=None, params_file: Path | None = None):
+    """:func:`controller_gains` of ``controller`` on ``plant``, designed on the scenario's design
+    scenario: (spec, ultimate gain or None, artefact or None)."""
+    design = design_scenario_of(scenario, root)
+    settings = replace(resolve_settings(design), plant=plant, controller=controller)
+    return controller_gains(design, settings, root, models, progress, params_file)
+
+
 def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str | None = None,
         gyro_preset: str | None = None, gyro_placement: str | None = None, seed: int | None = None,
         controller_rate_hz: float | None = None, gains=None, params_file: Path | None = None,
@@ -169,9 +186,8 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str |
     ultimate = artefact = None
     if gains is None:
         zn_progress = None if progress is None else (lambda n, kc: progress(f"Ziegler-Nichols trial {n}, Kc {kc:.3g}", 0.0))
-        design = sc if sc.design_scenario == sc.name else load_scenario(sc.design_scenario, root)
-        design_settings = replace(resolve_settings(design), plant=settings.plant, controller=settings.controller)
-        gains, ultimate, artefact = controller_gains(design, design_settings, root, models, zn_progress, params_file)
+        gains, ultimate, artefact = designed_controller(sc, settings.plant, settings.controller, root, models,
+                                                        zn_progress, params_file)
     run_progress = None if progress is None else (lambda f: progress("flying", f))
     result = simulate(sc, settings, gains, root=root, models=models, progress=run_progress)
     if artefact is not None:

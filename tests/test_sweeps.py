@@ -70,6 +70,8 @@ def test_turbulence_is_seeded_and_does_not_leak_into_the_next_run():
     ('base = "thesis_12p5deg_aircraft"\nparameter = "altitude_m"', "values is missing"),
     ('base = "thesis_12p5deg_aircraft"\nparameter = "altitude_m"\nvalue = [1]', "unknown key 'value'"),
     ("base = [", "malformed TOML"),
+    ('base = "thesis_12p5deg_aircraft"\nparameter = ["altitude_m"]\nvalues = [1]', "parameter = ['altitude_m']"),
+    ('base = "thesis_12p5deg_aircraft"\nparameter = "altitude_m"\nvalues = [1000, "x"]', "'x' is not a number"),
 ])
 def test_bad_sweep_files_name_the_file_and_the_problem(tmp_path, text, message):
     path = tmp_path / "my_sweep.toml"
@@ -91,15 +93,3 @@ def test_design_scenario_gives_the_gains(tmp_path):
     text.write_text(hold.path.read_text().replace('design="thesis_12p5deg_aircraft"', 'design="nosuch"'))
     with pytest.raises(PitchlabError, match="design='nosuch'"):
         load_scenario(str(text))
-
-
-@pytest.mark.parametrize("text, message", [
-    ('base = "thesis_12p5deg_aircraft"\nparameter = ["altitude_m"]\nvalues = [1]', "parameter = ['altitude_m']"),
-    ('base = "thesis_12p5deg_aircraft"\nparameter = "altitude_m"\nvalues = [1000, "x"]', "'x' is not a number"),
-])
-def test_sweep_field_types(tmp_path, text, message):
-    path = tmp_path / "typed.toml"
-    path.write_text(text)
-    with pytest.raises(PitchlabError, match="typed.toml") as err:
-        load_scenarios(str(path))
-    assert message in str(err.value)

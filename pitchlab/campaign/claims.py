@@ -100,29 +100,8 @@ def _top(summary, controllers, metric, label) -> Verdict:
     return Verdict(label, FAILS, figures)
 
 
-def _last(summary, controller, metric, label) -> Verdict:
-    """``controller`` takes the last place of its group."""
-    ranked = _ranked(summary, metric, [controller])
-    if not _present(ranked, [controller]):
-        return Verdict(label, NO_DATA, "")
-    figures = _figures(ranked, metric)
-    if _no_values(ranked, metric, label):
-        return _no_values(ranked, metric, label)
-    ranked_ok = ranked[ranked["n_values"] > 0]
-    r = ranked[ranked["controller"] == controller].iloc[0]
-    if r.n_values == 0:
-        return Verdict(label, FAILS, figures)
-    n = len(ranked_ok)
-    if int(r.position) == int(ranked_ok["position"].max()):
-        return Verdict(label, WITHIN_NOISE if r.rank_shared else HOLDS, figures)
-    size = int((ranked["rank"] == r["rank"]).sum())
-    if r.rank_shared and r["rank"] + size - 1 >= n:
-        return Verdict(label, WITHIN_NOISE, figures)
-    return Verdict(label, FAILS, figures)
-
-
-def _second(summary, controller, metric, label) -> Verdict:
-    """``controller`` takes the second place of its group."""
+def _place(summary, controller, metric, label, place: int) -> Verdict:
+    """``controller`` takes place ``place`` of its group (1 first; -1 last of those with a value)."""
     ranked = _ranked(summary, metric, [controller])
     if not _present(ranked, [controller]):
         return Verdict(label, NO_DATA, "")
@@ -132,10 +111,12 @@ def _second(summary, controller, metric, label) -> Verdict:
     r = ranked[ranked["controller"] == controller].iloc[0]
     if r.n_values == 0:
         return Verdict(label, FAILS, figures)
-    if int(r.position) == 2:
+    if place < 0:  # controllers with a value take the first places
+        place = int((ranked["n_values"] > 0).sum()) + 1 + place
+    if int(r.position) == place:
         return Verdict(label, WITHIN_NOISE if r.rank_shared else HOLDS, figures)
     size = int((ranked["rank"] == r["rank"]).sum())
-    if r.rank_shared and r["rank"] <= 2 <= r["rank"] + size - 1:
+    if r.rank_shared and r["rank"] <= place <= r["rank"] + size - 1:
         return Verdict(label, WITHIN_NOISE, figures)
     return Verdict(label, FAILS, figures)
 
@@ -190,11 +171,11 @@ def check_claims(summary: pd.DataFrame) -> list[Verdict]:
                     "(PI and PID lowest RMSE with noise on)"))
     for metric, word in (("overshoot_pct", "overshoot"), ("settling_time_s", "settling time"), ("rmse_deg", "RMSE")):
         out.append(_top(s, ["anfis-pso"], metric, f"ANFIS-PSO has the best {word} of the six variants"))
-        out.append(_second(s, "anfis-fpa", metric, f"ANFIS-FPA comes next ({word})"))
+        out.append(_place(s, "anfis-fpa", metric, f"ANFIS-FPA comes next ({word})", 2))
     out.append(_less(s, "anfis-pso", "anfis", "rmse_noise_deg",
                      "ANFIS-PSO removes ANFIS's remnant oscillation (lower RMSE with noise on)"))
     out.append(_top(s, ["fuzzy-pi-pso"], "slew_rate_dps", "fuzzy-PI-PSO has the gentlest slew rate of the variants"))
-    out.append(_last(s, "fuzzy-pi-pso", "rise_time_s", "fuzzy-PI-PSO rises slowest of the variants"))
+    out.append(_place(s, "fuzzy-pi-pso", "rise_time_s", "fuzzy-PI-PSO rises slowest of the variants", -1))
     out.append(_top(s, ["fuzzy-pid-pso", "fuzzy-pid-fpa"], "rise_time_s",
                     "fuzzy-PID-PSO and fuzzy-PID-FPA rise fastest of the variants"))
     return out

@@ -24,6 +24,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 
 from ..errors import PitchlabError
+from ..optimisers.executor import BLAS_THREAD_VARIABLES, restore_environment, single_threaded_blas
 from . import worker
 
 MAX_ATTEMPTS = 2
@@ -36,7 +37,6 @@ START_DEATHS = 3
 the workers cannot start (a script without a main guard, a broken install), and the campaign
 stops instead of recording every run as failed."""
 EXECUTORS = ("local", "dask")
-_BLAS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _died_record(task, attempts: int, exitcode) -> dict:
@@ -102,8 +102,7 @@ class LocalExecutor:
 
     def run(self, tasks, on_record) -> None:
         ctx = multiprocessing.get_context("spawn")
-        saved = {k: os.environ.get(k) for k in _BLAS}
-        os.environ.update({k: "1" for k in _BLAS})
+        saved = single_threaded_blas()
         pending = deque(tasks)
         attempts: dict[str, int] = {}
         state = {"finished": 0, "start_deaths": 0}
@@ -188,11 +187,7 @@ class LocalExecutor:
             for w in self._pool:
                 w.stop(kill=w.task is not None)
             self._pool = []
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
+            restore_environment(saved)
 
 
 def _dask_execute(task, root):
@@ -230,7 +225,7 @@ class DaskExecutor:
                                   "distributed.worker.daemon": False}):
                 cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                        dashboard_address=None, silence_logs=40,
-                                       env={k: "1" for k in _BLAS})
+                                       env={k: "1" for k in BLAS_THREAD_VARIABLES})
             return Client(cluster), cluster
         import threading
 

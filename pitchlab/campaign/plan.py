@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .. import jsbsim_properties as props
+from ..api import resolve_settings
 from ..controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED
 from ..errors import PitchlabError
 from ..scenarios import Scenario
@@ -120,15 +121,8 @@ def plan_runs(cases: list[tuple[str, Scenario]], controllers: tuple[str, ...], s
             spec = specs[(plant, sc.case, controller)]
             for condition in CONDITIONS:
                 for k in range(seeds):
-                    settings = RunSettings(plant=plant, controller=controller,
-                                           seed=run_seed(campaign_seed, plant, sc.case, k))
-                    if "gyro_preset" in sc.settings:
-                        settings = settings.with_text_values({"gyro_preset": sc.settings["gyro_preset"]}, str(sc.path))
-                    if gyro_preset is not None:
-                        settings = replace(settings, gyro_preset=gyro_preset)
-                    for key in ("gyro_placement", "controller_rate_hz"):
-                        if key in sc.settings:
-                            settings = settings.with_text_values({key: sc.settings[key]}, str(sc.path))
+                    settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
+                                                seed=run_seed(campaign_seed, plant, sc.case, k))
                     tasks.append(RunTask(run_id(plant, sc.case, controller, condition, k), plant, sc.case,
                                          controller, condition, k, flown[condition], settings, spec))
     return tasks

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -24,7 +24,7 @@ from ..controllers import split_name
 from ..errors import PitchlabError
 from ..paths import portable_path, project_root
 from ..plants.jsbsim_model import ModelCache
-from ..scenarios import load_scenario, scenario_index
+from ..scenarios import scenario_index
 from ..settings import PLANTS
 from ..sweeps import check_plant, load_scenarios
 from . import report as campaign_report
@@ -127,16 +127,15 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
     announced: set = set()
     problems: list[str] = []
     for plant, sc in cases:
-        design = load_scenario(sc.design_scenario, root) if sc.design_scenario != sc.name else sc
+        design = api.design_scenario_of(sc, root)
         for c in controllers:
             key = (plant, str(design.path), c)
             if key not in designs:
                 if progress is not None and (plant, str(design.path)) not in announced:
                     announced.add((plant, str(design.path)))
                     progress(f"designing the controllers on {design.name} ({plant})")
-                settings = replace(api.resolve_settings(design), plant=plant, controller=c)
                 try:
-                    designs[key] = api.controller_gains(design, settings, root, models)[0]
+                    designs[key] = api.designed_controller(sc, plant, c, root, models)[0]
                 except PitchlabError as exc:
                     designs[key] = None
                     problems.append(str(exc))

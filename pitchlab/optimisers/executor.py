@@ -36,6 +36,24 @@ BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THR
 _context = None
 
 
+def single_threaded_blas() -> dict:
+    """Set :data:`BLAS_THREAD_VARIABLES` to 1 for the processes started from now on; returns
+    their previous values, for :func:`restore_environment`."""
+    saved = {name: os.environ.get(name) for name in BLAS_THREAD_VARIABLES}
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ[name] = "1"
+    return saved
+
+
+def restore_environment(saved: dict) -> None:
+    """Put back the variables :func:`single_threaded_blas` changed."""
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+
+
 def worker_context():
     """What the executor's initializer returned in this process (None without one)."""
     return _context
@@ -89,16 +107,14 @@ class ProcessExecutor:
             raise ValueError("workers and chunksize must be at least 1")
         self.workers = int(workers)
         self.chunksize = int(chunksize)
-        self._saved_env = {name: os.environ.get(name) for name in BLAS_THREAD_VARIABLES}
-        for name in BLAS_THREAD_VARIABLES:
-            os.environ[name] = "1"
+        self._saved_env = single_threaded_blas()
         try:
             self._pool = ProcessPoolExecutor(max_workers=self.workers,
                                              mp_context=multiprocessing.get_context(start_method),
                                              initializer=_initialise, initargs=(initializer, tuple(initargs)))
         except BaseException:
             self._pool = None
-            self._restore_env()
+            restore_environment(self._saved_env)
             raise
 
     def map(self, fn, items) -> list:
@@ -108,14 +124,7 @@ class ProcessExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
-            self._restore_env()
-
-    def _restore_env(self) -> None:
-        for name, value in self._saved_env.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
+            restore_environment(self._saved_env)
 
     def __enter__(self):
         return self
