@@ -20,8 +20,8 @@ from typing import Callable
 import numpy as np
 
 from . import jsbsim_properties as P
-from .artefacts import default_artefact_path, load_artefact
-from .controllers import TABLE_4_1_PI, TABLE_4_1_PID, FuzzyPIDParams, PIDGains, split_name
+from .artefacts import load_artefact
+from .controllers import TABLE_4_1_PI, TABLE_4_1_PID, ControllerKind, DesignContext, PIDGains, controller_kind
 from .errors import PitchlabError
 from .metrics import run_metrics
 from .paths import portable_path
@@ -31,6 +31,7 @@ from .run import RunResult, check_run, simulate
 from .scenarios import Event, Scenario, SetAction, load_scenario
 from .settings import RunSettings
 from .tuning.ziegler_nichols import UltimateGain, find_ultimate_gain, ziegler_nichols_gains
+from .units import DEG
 
 ZN_PROBE_STEP_DEG = 1.0
 """Attitude step of each Ziegler-Nichols trial, deg above trim: small, so the probe stays linear."""
@@ -120,34 +121,40 @@ def pid_gains(scenario: Scenario, settings: RunSettings, kind: str, root: Path |
         raise PitchlabError(f"{scenario.path}: Ziegler-Nichols search failed: {exc}") from None
 
 
-def untuned_spec(scenario: Scenario, settings: RunSettings, base: str, root: Path | None = None, models=None,
+def untuned_spec(scenario: Scenario, settings: RunSettings, base, root: Path | None = None, models=None,
                  progress=None):
-    """The parameters of a base controller built from the plant's PI/PID gains (not ANFIS,
-    which needs training: :mod:`pitchlab.tuning.training`). Returns (spec, ultimate gain)."""
-    kind = "pi" if base in ("pi", "fuzzy-pi") else "pid"
-    gains, ultimate = pid_gains(scenario, settings, kind, root, models, progress)
-    if base in ("pi", "pid"):
-        return gains, ultimate
-    if base in ("fuzzy-pi", "fuzzy-pid"):
-        return FuzzyPIDParams.from_gains(gains, kind, settings.fuzzy_reading), ultimate
-    raise PitchlabError(f"controller {base!r} has no untuned form; it needs an artefact")
+    """The untuned parameters of the kind ``base`` (a name or :class:`ControllerKind`) designed on
+    the scenario's plant (:meth:`ControllerKind.design`; a kind that needs an artefact, such as
+    ANFIS, has none: PitchlabError). Returns (spec, the Ziegler-Nichols search behind it or None)."""
+    kind = controller_kind(base)
+    ctx = DesignContext(scenario, settings, root, models, progress)
+    return kind.design(ctx), ctx.ultimate_gain
+
+
+def plant_trim(scenario: Scenario, settings: RunSettings, root: Path | None = None, models=None) -> dict:
+    """The plant's trim at the scenario's initial conditions (what :class:`DesignContext.trim` gives)."""
+    from .run import make_plant
+
+    plant = make_plant(scenario, settings, root, models)
+    theta0 = plant.engage(settings.seed)
+    return dict(getattr(plant, "trim", None) or {"theta_deg": theta0 / DEG})
 
 
 def controller_gains(scenario: Scenario, settings: RunSettings, root: Path | None = None, models=None,
                      progress=None, params_file: Path | None = None):
     """What ``settings.controller`` flies with: (spec, ultimate gain or None, artefact or None).
 
-    The optimised variants and ANFIS come from an artefact (``params_file``, or the shipped
-    one for the plant); PI, PID, fuzzy-PI and fuzzy-PID from the plant's gains, unless
+    A kind that needs an artefact (the tuned variants, ANFIS) flies one: ``params_file``, or the
+    shipped one for the plant; every other kind its untuned design on the plant, unless
     ``params_file`` is given.
     """
-    base, optimiser = split_name(settings.controller)
-    if params_file is not None or optimiser is not None or base == "anfis":
-        path = params_file or default_artefact_path(settings.controller, settings.plant, root)
-        artefact = load_artefact(path, controller=settings.controller,
-                                 plant=None if params_file is not None else settings.plant)
+    kind = controller_kind(settings.controller)
+    if params_file is not None or kind.needs_artefact:
+        path = params_file or kind.artefact_path(settings.plant, root)
+        artefact = load_artefact(path, controller=kind.name, plant=None if params_file is not None else settings.plant,
+                                 kind=kind)
         return artefact.spec, None, artefact
-    spec, ultimate = untuned_spec(scenario, settings, base, root, models, progress)
+    spec, ultimate = untuned_spec(scenario, settings, kind, root, models, progress)
     return spec, ultimate, None
 
 

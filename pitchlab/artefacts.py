@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .controllers import CONTROLLERS, spec_from_dict
 from .errors import PitchlabError
 from .paths import project_root
 
@@ -55,11 +54,17 @@ def _check_finite(value, where: str) -> None:
             _check_finite(v, f"{where}[{i}]")
 
 
-def load_artefact(path: Path, controller: str | None = None, plant: str | None = None) -> Artefact:
+def load_artefact(path: Path, controller: str | None = None, plant: str | None = None, kind=None) -> Artefact:
     """Read and check an artefact; PitchlabError names the file and what is wrong.
 
-    ``controller`` (and ``plant``, if given) must match the artefact's own.
+    ``controller`` (and ``plant``, if given) must match the artefact's own: the kind's name, or
+    one of its tuned variants' (``NAME-OPTIMISER``). ``kind`` (a
+    :class:`~pitchlab.controllers.kinds.ControllerKind`, default the built-in one the artefact
+    names) reads its parameters.
     """
+    from .controllers.registry import builtin_kinds, controller_kind
+    from .optimisers import OPTIMISERS
+
     path = Path(path)
     if not path.is_file():
         hint = ""
@@ -77,16 +82,21 @@ def load_artefact(path: Path, controller: str | None = None, plant: str | None =
         raise PitchlabError(f"{path}: incomplete artefact, missing {', '.join(missing)}")
     if data["format"] != FORMAT:
         raise PitchlabError(f"{path}: format {data['format']!r}; expected {FORMAT!r}")
-    if data["controller"] not in CONTROLLERS:
-        raise PitchlabError(f"{path}: unknown controller {data['controller']!r}")
-    if controller is not None and data["controller"] != controller:
+    user = kind is not None and kind.source.reference is not None
+    if kind is None:
+        if data["controller"] not in builtin_kinds():
+            raise PitchlabError(f"{path}: unknown controller {data['controller']!r}; a user's controller's "
+                                "artefact is flown with --controller module:Class or file.py:Class")
+        kind = controller_kind(data["controller"])
+    variants = {controller} | ({f"{controller}-{o}" for o in OPTIMISERS} if user else set())
+    if controller is not None and data["controller"] not in variants:
         raise PitchlabError(f"{path}: artefact is for controller {data['controller']!r}, not {controller!r}")
     if plant is not None and data["plant"] != plant:
         raise PitchlabError(f"{path}: artefact was tuned on the {data['plant']}, not the {plant}")
     try:
         _check_finite(data["params"], "params")
         _check_shape(data["params"])
-        spec = spec_from_dict(data["params"])
+        spec = kind.from_dict(data["params"])
     except (ValueError, TypeError, AttributeError, KeyError, IndexError) as exc:
         raise PitchlabError(f"{path}: bad parameters: {exc}") from None
     return Artefact(path, data, spec)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from .controllers import TABLE_4_1_PI, TABLE_4_1_PID
+from .controllers import controller_kind
 from .controllers.fuzzy_pid import RISE_TIME_TABLE_4_5_S
 from .metrics import HISTOGRAM_BINS, run_metric_sets
 from .plants.bench import BENCH, BenchParams
@@ -81,8 +81,7 @@ def bench_figures(bench: BenchParams, controller: str, case: str, spec=None) -> 
 
     scenario = load_scenario(CASES[case])
     if spec is None:
-        gains = TABLE_4_1_PI if controller == "pi" else TABLE_4_1_PID
-        spec = replace(gains, output_limit_v=drive_output_limit_v("bench", bench))
+        spec = bench_spec(controller, bench)
     result = simulate(scenario, RunSettings(plant="bench", controller=controller), spec, bench=bench)
     sets = run_metric_sets(result.history)  # the step window: from the step to the first fault onset
     return BenchFigures(sets["matlab"], sets["python-control"]["overshoot_pct"])
@@ -138,7 +137,7 @@ def comparison_rows(bench: BenchParams = BENCH, specs: dict | None = None) -> li
     for (controller, case), target in TABLE_4_5.items():
         spec = None if specs is None else specs.get(controller)
         if controller not in FITTED and spec is None:
-            spec = untuned_bench_spec(controller, bench)
+            spec = bench_spec(controller, bench)
         m = bench_figures(bench, controller, case, spec).matlab
         for metric in METRICS:
             value, thesis = m[metric], target[metric]
@@ -174,16 +173,36 @@ def spearman_rows(rows: list[dict]) -> list[dict]:
     return out
 
 
-def untuned_bench_spec(controller: str, bench: BenchParams = BENCH, reading: str | None = None):
-    """The untuned fuzzy controller on the bench's Table 4.1 gains, under ``reading``."""
-    from .api import drive_output_limit_v
-    from .controllers import FuzzyPIDParams
-    from .controllers.fuzzy_pid import DEFAULT_READING
+class _BenchDesign:
+    """A design context on the bench ``bench`` (its own fitted values): Table 4.1's gains at its
+    drive limit, the rule tables read as ``reading`` says."""
 
-    variant = controller.removeprefix("fuzzy-")
-    gains = replace(TABLE_4_1_PI if variant == "pi" else TABLE_4_1_PID,
-                    output_limit_v=drive_output_limit_v("bench", bench))
-    return FuzzyPIDParams.from_gains(gains, variant, reading or DEFAULT_READING)
+    plant = "bench"
+
+    def __init__(self, bench: BenchParams, reading: str | None = None):
+        from .controllers.fuzzy_pid import DEFAULT_READING
+
+        self.bench = bench
+        self.fuzzy_reading = reading or DEFAULT_READING
+
+    @property
+    def drive_output_limit_v(self) -> float:
+        from .api import drive_output_limit_v
+
+        return drive_output_limit_v("bench", self.bench)
+
+    def pid_gains(self, variant: str = "pid"):
+        from .controllers.pid import TABLE_4_1
+
+        return replace(TABLE_4_1[variant], output_limit_v=self.drive_output_limit_v)
+
+
+def bench_spec(controller: str, bench: BenchParams = BENCH, reading: str | None = None):
+    """The untuned ``controller`` designed on the bench ``bench`` (Table 4.1 gains), its rule
+    tables (if any) read as ``reading`` says."""
+    return controller_kind(controller).design(_BenchDesign(bench, reading))
+
+
 
 
 def format_rows(rows: list[dict]) -> str:
@@ -246,7 +265,7 @@ def reading_scores(bench: BenchParams = BENCH) -> list[dict]:
         row = {"reading": reading.label(), "score": 0.0, "worst": 0.0}
         squares = []
         for controller in ("fuzzy-pi", "fuzzy-pid"):
-            spec = untuned_bench_spec(controller, bench, reading)
+            spec = bench_spec(controller, bench, reading)
             for case in CASES:
                 m = bench_figures(bench, controller, case, spec).matlab
                 target = TABLE_4_5[(controller, case)]
@@ -296,7 +315,7 @@ def fit_scaling(reading=None, bench: BenchParams = BENCH) -> tuple[float, float,
     from .controllers.fuzzy_pid import FuzzyReading
 
     reading = reading or FuzzyReading("normalised", "rows_e", "drive", "filtered")
-    specs = {c: untuned_bench_spec(c, bench, reading) for c in ("fuzzy-pi", "fuzzy-pid")}
+    specs = {c: bench_spec(c, bench, reading) for c in ("fuzzy-pi", "fuzzy-pid")}
     drive = specs["fuzzy-pi"].error_range_v
 
     def cost(x):
@@ -339,14 +358,10 @@ def rmse_rows(readings=("normalised", "normalised-drive", "factor", "zti"), seed
 
     rows = []
     for controller in ("pi", "pid", "fuzzy-pi", "fuzzy-pid"):
-        for reading in (readings if controller.startswith("fuzzy") else (None,)):
+        for reading in (readings if controller_kind(controller).reads_rule_tables else (None,)):
             for case in CASES:
                 scenario = load_scenario(CASES[case])
-                if reading is None:
-                    gains = TABLE_4_1_PI if controller == "pi" else TABLE_4_1_PID
-                    spec = replace(gains, output_limit_v=drive_output_limit_v("bench", bench))
-                else:
-                    spec = untuned_bench_spec(controller, bench, reading)
+                spec = bench_spec(controller, bench, reading)
                 values = []
                 for seed in seeds:
                     result = simulate(scenario, RunSettings(plant="bench", controller=controller, seed=seed), spec,

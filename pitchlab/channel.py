@@ -18,6 +18,10 @@ Two gyro placements:
 
 The controller may run slower than the frame: it is stepped every ``controller_every``
 frames and its output held in between. Every other block steps every frame.
+
+A controller with a ``bind(bus)`` method reads the measurement bus
+(:mod:`pitchlab.controllers.bus`): the channel writes the command, the measured attitude and
+rate and the error voltage there before each controller update.
 """
 
 from __future__ import annotations
@@ -44,11 +48,13 @@ class PitchChannel:
     placement : {"feedback", "reference"}
     controller_every : int
         Frames per controller update (1: every frame).
+    bus : MeasurementBus, optional
+        Given to a controller that has ``bind(bus)``; None: a bus of its own when it has.
     """
 
     def __init__(self, gyro: MemsGyro, pitch_transmitter: Transmitter, followup_transmitter: Transmitter,
                  controller: Block, amplifier: ServoAmplifier, servo: DCServo,
-                 placement: str = "feedback", controller_every: int = 1):
+                 placement: str = "feedback", controller_every: int = 1, bus=None):
         if placement not in PLACEMENTS:
             raise ValueError(f"gyro_placement {placement!r}: allowed {', '.join(PLACEMENTS)}")
         if controller_every < 1:
@@ -62,6 +68,12 @@ class PitchChannel:
         self.placement = placement
         self.feedback = placement == "feedback"
         self.controller_every = int(controller_every)
+        binds = callable(getattr(controller, "bind", None))
+        if binds and bus is None:
+            from .controllers.bus import MeasurementBus
+
+            bus = MeasurementBus()
+        self.bus = bus if binds else None
         self.reset()
 
     def reset(self, theta0_rad: float = 0.0, theta_cmd0_rad: float | None = None) -> None:
@@ -71,6 +83,8 @@ class PitchChannel:
         for block in (self.pitch_transmitter, self.followup_transmitter, self.controller,
                       self.amplifier, self.servo):
             block.reset()
+        if self.bus is not None:
+            self.controller.bind(self.bus)
         self.theta_meas = theta0_rad
         self.theta_ref = cmd0
         self.error_v = 0.0
@@ -123,6 +137,13 @@ class PitchChannel:
             else:
                 self.error_v = (self._pitch_tx_step(dt, self.theta_ref)
                                 - self._followup_tx_step(dt, self.theta_meas))
+            bus = self.bus
+            if bus is not None:
+                bus.theta_cmd_rad = theta_cmd
+                bus.theta_meas_rad = self.theta_meas
+                if self.feedback:
+                    bus.q_meas_rad_s = self.gyro.output
+                bus.error_v = self.error_v
             self._controller_step(dt * countdown, self.error_v)
         self._countdown = countdown
         if self._static_gains:

@@ -84,7 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
     fly = sub.add_parser("fly", help="fly a scenario and write its time history, metrics and plot")
     fly.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
                      help=f"bundled scenario name or path to a script (default {DEFAULT_SCENARIO})")
-    fly.add_argument("--controller", choices=CONTROLLERS, help="pitch controller (default: the scenario's, else pid)")
+    fly.add_argument("--controller", metavar="NAME|module:Class|file.py:Class",
+                     help=f"pitch controller: {', '.join(CONTROLLERS)}, an entry point's name, or a user's "
+                          "controller class (default: the scenario's, else pid)")
     fly.add_argument("--plant", choices=PLANTS, help="aircraft (JSBSim) or bench (the thesis's servo loop)")
     fly.add_argument("--seed", type=_seed, help="seed of every random draw (default: the scenario's, else 1)")
     fly.add_argument("--gyro-preset", choices=tuple(PRESETS), help="gyro fault severity (default thesis)")
@@ -104,7 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .tuning.tune import BOUNDS, OBJECTIVES
 
     tune = sub.add_parser("tune", help="tune fuzzy-PI, fuzzy-PID or ANFIS with PSO, FPA or GA")
-    tune.add_argument("--controller", required=True, choices=tuple(BOUNDS))
+    tune.add_argument("--controller", required=True, metavar="NAME|module:Class|file.py:Class",
+                      help=f"a tunable controller: {', '.join(BOUNDS)}, or a user's with to_vector, from_vector "
+                           "and bounds")
     tune.add_argument("--optimiser", required=True, choices=tuple(OPTIMISERS))
     tune.add_argument("--scenario", required=True, help="bundled scenario name or path")
     tune.add_argument("--plant", choices=PLANTS)
@@ -184,6 +188,7 @@ def _progress(stream):
 
 def cmd_fly(args) -> int:
     from . import api
+    from .controllers import controller_kind
     from .outdir import OutputFolder, check_output_dir
     from .report import RESULT_FILES, flight_metric_sets, summary_text, write_flight_files
     from .scenarios import load_scenario
@@ -193,13 +198,14 @@ def cmd_fly(args) -> int:
                                     gyro_preset=args.gyro_preset, gyro_placement=args.gyro_placement,
                                     seed=args.seed, controller_rate_hz=args.controller_rate_hz,
                                     fuzzy_reading=args.fuzzy_reading)
-    out = args.out or Path("results") / f"{scenario.name}-{settings.controller}-{settings.plant}"
+    kind = controller_kind(settings.controller)
+    out = args.out or Path("results") / f"{scenario.name}-{kind.name}-{settings.plant}"
     check_output_dir(out, args.force, RESULT_FILES)  # every check before anything is made
     params = None
     if args.params is not None:
         from .artefacts import load_artefact
 
-        params = load_artefact(args.params, controller=settings.controller).path
+        params = load_artefact(args.params, controller=kind.name, kind=kind).path
     api.design_scenario_of(scenario)  # a design scenario that cannot load is refused now
     report, done = _progress(sys.stderr)
     with OutputFolder(out, args.force, RESULT_FILES) as folder:
@@ -224,14 +230,14 @@ def cmd_tune(args, argv=None) -> int:
     from .outdir import OutputFolder, check_output_dir
     from .report import write_json
     from .scenarios import load_scenario
-    from .tuning.tune import check_request, tune
+    from .tuning.tune import check_request, tunable_kind, tune
     from .tuning.report import convergence_files, write_convergence
 
     check_request(args.controller, args.optimiser, args.objective, args.workers, args.population, args.iterations)
     scenario = load_scenario(args.scenario)
     plant = args.plant or scenario.settings.get("plant", "aircraft")
     resolve_settings(scenario, plant=plant, controller=args.controller, fuzzy_reading=args.fuzzy_reading)
-    name = f"{args.controller}-{args.optimiser}"
+    name = f"{tunable_kind(args.controller).name}-{args.optimiser}"
     out = args.out or Path("results") / f"tune-{name}-{plant}"
     files = convergence_files(name)
     check_output_dir(out, args.force, files)  # every check before anything is made
@@ -390,7 +396,10 @@ def cmd_list(args) -> int:
             print(f"  {name:28s} {len(points)} points: {points[0].description}")
         except PitchlabError as exc:
             print(f"  {name:28s} (does not load: {exc})")
-    print("controllers: " + ", ".join(CONTROLLERS))
+    from .controllers.loading import entry_point_names
+
+    print("controllers: " + ", ".join(CONTROLLERS + entry_point_names())
+          + " (or a user's: module:Class, file.py:Class)")
     print("plants:      " + ", ".join(PLANTS))
     print("gyro presets: " + ", ".join(PRESETS))
     return 0

@@ -141,7 +141,7 @@ def plot_flight(path: Path, flight) -> None:
         a.legend(loc="best", fontsize=8)
     s = flight.settings
     status = flight.run.status if flight.run.ok else f"{flight.run.status} at {flight.run.status_time_s:.2f} s"
-    fig.suptitle(f"{flight.scenario.name}: {s.controller} on the {s.plant}, gyro {s.gyro_preset} "
+    fig.suptitle(f"{flight.scenario.name}: {flight.run.meta.get('controller', s.controller)} on the {s.plant}, gyro {s.gyro_preset} "
                  f"({s.placement}), seed {s.seed} - {status}", fontsize=10)
     fig.tight_layout()
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None}))
@@ -208,16 +208,13 @@ def summary_text(flight, metric_set: str = SUMMARY_METRIC_SET, metric_sets: dict
     every = flight_metric_sets(flight) if metric_sets is None else metric_sets
     sets = {metric_set: every[metric_set], **{k: v for k, v in every.items() if k != metric_set}}
     s, run, m, g = flight.settings, flight.run, flight.metrics, flight.gains
-    lines = [f"{flight.scenario.name}: {s.controller} on the {s.plant}, gyro '{s.gyro_preset}' ({s.placement}), seed {s.seed}"]
+    name = run.meta.get("controller", s.controller)
+    lines = [f"{flight.scenario.name}: {name} on the {s.plant}, gyro '{s.gyro_preset}' ({s.placement}), seed {s.seed}"]
     status = run.status if run.ok else f"{run.status.upper()} at {run.status_time_s:.2f} s: {run.message}"
     lines.append(f"  status        {status}")
-    base = getattr(g, "base", g)  # fuzzy and ANFIS controllers carry base PID gains
-    gain_text = f"Kp {base.kp:.4g}, Ki {base.ki:.4g} 1/s, Kd {base.kd:.4g} s, |U| <= {base.output_limit_v:.3g} V"
-    if base is not g:
-        gain_text = f"{g.as_dict()['type']} on base gains {gain_text}"
-    reading = getattr(g, "reading", None)
-    if reading is not None:
-        gain_text += f", rule tables read {reading.label() if hasattr(reading, 'label') else reading}"
+    from .controllers import kind_of_spec
+
+    gain_text = kind_of_spec(g, s.controller).describe(g)
     if "artefact" in run.meta:
         gain_text += f" (from {run.meta['artefact']})"
     if flight.ultimate_gain is not None:

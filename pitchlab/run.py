@@ -23,6 +23,8 @@ import pandas as pd
 from . import __version__
 from . import jsbsim_properties as P
 from .channel import PitchChannel
+from .controllers.bus import AIR_DATA_SIGNALS, SIGNALS, MeasurementBus, unavailable_signals
+from .controllers.registry import kind_of_spec
 from .envelope import ERROR, OK, EnvelopeMonitor
 from .errors import PitchlabError
 from .gyro import make_gyro
@@ -109,7 +111,7 @@ def make_plant(scenario: Scenario, settings: RunSettings, root: Path | None = No
 
 
 def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
-                 bench: BenchParams = BENCH) -> PitchChannel:
+                 bench: BenchParams = BENCH, bus=None) -> PitchChannel:
     """The thesis's channel for ``plant`` (engaged), with the controller ``gains.build()`` makes.
 
     Transmitters and amplifier are the bench's calibrated ones on either plant; the
@@ -130,6 +132,7 @@ def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
         servo=DCServo(servo_params, load),
         placement=settings.placement,
         controller_every=controller_every(frame_dt_s, settings.controller_rate_hz),
+        bus=bus,
     )
 
 
@@ -201,7 +204,8 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     scenario : Scenario
     settings : RunSettings
     gains : PIDGains or another controller specification
-        Anything with ``build()`` (a fresh controller block) and ``as_dict()`` (JSON-ready).
+        Anything with ``build()`` (a fresh controller block) and ``as_dict()`` (JSON-ready): a
+        built-in kind's parameters, or a user's controller (:mod:`pitchlab.controllers.kinds`).
     root : Path, optional
         Project root (aircraft folder).
     models : ModelCache, optional
@@ -221,12 +225,25 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         raise PitchlabError(f"{scenario.path}: {scenario.duration_s:g} s at dt = {dt:g} s is more than "
                             f"{max_frames()} frames (pitchlab.scenarios.max_frames)")
     n_frames = int(round(ratio)) + 1
+    kind = kind_of_spec(gains, settings.controller)
     plant = make_plant(scenario, settings, root, models, bench)
+    bus = MeasurementBus() if kind.signals else None
+    air_of = None
+    if kind.signals:
+        air = tuple(plant.AIR_DATA)
+        missing = unavailable_signals(kind.signals, air, settings.placement)
+        if missing:
+            raise PitchlabError(f"controller {kind.name} reads {missing[0]!r}, which the {settings.plant} "
+                                f"({settings.placement} placement) does not give; it gives: "
+                                f"{', '.join(n for n in SIGNALS if not unavailable_signals((n,), air, settings.placement))}")
+        if set(kind.signals) & set(AIR_DATA_SIGNALS):
+            air_of = plant.air_data
     failures = tuple(getattr(plant, "FAILURES", ()))
     meta = {
         "pitchlab_version": __version__, "scenario": scenario.name, "scenario_file": portable_path(scenario.path, root),
         **({"case": scenario.case, "ic_overrides": dict(scenario.ic_overrides)} if scenario.case != scenario.name else {}),
-        "plant": settings.plant, "controller": settings.controller, "gyro_preset": settings.gyro_preset,
+        "plant": settings.plant, "controller": kind.name, "controller_source": kind.source.as_dict(),
+        "gyro_preset": settings.gyro_preset,
         "gyro_placement": settings.placement, "seed": settings.seed, "frame_dt_s": dt,
         "controller_rate_hz": settings.controller_rate_hz or 1.0 / dt, "gains": gains.as_dict(),
     }
@@ -252,7 +269,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     get_noise_on = nodes[P.FAULT_NOISE_ON][0]
     get_noise_scale = nodes[P.FAULT_NOISE_SCALE][0]
 
-    channel = make_channel(plant, settings, gains, dt, bench)
+    channel = make_channel(plant, settings, gains, dt, bench, bus)
     channel.reset(theta0, get_cmd() * DEG)
     gyro, servo, controller = channel.gyro, channel.servo, channel.controller
     channel_step, plant_step = channel.step, plant.step
@@ -309,6 +326,8 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
             if temp_on:
                 gyro.set_temperature(sample.ambient_K + temp_offset)
             servo.load_stiffness = sample.load_stiffness
+            if air_of is not None:
+                bus.update_air_data(air_of())
             angle = channel_step(dt, theta_cmd, sample.theta_rad, sample.q_rad_s)
             if servo.at_stop:
                 envelope.time_s = t

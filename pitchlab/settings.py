@@ -25,7 +25,9 @@ class RunSettings:
     plant : {"aircraft", "bench"}
         Full JSBSim dynamics, or the thesis's servo-only loop.
     controller : str
-        A name from :data:`pitchlab.controllers.CONTROLLERS`.
+        A controller kind's name (:data:`pitchlab.controllers.CONTROLLERS`, an entry point's) or
+        a user's controller reference, ``module:Class`` or ``file.py:Class``
+        (:func:`pitchlab.controllers.controller_kind`).
     gyro_preset : str
         A name from :data:`pitchlab.gyro.PRESETS`.
     gyro_placement : {"feedback", "reference"} or None
@@ -56,7 +58,7 @@ class RunSettings:
 
     def with_text_values(self, values: dict[str, str], source: str) -> "RunSettings":
         """A copy with fields given as text (XML attributes, CLI options); errors name ``source``."""
-        from .controllers import CONTROLLERS
+        from .controllers import controller_kind
         from .controllers.fuzzy_pid import READINGS
         from .gyro import PRESETS
 
@@ -80,8 +82,14 @@ class RunSettings:
                     raise PitchlabError(f"{source}: controller_rate_hz = {text!r} is not a number") from None
                 if not (math.isfinite(value) and value > 0):
                     raise PitchlabError(f"{source}: controller_rate_hz = {text} must be a positive finite number")
+            elif key == "controller":
+                try:
+                    controller_kind(text)
+                except PitchlabError as exc:
+                    raise PitchlabError(f"{source}: {exc}") from None
+                value = text
             else:
-                allowed = {"plant": PLANTS, "controller": CONTROLLERS, "gyro_preset": tuple(PRESETS),
+                allowed = {"plant": PLANTS, "gyro_preset": tuple(PRESETS),
                            "gyro_placement": PLACEMENTS, "fuzzy_reading": tuple(READINGS)}[key]
                 if text not in allowed:
                     raise PitchlabError(f"{source}: unknown {key.replace('_', ' ')} {text!r}; "

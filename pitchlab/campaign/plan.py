@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .. import jsbsim_properties as props
 from ..api import resolve_settings
-from ..controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED
+from ..controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, controller_kind
 from ..errors import PitchlabError
 from ..scenarios import Scenario
 from ..settings import PLANTS, RunSettings
@@ -122,17 +122,26 @@ def without_faults(sc: Scenario) -> Scenario:
 
 
 def parse_controllers(text: str) -> tuple[str, ...]:
-    """``all`` or a comma-separated list; unknown names are refused, all of them at once."""
+    """``all`` or a comma-separated list of names and users' references (``module:Class``,
+    ``file.py:Class``); unknown names are refused, all of them at once, and a reference that does
+    not load in one line."""
     if text.strip() == "all":
         return ALL_CONTROLLERS
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
         raise PitchlabError("--controllers is empty; give 'all' or a comma-separated list")
-    unknown = [n for n in names if n not in CONTROLLERS]
+    unknown = []
+    for n in names:
+        if ":" not in n:
+            try:
+                controller_kind(n)  # a built-in's or an entry point's name
+            except PitchlabError:
+                unknown.append(n)
     if unknown:
         raise PitchlabError(f"unknown controller{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
-                            f"in --controllers; allowed: all, {', '.join(CONTROLLERS)}")
-    if len(set(names)) != len(names):
+                            f"in --controllers; allowed: all, {', '.join(CONTROLLERS)}, or module:Class / file.py:Class")
+    kinds = [controller_kind(n) for n in names]
+    if len({k.name for k in kinds}) != len(kinds):
         raise PitchlabError("--controllers names a controller twice")
     return tuple(names)
 
@@ -142,8 +151,8 @@ def plan_runs(cases: list[tuple[str, Scenario]], controllers: tuple[str, ...], s
               fuzzy_reading: str | None = None) -> list[RunTask]:
     """Every run of the campaign, in a fixed order (plant, case, controller, condition, seed).
 
-    ``cases`` are (plant, scenario) pairs; ``specs`` maps (plant, case, controller) to the
-    parameters flown; ``noise`` is a name of :data:`NOISE_MODES`; ``fuzzy_reading`` (None: each
+    ``cases`` are (plant, scenario) pairs; ``controllers`` names or references of kinds;
+    ``specs`` maps (plant, case, kind name) to the parameters flown; ``noise`` is a name of :data:`NOISE_MODES`; ``fuzzy_reading`` (None: each
     scenario's) goes into every run's settings.
     """
     if seeds < 1:
@@ -154,12 +163,13 @@ def plan_runs(cases: list[tuple[str, Scenario]], controllers: tuple[str, ...], s
         if plant not in PLANTS:
             raise PitchlabError(f"unknown plant {plant!r}; allowed: {', '.join(PLANTS)}")
         flown = {"faulted": sc, "fault-free": without_faults(sc)}
-        for controller in controllers:
+        for reference in controllers:
+            controller = controller_kind(reference).name
             spec = specs[(plant, sc.case, controller)]
             for condition in CONDITIONS:
                 for k in range(seeds):
                     seed = run_seed(campaign_seed, plant, sc.case if mode.per_case else None, k)
-                    settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
+                    settings = resolve_settings(sc, plant=plant, controller=reference, gyro_preset=gyro_preset,
                                                 seed=seed, fuzzy_reading=fuzzy_reading)
                     tasks.append(RunTask(run_id(plant, sc.case, controller, condition, k), plant, sc.case,
                                          controller, condition, k, flown[condition], settings, spec))

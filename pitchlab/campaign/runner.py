@@ -19,8 +19,7 @@ from typing import Callable
 import pandas as pd
 
 from .. import __version__
-from ..artefacts import default_artefact_path
-from ..controllers import split_name
+from ..controllers import controller_kind
 from ..errors import PitchlabError
 from ..isolation import ProcessDied, call_isolated
 from ..paths import portable_path, project_root
@@ -134,6 +133,8 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
     (``fuzzy_reading``: None, each design scenario's)."""
     from .. import api
 
+    from ..controllers import controller_kind
+
     models = models or ModelCache(root)
     designs: dict = {}
     specs: dict = {}
@@ -141,14 +142,15 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
     problems: list[str] = []
     for plant, sc in cases:
         design = api.design_scenario_of(sc, root)
-        for c in controllers:
+        for reference in controllers:
+            c = controller_kind(reference).name
             key = (plant, str(design.path), c)
             if key not in designs:
                 if progress is not None and (plant, str(design.path)) not in announced:
                     announced.add((plant, str(design.path)))
                     progress(f"designing the controllers on {design.name} ({plant})")
                 try:
-                    designs[key] = api.designed_controller(sc, plant, c, root, models,
+                    designs[key] = api.designed_controller(sc, plant, reference, root, models,
                                                            fuzzy_reading=fuzzy_reading)[0]
                 except PitchlabError as exc:
                     designs[key] = None
@@ -178,16 +180,18 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
         if plant == "aircraft":
             aircraft.add(sc.aircraft)
     artefacts = {}
+    kinds = [controller_kind(c) for c in controllers]
     for plant in dict.fromkeys(p for p, _ in cases):
-        for c in controllers:
-            base, optimiser = split_name(c)
-            if optimiser is not None or base == "anfis":
-                path = default_artefact_path(c, plant, root_)
+        for kind in kinds:
+            if kind.needs_artefact:
+                path = kind.artefact_path(plant, root_)
                 if path.is_file():
                     artefacts[portable_path(path, root)] = file_digest(path)
     code = tree_digest(Path(__file__).resolve().parent.parent, "*.py")
     models = {name: tree_digest(root_ / "aircraft" / name, "*.xml") for name in sorted(aircraft)}
-    return {"cases": scen, "controllers": list(controllers), "seeds": seeds, "seed": seed,
+    users = {k.name: k.as_dict() for k in kinds if k.source.reference is not None}
+    return {"cases": scen, "controllers": [k.name for k in kinds], **({"controller_sources": users} if users else {}),
+            "seeds": seeds, "seed": seed,
             "gyro_preset": gyro_preset, "artefacts": artefacts, "pitchlab_version": __version__,
             "code_sha256": code, "aircraft_sha256": models, "libraries": _library_versions(),
             "noise": noise, "fuzzy_reading": fuzzy_reading}
@@ -251,8 +255,9 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
     ----------
     scenarios : sequence of str
         Scenario names or files, and sweep names or ``.toml`` files.
-    controllers : sequence of str
-        Controller names (default: the eleven).
+    controllers : sequence of str or controller classes
+        Controller names or users' controller references (``module:Class``, ``file.py:Class``),
+        or users' controller classes (default: the eleven).
     plant : {"aircraft", "bench"}, optional
         Fly every scenario on this plant; default each scenario's own.
     seeds : int
@@ -281,7 +286,11 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
     """
     from ..controllers.fuzzy_pid import READINGS
 
-    controllers = tuple(controllers)
+    kinds = [controller_kind(c) for c in controllers]
+    names = [k.name for k in kinds]
+    if len(set(names)) != len(names):
+        raise PitchlabError(f"controllers name {sorted(n for n in names if names.count(n) > 1)[0]!r} twice")
+    controllers = tuple(k.reference for k in kinds)
     if seeds < 1:
         raise PitchlabError(f"--seeds {seeds}: must be at least 1")
     noise_mode(noise)
@@ -292,7 +301,7 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
     cases = resolve_cases(list(scenarios), plant, root, gyro_preset, fuzzy_reading)
     ex.check()
     identity = campaign_identity(cases, controllers, seeds, seed, gyro_preset, root, noise, fuzzy_reading)
-    request = {"scenarios": list(scenarios), "controllers": list(controllers), "plant": plant, "seeds": seeds,
+    request = {"scenarios": list(scenarios), "controllers": names, "plant": plant, "seeds": seeds,
                "seed": seed, "gyro_preset": gyro_preset, "noise": noise, "fuzzy_reading": fuzzy_reading,
                "metric_set": metric_set, "pitchlab_version": __version__, "command": command}
     store = CampaignStore(Path(out), identity)

@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..controllers import BASE_CONTROLLERS, OPTIMISED
+from ..controllers import thesis_groups
 from ..metrics import METRIC_SETS, STEP_KEYS
 
 SUMMARY_METRICS = ("rise_time_s", "overshoot_pct", "settling_time_s", "slew_rate_dps", "rmse_deg")
@@ -44,8 +44,8 @@ METRIC_COLUMNS = ("step_time_s", "initial_theta_deg", "target_theta_deg", *STEP_
 KEY_COLUMNS = ("plant", "case", "scenario", "design_scenario", "controller", "condition", "seed_index", "run_seed")
 SET_COLUMN = "metric_set"
 """metrics.csv's column after :data:`KEY_COLUMNS`, summary.csv's after ``condition``."""
-GROUPS = {"base": BASE_CONTROLLERS, "optimised": OPTIMISED}
-"""Ranking groups: the thesis's Table 4.5 and Tables 5.1/5.2."""
+GROUPS = thesis_groups()
+"""Ranking groups: the thesis's Table 4.5 and Tables 5.1/5.2 (the kinds' own groups)."""
 ALPHA = 0.05
 
 

@@ -55,6 +55,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .pid import PIDGains, limit_with_conditional_integration
+from .kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
 
 INPUT_MODES = {"e_ie": ("error_v", "error_integral_v_s"), "e_de": ("error_v", "error_rate_v_per_s"),
                "e_de_i": ("error_v", "error_rate_v_per_s")}
@@ -642,3 +643,27 @@ class AnfisController:
                 out = -limit
         self.output = out
         return out
+
+
+class AnfisKind(ControllerKind):
+    """The thesis's ANFIS: trained on a fuzzy-PID teacher's flight (``pitchlab train-anfis``),
+    so flown from its artefact; tuned by factors on its FIS parameters in the appendix's
+    [-40, 40]."""
+
+    name = "anfis"
+    params_type = AnfisControllerParams
+    group = GROUP_BASE
+    needs_artefact = True
+    bounds = (-40.0, 40.0)
+    rank = 5
+    fits_training_data = True
+    family = "anfis"
+
+    def reads_dict(self, data: dict) -> bool:
+        return data.get("type") == "anfis"
+
+    def describe(self, spec) -> str:
+        return f"anfis ({spec.inputs}, {spec.fis.n_rules} rules) on base gains {_pid_text(spec.base)}"
+
+
+KINDS = (AnfisKind(),)

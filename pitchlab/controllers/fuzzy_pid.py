@@ -44,6 +44,7 @@ from functools import lru_cache
 import numpy as np
 
 from .pid import PIDGains, limit_with_conditional_integration
+from .kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
 
 INPUT_TERMS = ("NB", "NM", "NS", "Z", "PS", "PM", "PB")
 """Sets of the error and the error rate, in order."""
@@ -638,3 +639,36 @@ class FuzzyPIDController:
                                                                 self._limit)
         self.output = out
         return out
+
+
+class FuzzyKind(ControllerKind):
+    """Fuzzy-PI or fuzzy-PID (Tables 4.2-4.4) on the plant's own PI/PID gains, its rule tables
+    read as the run's fuzzy reading says; tuned by factors on its input ranges and base gains in
+    [0, 4] (above a few times the plant's own gains the aircraft destabilises)."""
+
+    params_type = FuzzyPIDParams
+    group = GROUP_BASE
+    bounds = (0.0, 4.0)
+    reads_rule_tables = True
+    family = "fuzzy"
+
+    def __init__(self, variant: str, rank: int):
+        self.variant = variant
+        self.name = f"fuzzy-{variant}"
+        self.rank = rank
+
+    def design(self, ctx: DesignContext) -> FuzzyPIDParams:
+        return FuzzyPIDParams.from_gains(ctx.pid_gains(self.variant), self.variant, ctx.fuzzy_reading)
+
+    def matches(self, spec) -> bool:
+        return spec.variant == self.variant
+
+    def reads_dict(self, data: dict) -> bool:
+        return data.get("type") == f"fuzzy_{self.variant}"
+
+    def describe(self, spec) -> str:
+        return (f"fuzzy_{spec.variant} on base gains {_pid_text(spec.base)}, rule tables read "
+                f"{spec.reading.label()}")
+
+
+KINDS = (FuzzyKind("pi", 3), FuzzyKind("pid", 4))

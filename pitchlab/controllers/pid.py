@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, asdict
 
+from .kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
+
 
 @dataclass(frozen=True)
 class PIDGains:
@@ -76,6 +78,8 @@ TABLE_4_1_PI = PIDGains(kp=0.207, ki=2.067)
 """Table 4.1, PI (Ziegler-Nichols on the thesis's servo)."""
 TABLE_4_1_PID = PIDGains(kp=0.207, ki=2.067, kd=1.7e-3)
 """Table 4.1, PID."""
+TABLE_4_1 = {"pi": TABLE_4_1_PI, "pid": TABLE_4_1_PID}
+"""Table 4.1's rows by variant."""
 
 
 class PIDController:
@@ -110,3 +114,43 @@ class PIDController:
             self._kp * e + candidate + self.derivative, candidate, self.integral, e, self._limit)
         self.output = out
         return out
+
+
+class PIDKind(ControllerKind):
+    """PI or PID (thesis Eq. 4.20-4.21) on the plant's own gains: Table 4.1 on the bench,
+    Ziegler-Nichols in the aircraft (:meth:`DesignContext.pid_gains`)."""
+
+    params_type = PIDGains
+    group = GROUP_BASE
+
+    def __init__(self, variant: str, rank: int):
+        self.name = self.variant = self.family = variant
+        self.rank = rank
+
+    def design(self, ctx: DesignContext) -> PIDGains:
+        return ctx.pid_gains(self.variant)
+
+    def from_dict(self, data: dict) -> PIDGains:
+        fields = {k: v for k, v in data.items() if k != "type"}
+        for key, value in fields.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"pid {key} = {value!r} is not a number")
+        try:
+            gains = PIDGains(**fields)
+        except TypeError as exc:
+            raise ValueError(f"pid gains: {exc}") from None
+        gains.validate()
+        return gains
+
+    def matches(self, spec) -> bool:
+        return (spec.kd > 0.0) == (self.variant == "pid")
+
+    def reads_dict(self, data: dict) -> bool:
+        kind = data.get("type")
+        return self.variant == "pid" and (kind == "pid" or kind is None and {"kp", "ki"} <= set(data))
+
+    def describe(self, spec) -> str:
+        return _pid_text(spec)
+
+
+KINDS = (PIDKind("pi", 1), PIDKind("pid", 2))

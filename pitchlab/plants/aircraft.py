@@ -99,6 +99,8 @@ class AircraftPlant:
 
     name = "aircraft"
     EXTRA_COLUMNS = EXTRA_COLUMNS
+    AIR_DATA = ("alpha_rad", "cas_m_s", "qbar_pa", "altitude_m")
+    """What :meth:`air_data` gives (:data:`pitchlab.controllers.bus.AIR_DATA_SIGNALS`)."""
 
     def __init__(self, aircraft: str, initialize: str, dt_s: float, root: Path | None = None,
                  hinge: HingeParams = HINGE, models: ModelCache | None = None,
@@ -241,6 +243,12 @@ class AircraftPlant:
 
     def sample(self) -> PlantSample:
         return self._sample
+
+    def air_data(self) -> dict:
+        """This frame's air data, SI, as ideal air-data sensors give it to a controller
+        (:mod:`pitchlab.controllers.bus`): angle of attack, CAS, dynamic pressure, altitude."""
+        _, vc, alpha, h, _, _, qbar = self._sample.raw
+        return {"alpha_rad": alpha, "cas_m_s": vc * KT, "qbar_pa": qbar * PSF_TO_PA, "altitude_m": h * FT}
 
     def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
         self._set_servo(-servo_angle_rad)

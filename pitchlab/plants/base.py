@@ -38,6 +38,8 @@ class PropertyNode(Protocol):
 class Plant(Protocol):
     name: str
     frame_dt_s: float
+    AIR_DATA: tuple
+    """Names of the air-data signals :meth:`air_data` gives (may be empty)."""
 
     def engage(self, seed: int = 0) -> float:
         """Trim and fix the initial state; return the initial attitude, rad."""
@@ -50,6 +52,10 @@ class Plant(Protocol):
 
     def sample(self) -> PlantSample:
         """The current measurements."""
+
+    def air_data(self) -> dict:
+        """This frame's air data for a controller's measurement bus, SI (names of
+        :data:`pitchlab.controllers.bus.AIR_DATA_SIGNALS`; empty where the plant has none)."""
 
     def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
         """Advance one frame with the servo at ``servo_angle_rad``."""

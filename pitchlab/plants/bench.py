@@ -85,6 +85,8 @@ class BenchPlant:
 
     name = "bench"
     EXTRA_COLUMNS = EXTRA_COLUMNS
+    AIR_DATA = ()
+    """The bench has no air data."""
     stop_hold_limit_s = STOP_HOLD_LIMIT_S
 
     def __init__(self, params: BenchParams, altitude_m: float, dt_s: float):
@@ -100,6 +102,10 @@ class BenchPlant:
         self._sample.theta_rad = 0.0
         self._sample.q_rad_s = 0.0
         return 0.0
+
+    def air_data(self) -> dict:
+        """The bench has no air data (:mod:`pitchlab.controllers.bus`)."""
+        return {}
 
     def node(self, name: str):
         try:

@@ -1,4 +1,4 @@
-"""Tuning fuzzy-PI, fuzzy-PID and ANFIS with PSO, FPA or GA (thesis Chapter 5, appendix).
+"""Tuning fuzzy-PI, fuzzy-PID and ANFIS (and any tunable kind) with PSO, FPA or GA (thesis Chapter 5, appendix).
 
 The optimiser searches multiplicative factors x on the controller's parameter vector p0 (the
 appendix's p = x * p0, |x| < 1e-5 set to +-1e-5), the first particle at x = 1 (the untuned
@@ -8,9 +8,10 @@ controller). Two objectives:
   training seeds; the result is then reported on held-out seeds it never saw.
 - ``fit`` (ANFIS only): the appendix's RMSE on the training data.
 
-Bounds: the appendix's [-40, 40] for ANFIS. The fuzzy controllers' vector (input ranges and
-base gains) must stay positive, and gains above a few times the plant's own destabilise the
-aircraft, so their factors are searched in [0, 4].
+Bounds are the kind's own (:attr:`pitchlab.controllers.kinds.ControllerKind.bounds`): the
+appendix's [-40, 40] for ANFIS; [0, 4] for the fuzzy controllers, whose vector (input ranges and
+base gains) must stay positive, and whose gains above a few times the plant's own destabilise the
+aircraft. A user's kind that declares ``to_vector``, ``from_vector`` and ``bounds`` tunes the same way.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ import numpy as np
 
 from .. import __version__
 from ..api import drive_output_limit_v, resolve_settings, untuned_spec
-from ..artefacts import FORMAT, default_artefact_path, load_artefact
+from ..artefacts import FORMAT, load_artefact
+from ..controllers import builtin_kinds, controller_kind
 from ..errors import PitchlabError
 from ..optimisers import MIN_POPULATION, OPTIMISERS
 from ..optimisers.executor import make_executor
@@ -33,7 +35,8 @@ from .flight_cost import FlightObjective
 
 TRAINING_SEEDS = (1, 2)
 HELDOUT_SEEDS = (101, 102, 103)
-BOUNDS = {"anfis": (-40.0, 40.0), "fuzzy-pi": (0.0, 4.0), "fuzzy-pid": (0.0, 4.0)}
+BOUNDS = {name: kind.bounds for name, kind in builtin_kinds().items() if kind.tunable and kind.tuned_base() is None}
+"""The built-in tunable kinds' factor bounds, by name."""
 OBJECTIVES = ("flight", "fit")
 
 
@@ -55,26 +58,36 @@ class TuneOutcome:
     spec: object
 
 
-def base_spec(scenario: Scenario, settings, base: str, root=None):
-    """The untuned controller the search starts from."""
-    if base == "anfis":
-        return load_artefact(default_artefact_path("anfis", settings.plant, root), controller="anfis",
-                             plant=settings.plant).spec
-    return untuned_spec(scenario, settings, base, root)[0]
+def tunable_kind(controller):
+    """The tunable kind ``controller`` names (PitchlabError naming the tunable ones otherwise)."""
+    kind = controller_kind(controller)
+    if not kind.tunable or kind.tuned_base() is not None:
+        raise PitchlabError(f"controller {kind.name!r} is not tunable; tunable: {', '.join(BOUNDS)}, or a user's "
+                            "controller with to_vector, from_vector and bounds")
+    return kind
+
+
+def base_spec(scenario: Scenario, settings, base, root=None):
+    """The untuned controller the search starts from: the kind's artefact when it needs one
+    (ANFIS: its training), else its design on the plant."""
+    kind = controller_kind(base)
+    if kind.needs_artefact:
+        return load_artefact(kind.artefact_path(settings.plant, root), controller=kind.name, plant=settings.plant,
+                             kind=kind).spec
+    return untuned_spec(scenario, settings, kind, root)[0]
 
 
 def check_request(controller: str, optimiser: str, objective: str = "flight", workers: int = 1,
                   population: int | None = None, iterations: int | None = None) -> None:
     """PitchlabError naming the option at fault when a tuning request cannot run (checked
     before anything is flown or written)."""
-    if controller not in BOUNDS:
-        raise PitchlabError(f"unknown tunable controller {controller!r}; allowed: {', '.join(BOUNDS)}")
+    kind = tunable_kind(controller)
     if optimiser not in OPTIMISERS:
         raise PitchlabError(f"unknown optimiser {optimiser!r}; allowed: {', '.join(OPTIMISERS)}")
     if objective not in OBJECTIVES:
         raise PitchlabError(f"unknown objective {objective!r}; allowed: {', '.join(OBJECTIVES)}")
-    if objective == "fit" and controller != "anfis":
-        raise PitchlabError(f"--objective fit tunes anfis only, not {controller} (the fuzzy controllers have "
+    if objective == "fit" and not kind.fits_training_data:
+        raise PitchlabError(f"--objective fit tunes a controller trained on data (anfis), not {kind.name} (it has "
                             "no training data); use --objective flight")
     if isinstance(workers, bool) or not (isinstance(workers, int) and workers >= 1):
         raise PitchlabError(f"--workers {workers}: a whole number of at least 1")
@@ -97,9 +110,10 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
     default reading) is the reading the fuzzy controllers start from and keep (ANFIS's teacher too).
     """
     check_request(controller, optimiser, objective, workers, population, iterations)
+    kind = tunable_kind(controller)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, seed=seed, fuzzy_reading=fuzzy_reading)
-    spec0 = base_spec(sc, settings, controller, root)
+    spec0 = base_spec(sc, settings, kind, root)
     limit = drive_output_limit_v(settings.plant)
     flight = FlightObjective(sc, settings, spec0, TRAINING_SEEDS, limit)
     if objective == "fit":
@@ -118,7 +132,7 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
         options["iterations"] = iterations
     dim = search.dim
     with make_executor(workers, _worker_init, (settings.plant, sc.dt_s, root)) as executor:
-        result = OPTIMISERS[optimiser](search, dim, BOUNDS[controller], seed, executor=executor,
+        result = OPTIMISERS[optimiser](search, dim, kind.bounds, seed, executor=executor,
                                        x0=np.ones(dim), progress=progress, **options)
         if objective == "fit":
             tuned = replace(spec0, fis=search.params(result.best_x))
@@ -127,11 +141,11 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
         # training and held-out flight costs of the untuned and the tuned controller
         jobs = [(spec, seeds) for spec in (spec0, tuned) for seeds in (TRAINING_SEEDS, HELDOUT_SEEDS)]
         costs = executor.map(_FlightCostJob(flight), jobs)
-    name = f"{controller}-{optimiser}"
+    name = f"{kind.name}-{optimiser}"
     artefact = {
-        "format": FORMAT, "controller": name, "base_controller": controller, "plant": settings.plant,
+        "format": FORMAT, "controller": name, "base_controller": kind.name, "plant": settings.plant,
         "scenario": sc.name, "optimiser": optimiser, "objective": objective, "seed": seed,
-        "optimiser_settings": result.settings, "bounds": list(BOUNDS[controller]),
+        "optimiser_settings": result.settings, "bounds": list(kind.bounds),
         "training_seeds": list(TRAINING_SEEDS), "heldout_seeds": list(HELDOUT_SEEDS),
         "params": tuned.as_dict(), "untuned_params": spec0.as_dict(),
         "factors": [float(v) for v in result.best_x], "best_search_cost": result.best_cost,
@@ -140,6 +154,8 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
         "history": [{"iteration": int(i), "evaluations": int(n), "best_cost": float(c)} for i, n, c in result.history],
         "n_evaluations": result.n_evaluations, "command": command, "pitchlab_version": __version__,
     }
+    if kind.source.reference is not None:  # a user's kind: what to fly the artefact with
+        artefact["controller_source"] = {"reference": kind.source.reference, **kind.source.as_dict()}
     return TuneOutcome(artefact, result, tuned)
 
 

@@ -1,0 +1,320 @@
+"""Controller kinds: everything pitchlab knows of a kind of controller, carried by the kind.
+
+A :class:`ControllerKind` knows its name and parameter class (build, to and from a dict), how
+to design its untuned parameters on a plant (:meth:`ControllerKind.design`, given a
+:class:`DesignContext`), whether it needs an artefact instead, its tunable vector's bounds
+for the optimisers, the measurement-bus signals it reads, its group for the thesis's claims,
+and where it came from (:class:`ControllerSource`, recorded with every run).
+
+The registry (:mod:`.registry`) collects the built-in kinds from the ``KINDS`` of every module
+of this package, adds a tuned variant per tunable kind and optimiser, and loads users' own
+(:mod:`.loading`): adding a controller is one new file.
+
+The protocol a user's controller class follows (:class:`UserKind` wraps it):
+
+- ``design(plant)`` (classmethod): the untuned parameters on ``plant`` (a :class:`DesignContext`:
+  the plant's PI/PID gains, drive limit, trim);
+- ``build()``: a fresh controller block (``reset()``, ``step(dt, error_v)`` -> output V,
+  ``output``; optionally ``bind(bus)`` for :mod:`.bus`);
+- ``as_dict()`` and ``from_dict(data)`` (classmethod): JSON-ready parameters;
+- optional: ``name`` (default the class name), ``signals`` (bus signal names read),
+  ``group``, and for tuning ``to_vector()``, ``from_vector(x)`` and ``bounds`` (low, high) of
+  the factors the optimisers search.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import PitchlabError
+
+THESIS_OPTIMISERS = ("pso", "fpa")
+"""The optimisers of the thesis's Chapter 5 (Tables 5.1/5.2); GA is the appendix's option."""
+GROUP_BASE, GROUP_OPTIMISED, GROUP_OTHER = "base", "optimised", "other"
+"""Ranking groups: the thesis's Table 4.5, its Tables 5.1/5.2, and everything else."""
+
+
+@dataclass(frozen=True)
+class ControllerSource:
+    """Where a kind came from: ``origin`` is ``pitchlab`` (built in), ``module pkg.mod:Class``,
+    ``file path.py:Class`` or ``entry point NAME (pkg.mod:Class)``; ``sha256`` is the digest of
+    the file that defines it (None for built-ins: the code digest covers them). ``code`` is a
+    file-loaded controller's source text, shipped to workers that may not share the disk."""
+
+    origin: str = "pitchlab"
+    sha256: str | None = None
+    reference: str | None = None
+    code: str | None = field(default=None, repr=False, compare=False)
+
+    def as_dict(self) -> dict:
+        return {"origin": self.origin, "sha256": self.sha256}
+
+
+BUILTIN = ControllerSource()
+
+
+class ControllerKind:
+    """A kind of controller (subclass it, or let :class:`UserKind` wrap a user's class).
+
+    Attributes
+    ----------
+    name : str
+        The CLI and table name.
+    group : str
+        Ranking group (:data:`GROUP_BASE`, :data:`GROUP_OPTIMISED`, :data:`GROUP_OTHER`).
+    params_type : type
+        The parameter class (``build``, ``as_dict``, ``from_dict``).
+    needs_artefact : bool
+        True when the parameters come only from an artefact (trained or tuned).
+    bounds : tuple of float or None
+        Factor bounds for the optimisers; None: not tunable.
+    signals : tuple of str
+        Measurement-bus signals read (:data:`.bus.SIGNALS`).
+    rank : int
+        Listing order (the thesis's table order for the built-ins).
+    """
+
+    name: str = ""
+    group: str = GROUP_OTHER
+    params_type: type = object
+    needs_artefact: bool = False
+    bounds: tuple | None = None
+    signals: tuple = ()
+    rank: int = 100
+    family: str = ""
+    """Kinds tuned together in the thesis's tables (fuzzy-PI and fuzzy-PID: ``fuzzy``); default the name."""
+    source: ControllerSource = BUILTIN
+    reads_rule_tables: bool = False
+    """Whether the untuned parameters depend on the fuzzy reading (``--fuzzy-reading``)."""
+    fits_training_data: bool = False
+    """Whether the kind has training data to fit (``pitchlab tune --objective fit``)."""
+
+    @property
+    def tunable(self) -> bool:
+        return self.bounds is not None
+
+    @property
+    def reference(self) -> str:
+        """What names this kind in run settings and in a worker: the name, or a user's reference."""
+        return self.source.reference or self.name
+
+    def design(self, ctx: "DesignContext"):
+        """The untuned parameters on the context's plant."""
+        raise PitchlabError(f"controller {self.name!r} has no untuned form; it needs an artefact "
+                            "(pitchlab tune / train-anfis, or --params FILE)")
+
+    def from_dict(self, data: dict):
+        """The parameters ``as_dict()`` made (ValueError, one line, if unusable)."""
+        return self.params_type.from_dict(data)
+
+    def describe(self, spec) -> str:
+        """One line for a flight's summary: the parameters that matter."""
+        base = getattr(spec, "base", None)
+        text = ", ".join(f"{k} {_short(v)}" for k, v in spec.as_dict().items() if not isinstance(v, (dict, list)))
+        if base is not None and hasattr(base, "kp"):
+            text = (f"{text}, " if text else "") + _pid_text(base)
+        return text
+
+    def artefact_path(self, plant: str, root: Path | None = None) -> Path:
+        """Where the shipped artefact of this kind on ``plant`` lives."""
+        from ..artefacts import default_artefact_path
+
+        return default_artefact_path(self.name, plant, root)
+
+    def tuned_base(self):
+        """For a tuned variant, the kind it tunes; else None."""
+        return None
+
+    def matches(self, spec) -> bool:
+        """Whether ``spec`` (of :attr:`params_type`) is this kind's, where kinds share a type."""
+        return True
+
+    def reads_dict(self, data: dict) -> bool:
+        """Whether a parameter dictionary without a known kind is this kind's (its ``type`` tag)."""
+        return False
+
+    def as_dict(self) -> dict:
+        """What a run records of the kind."""
+        return {"name": self.name, **self.source.as_dict()}
+
+    def __repr__(self) -> str:
+        return f"<controller kind {self.name} ({self.source.origin})>"
+
+
+def _short(value) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def _pid_text(g) -> str:
+    return f"Kp {g.kp:.4g}, Ki {g.ki:.4g} 1/s, Kd {g.kd:.4g} s, |U| <= {g.output_limit_v:.3g} V"
+
+
+class TunedKind(ControllerKind):
+    """A tunable kind as one optimiser tuned it: flown from its artefact."""
+
+    needs_artefact = True
+
+    def __init__(self, base: ControllerKind, optimiser: str, rank: int = 200):
+        self.base = base
+        self.optimiser = optimiser
+        self.name = f"{base.name}-{optimiser}"
+        self.params_type = base.params_type
+        self.group = GROUP_OPTIMISED if optimiser in THESIS_OPTIMISERS and base.group == GROUP_BASE else GROUP_OTHER
+        self.signals = base.signals
+        self.family = base.family
+        self.rank = rank
+        self.source = base.source
+        self.reads_rule_tables = False
+
+    @property
+    def reference(self) -> str:
+        return f"{self.base.reference}-{self.optimiser}" if self.base.source.reference is None else self.name
+
+    def from_dict(self, data):
+        return self.base.from_dict(data)
+
+    def describe(self, spec) -> str:
+        return self.base.describe(spec)
+
+    def tuned_base(self):
+        return self.base
+
+
+class UserKind(ControllerKind):
+    """A user's controller class (module docstring: the protocol) as a kind."""
+
+    REQUIRED = ("design", "build", "as_dict", "from_dict")
+
+    def __init__(self, cls: type, source: ControllerSource, strict: bool = True):
+        required = self.REQUIRED if strict else ("build", "as_dict")
+        missing = [m for m in required if not callable(getattr(cls, m, None))]
+        where = source.reference or f"{cls.__module__}:{cls.__qualname__}"
+        if missing:
+            raise PitchlabError(f"controller {where}: {cls.__qualname__} lacks {', '.join(missing)}; a controller "
+                                f"class has {', '.join(self.REQUIRED)} (docs/extending.md)")
+        self.params_type = cls
+        self.name = str(getattr(cls, "name", cls.__name__))
+        self.family = self.name
+        self.group = str(getattr(cls, "group", GROUP_OTHER))
+        self.signals = tuple(getattr(cls, "signals", ()))
+        self.source = source
+        from .bus import SIGNALS
+
+        unknown = [s for s in self.signals if s not in SIGNALS]
+        if unknown:
+            raise PitchlabError(f"controller {where}: signals names {unknown[0]!r}; allowed: {', '.join(SIGNALS)}")
+        bounds = getattr(cls, "bounds", None)
+        tunable = callable(getattr(cls, "to_vector", None)) and callable(getattr(cls, "from_vector", None))
+        if bounds is not None:
+            try:
+                low, high = (float(b) for b in bounds)
+            except (TypeError, ValueError):
+                raise PitchlabError(f"controller {where}: bounds = {bounds!r} must be (low, high)") from None
+            if not (math.isfinite(low) and math.isfinite(high) and low < high):
+                raise PitchlabError(f"controller {where}: bounds = {bounds!r} must be finite with low < high")
+            self.bounds = (low, high) if tunable else None
+
+    def design(self, ctx: "DesignContext"):
+        if not callable(getattr(self.params_type, "design", None)):
+            return super().design(ctx)
+        try:
+            spec = self.params_type.design(ctx)
+        except PitchlabError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the user's code failed: one line, naming it
+            raise PitchlabError(f"controller {self.name}: design() failed: {type(exc).__name__}: {exc}") from None
+        check_spec(self, spec)
+        return spec
+
+    def from_dict(self, data):
+        try:
+            spec = self.params_type.from_dict(data)
+        except (ValueError, TypeError, KeyError) as exc:
+            raise ValueError(f"{self.name}: {exc}") from None
+        check_spec(self, spec)
+        return spec
+
+
+def check_spec(kind: ControllerKind, spec) -> None:
+    """PitchlabError unless ``spec`` has ``build`` and ``as_dict``."""
+    for method in ("build", "as_dict"):
+        if not callable(getattr(spec, method, None)):
+            raise PitchlabError(f"controller {kind.name}: its parameters ({type(spec).__name__}) lack {method}()")
+
+
+class DesignContext:
+    """What a kind designs its untuned parameters from: the plant a scenario flies.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The design scenario.
+    settings : RunSettings
+        Its settings (plant, fuzzy reading, ...).
+    root, models, progress :
+        Project root, JSBSim model cache, Ziegler-Nichols progress callback.
+
+    Attributes
+    ----------
+    ultimate_gain : UltimateGain or None
+        The Ziegler-Nichols search behind :meth:`pid_gains`, once called on an aircraft.
+    """
+
+    def __init__(self, scenario, settings, root: Path | None = None, models=None, progress=None):
+        self.scenario = scenario
+        self.settings = settings
+        self.root = root
+        self.models = models
+        self.progress = progress
+        self.ultimate_gain = None
+        self._gains: dict = {}
+        self._trim = None
+
+    @property
+    def plant(self) -> str:
+        """The plant's name."""
+        return self.settings.plant
+
+    @property
+    def fuzzy_reading(self) -> str:
+        return self.settings.fuzzy_reading
+
+    @property
+    def drive_output_limit_v(self) -> float:
+        """The controller output (V) at which the servo drive saturates."""
+        from ..api import drive_output_limit_v
+
+        return drive_output_limit_v(self.settings.plant)
+
+    @property
+    def transmitter_gain_v_per_rad(self) -> float:
+        """The pitch and follow-up transmitters' gain, V/rad: V_e = this x (theta_ref - theta_meas)."""
+        from ..plants.bench import BENCH
+        from ..units import DEG
+
+        return BENCH.transmitter.ktr_v_per_deg / DEG
+
+    def pid_gains(self, variant: str = "pid"):
+        """The plant's untuned PI (``"pi"``) or PID (``"pid"``) gains (:class:`.pid.PIDGains`):
+        Table 4.1 on the bench, Ziegler-Nichols in the aircraft (searched once per context)."""
+        if variant not in ("pi", "pid"):
+            raise ValueError(f"pid_gains variant {variant!r}: allowed pi, pid")
+        if variant not in self._gains:
+            from ..api import pid_gains
+
+            gains, ultimate = pid_gains(self.scenario, self.settings, variant, self.root, self.models, self.progress)
+            self._gains[variant] = gains
+            if ultimate is not None:
+                self.ultimate_gain = ultimate
+        return self._gains[variant]
+
+    def trim(self) -> dict:
+        """The plant's trim at the scenario's initial conditions (``theta_deg`` and, in an
+        aircraft, ``qbar_pa``, ``cas_kts``, ``alpha_deg``, ``altitude_m`` ...)."""
+        if self._trim is None:
+            from ..api import plant_trim
+
+            self._trim = plant_trim(self.scenario, self.settings, self.root, self.models)
+        return dict(self._trim)

@@ -1,0 +1,111 @@
+"""The controller registry: every kind by name, built in or a user's.
+
+Built-in kinds come from the ``KINDS`` tuple of every module of :mod:`pitchlab.controllers`
+(adding one is a new module); each tunable one gets a tuned variant per optimiser of
+:data:`pitchlab.optimisers.OPTIMISERS`, named ``KIND-OPTIMISER`` and flown from its artefact.
+Users' kinds are named by reference (``module:Class``, ``file.py:Class``) or by an entry
+point's name (:mod:`.loading`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from functools import lru_cache
+
+from ..errors import PitchlabError
+from .kinds import GROUP_BASE, GROUP_OPTIMISED, THESIS_OPTIMISERS, ControllerKind, ControllerSource, TunedKind, UserKind
+from .loading import entry_point_kind, entry_point_names, is_reference, load_reference
+
+
+@lru_cache(maxsize=1)
+def builtin_kinds() -> dict[str, ControllerKind]:
+    """Every built-in kind by name, in listing order (the thesis's tables' order)."""
+    from .. import controllers
+    from ..optimisers import OPTIMISERS
+
+    found: list[ControllerKind] = []
+    for info in pkgutil.iter_modules(controllers.__path__):
+        module = importlib.import_module(f"{controllers.__name__}.{info.name}")
+        found.extend(getattr(module, "KINDS", ()))
+    found.sort(key=lambda k: (k.rank, k.name))
+    kinds = {k.name: k for k in found}
+    tunable = [k for k in found if k.tunable]
+    family_rank = {}
+    for k in tunable:
+        family_rank.setdefault(k.family, k.rank)
+    tuned = []
+    for i, optimiser in enumerate(OPTIMISERS):
+        for base in tunable:  # the thesis's Tables 5.1/5.2 order: by family, optimiser, variant
+            key = (optimiser not in THESIS_OPTIMISERS, family_rank[base.family], i, base.rank)
+            tuned.append((key, TunedKind(base, optimiser)))
+    for n, (_, kind) in enumerate(sorted(tuned, key=lambda t: t[0])):
+        kind.rank = 1000 + n
+        kinds[kind.name] = kind
+    return kinds
+
+
+def names(group: str | None = None) -> tuple[str, ...]:
+    """The built-in kinds' names (of one ``group``, if given), in listing order."""
+    return tuple(n for n, k in builtin_kinds().items() if group is None or k.group == group)
+
+
+def controller_kind(name) -> ControllerKind:
+    """The kind ``name`` names: a built-in or entry-point name, ``module:Class``,
+    ``file.py:Class``, a kind, or a user's controller class. PitchlabError (one line) otherwise."""
+    if isinstance(name, ControllerKind):
+        return name
+    if isinstance(name, type):
+        return UserKind(name, ControllerSource(f"module {name.__module__}:{name.__qualname__}", None,
+                                               f"{name.__module__}:{name.__qualname__}"))
+    if not isinstance(name, str) or not name.strip():
+        raise PitchlabError(f"controller {name!r}: give a name ({', '.join(names())}) or module:Class / file.py:Class")
+    name = name.strip()
+    kinds = builtin_kinds()
+    if name in kinds:
+        return kinds[name]
+    if is_reference(name):
+        kind = load_reference(name)
+        if kind.name in kinds:
+            raise PitchlabError(f"controller {name!r}: its name {kind.name!r} is a built-in controller's; "
+                                "give the class another name attribute")
+        return kind
+    kind = entry_point_kind(name)
+    if kind is not None:
+        return kind
+    extra = entry_point_names()
+    raise PitchlabError(f"unknown controller {name!r}; allowed: {', '.join(names() + extra)}, "
+                        "or a user's controller as package.module:Class or path/to/file.py:Class")
+
+
+def kind_of_spec(spec, fallback: str | None = None) -> ControllerKind:
+    """The kind whose parameters ``spec`` is: a user's class by its type, a built-in by
+    ``fallback`` (the settings' controller) when that kind's parameters are of ``spec``'s type."""
+    if fallback is not None:
+        kind = controller_kind(fallback)
+        if isinstance(spec, kind.params_type) and kind.matches(spec):
+            return kind
+    for kind in builtin_kinds().values():
+        if type(spec) is kind.params_type and kind.tuned_base() is None and kind.matches(spec):
+            return kind
+    cls = type(spec)
+    return UserKind(cls, ControllerSource(f"module {cls.__module__}:{cls.__qualname__}", None,
+                                          f"{cls.__module__}:{cls.__qualname__}"), strict=False)
+
+
+def thesis_groups() -> dict[str, tuple[str, ...]]:
+    """The ranking groups of the thesis's tables: base (Table 4.5) and optimised (5.1/5.2)."""
+    return {GROUP_BASE: names(GROUP_BASE), GROUP_OPTIMISED: names(GROUP_OPTIMISED)}
+
+
+def spec_from_dict(data: dict, kind: ControllerKind | None = None):
+    """The parameters a JSON ``as_dict()`` came from: ``kind``'s, or the built-in kind whose
+    parameter type its ``type`` names (ValueError if unusable)."""
+    if kind is not None:
+        return kind.from_dict(data)
+    if not isinstance(data, dict):
+        raise ValueError("controller parameters must be a JSON object")
+    for k in builtin_kinds().values():
+        if k.tuned_base() is None and k.reads_dict(data):
+            return k.from_dict(data)
+    raise ValueError(f"unknown controller type {data.get('type')!r}")
