@@ -84,7 +84,7 @@ def _bad_files(tmp_path):
 
 BAD = [
     (["fly", "no_such_scenario"], "unknown scenario"),
-    (["fly", "thesis_12p5deg_bench", "--controller", "lqr"], "invalid choice"),
+    (["fly", "thesis_12p5deg_bench", "--controller", "lqr"], "unknown controller 'lqr'; allowed: pi, pid"),
     (["fly", "thesis_12p5deg_bench", "--plant", "boat"], "invalid choice"),
     (["fly", "thesis_12p5deg_bench", "--gyro-preset", "shiny"], "invalid choice"),
     (["fly", "thesis_12p5deg_bench", "--controller-rate-hz", "nan"], "positive finite"),

@@ -94,7 +94,7 @@ def _refusals(tmp_path):
         "iterations 0": (["tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--scenario",
                           "thesis_12p5deg_bench", "--iterations", "0"], "--iterations 0"),
         "fit for fuzzy": (["tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--scenario",
-                           "thesis_12p5deg_bench", "--objective", "fit"], "--objective fit tunes anfis only"),
+                           "thesis_12p5deg_bench", "--objective", "fit"], "--objective fit tunes a controller trained on data (anfis), not fuzzy-pi"),
         "fpa population 1": (["tune", "--controller", "fuzzy-pi", "--optimiser", "fpa", "--scenario",
                               "thesis_12p5deg_bench", "--population", "1"], "at least 3 for fpa"),
     }

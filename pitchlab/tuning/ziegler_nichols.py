@@ -158,6 +158,11 @@ def find_ultimate_gain(error_response: Callable[[float], tuple[np.ndarray, np.nd
     return UltimateGain(ku=ku, pu_s=pu, trials=tuple(trials))
 
 
+ZIEGLER_NICHOLS_RULES = {"pi": (0.45, 0.54, 0.0), "pid": (0.6, 1.2, 0.075)}
+"""The Ziegler-Nichols table (ultimate-gain method) as (a, b, c): Kp = a Ku, Ki = b Ku / Pu,
+Kd = c Ku Pu (PI: Kp = 0.45 Ku, Ti = Pu / 1.2; PID: Kp = 0.6 Ku, Ti = Pu / 2, Td = Pu / 8)."""
+
+
 def ziegler_nichols_gains(ultimate: UltimateGain, controller: str, base: PIDGains | None = None) -> PIDGains:
     """PI or PID gains from Ku and Pu by the Ziegler-Nichols table.
 
@@ -167,11 +172,9 @@ def ziegler_nichols_gains(ultimate: UltimateGain, controller: str, base: PIDGain
     if not (math.isfinite(ku) and math.isfinite(pu) and pu > 0):
         raise ValueError(f"Ziegler-Nichols needs a finite Ku and Pu (got {ku}, {pu})")
     base = base or PIDGains(kp=0.0, ki=0.0)
-    if controller == "pi":
-        kp, ki, kd = 0.45 * ku, 0.54 * ku / pu, 0.0
-    elif controller == "pid":
-        kp, ki, kd = 0.6 * ku, 1.2 * ku / pu, 0.075 * ku * pu
-    else:
+    if controller not in ZIEGLER_NICHOLS_RULES:
         raise ValueError(f"Ziegler-Nichols gives PI or PID gains, not {controller!r}")
+    a, b, c = ZIEGLER_NICHOLS_RULES[controller]
+    kp, ki, kd = a * ku, b * ku / pu, (c * ku * pu if c else 0.0)
     return PIDGains(kp=kp, ki=ki, kd=kd, derivative_filter_s=base.derivative_filter_s,
                     output_limit_v=base.output_limit_v)
