@@ -1,7 +1,9 @@
 """Every JSBSim property name pitchlab reads or writes, in one place.
 
-The ``pitchlab/...`` nodes are declared by ``aircraft/pitchlab_c172x/pitchlab_interface.xml``;
-the rest are JSBSim's own. Units are JSBSim's (ft, kt, deg R, psf); plants convert to SI.
+The ``pitchlab/...`` nodes are declared by ``aircraft/c172x/pitchlab_interface.xml`` (and, for a
+stock aircraft, by the system file :mod:`pitchlab.plants.attach` generates); the rest are
+JSBSim's own. Names an aircraft profile gives (its summing point, roll channel, trim controls)
+are data, in ``aircraft/NAME/pitchlab.toml``. Units are JSBSim's (ft, kt, deg R, psf); plants convert to SI.
 """
 
 # -- pitchlab's interface nodes -------------------------------------------------------------
@@ -68,6 +70,9 @@ TURBULENCE_WIND_20FT_FPS = "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-
 DO_SIMPLE_TRIM = "simulation/do_simple_trim"
 SET_RUNNING = "propulsion/set-running"
 ROLL_AUTOPILOT_ON = "ap/autopilot-roll-on"
+"""c172x's wing leveler switch (JSBSim's systems/Autopilot.xml); profiles name their own."""
+P_AERO_RAD_S = "velocities/p-aero-rad_sec"
+AMBIENT_P_PSF = "atmosphere/P-psf"
 THETA_RAD = "attitude/theta-rad"
 PHI_RAD = "attitude/phi-rad"
 Q_RAD_S = "velocities/q-rad_sec"

@@ -13,8 +13,8 @@ from pathlib import Path
 
 from .errors import PitchlabError
 
-AIRCRAFT_NAME = "pitchlab_c172x"
-"""pitchlab's JSBSim aircraft, in ``aircraft/pitchlab_c172x/``."""
+AIRCRAFT_NAME = "c172x"
+"""The default aircraft profile: pitchlab's own c172x model, in ``aircraft/c172x/``."""
 
 
 def project_root() -> Path:

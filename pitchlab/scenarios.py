@@ -3,8 +3,9 @@
 pitchlab reads the subset of JSBSim's script format (src/input_output/FGScript.cpp) a
 scripted pitch-hold needs, and refuses anything else with a message naming the element:
 
-- ``<use aircraft="..." initialize="..."/>``: the aircraft (``pitchlab_c172x``) and its
-  initial-conditions file in ``aircraft/NAME/``.
+- ``<use aircraft="..." initialize="..."/>``: the aircraft profile (``c172x``; any profile in
+  ``aircraft/NAME/pitchlab.toml``, or an alias such as ``pitchlab_c172x``) and its named initial
+  condition (the profile maps the name to its own IC file).
 - ``<run start="s" end="s" dt="s">`` with ``<property value="...">name</property>``
   initial values and ``<event>``\\ s.
 - An event's ``<condition>`` is a single test of ``simulation/sim-time-sec`` (``ge``,
@@ -40,13 +41,13 @@ import math
 import os
 import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from . import jsbsim_properties as props
 from .errors import PitchlabError
 from .jsbsim_files import check_aircraft_file, check_initial_conditions, parse_xml
-from .paths import AIRCRAFT_NAME, aircraft_dir, check_file_name, scenarios_dir
+from .paths import AIRCRAFT_NAME, check_file_name, scenarios_dir
 
 _CONDITION_OPS = {"ge": True, ">=": True, "gt": False, ">": False}
 _ACTIONS = {"FG_STEP": "step", "FG_RAMP": "ramp", "FG_EXP": "exp"}
@@ -275,15 +276,31 @@ def _parse_set(el: ET.Element, where: str) -> SetAction:
 
 
 def initial_altitude_m(aircraft: str, initialize: str, root: Path | None = None) -> float:
-    """The altitude an initial-conditions file sets, m, once the aircraft and its file are
-    checked (:func:`pitchlab.jsbsim_files.check_initial_conditions`)."""
+    """The altitude an initial-conditions file sets, m, once the aircraft's profile and the
+    file its condition ``initialize`` maps to are checked
+    (:func:`pitchlab.jsbsim_files.check_initial_conditions`)."""
+    from .plants.profiles import load_profile
+
     check_file_name(initialize, "<use initialize=...>")
-    folder = aircraft_dir(root, aircraft)
-    check_aircraft_file(folder / f"{aircraft}.xml")
-    path = folder / f"{initialize}.xml"
-    if not path.is_file():
-        raise PitchlabError(f"initial conditions {initialize!r} not found: {path} does not exist")
-    return check_initial_conditions(path)
+    profile = load_profile(aircraft, root)
+    if profile.model_file is not None:
+        check_aircraft_file(profile.folder / profile.model_file)
+    return check_initial_conditions(profile.condition_file(initialize))
+
+
+def with_aircraft(sc: "Scenario", aircraft: str, root: Path | None = None) -> "Scenario":
+    """``sc`` flown on the aircraft profile ``aircraft`` (a name or alias, validated): the same
+    condition name, resolved to that aircraft's own condition."""
+    from .plants.profiles import canonical_name
+
+    name = canonical_name(aircraft, root)
+    try:
+        altitude = initial_altitude_m(name, sc.initialize, root)
+    except PitchlabError as exc:
+        raise PitchlabError(f"--aircraft {aircraft}: {exc}") from None
+    if any(k == props.IC_ALTITUDE_FT for k, _ in sc.ic_overrides):
+        altitude = sc.initial_altitude_m
+    return replace(sc, aircraft=name, initial_altitude_m=altitude)
 
 
 def _check_values(initial: dict, events, where: str) -> None:
@@ -332,6 +349,9 @@ def load_scenario(name_or_path: str, root: Path | None = None) -> Scenario:
     for attr, name in (("aircraft", aircraft), ("initialize", initialize)):
         check_file_name(name, f"{where}: <use {attr}=...>")
     try:
+        from .plants.profiles import canonical_name
+
+        aircraft = canonical_name(aircraft, root)
         altitude = initial_altitude_m(aircraft, initialize, root)
     except PitchlabError as exc:
         raise PitchlabError(f"{where}: <use aircraft={aircraft!r} initialize={initialize!r}>: {exc}") from None

@@ -10,7 +10,7 @@
 -->
 <runscript name="hold_120s_aircraft">
   <description>120 s hold of a 5 deg attitude with the temperature (10 s) and noise (20 s) faults, 3084 m, 100 KCAS.</description>
-  <use aircraft="pitchlab_c172x" initialize="cruise_3084m_100kcas"/>
+  <use aircraft="c172x" initialize="cruise_3084m_100kcas"/>
   <pitchlab plant="aircraft" design="thesis_12p5deg_aircraft"/>
   <run start="0.0" end="120.0" dt="0.0083333333333333">
     <event name="pitch command">

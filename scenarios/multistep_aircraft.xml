@@ -7,7 +7,7 @@
 -->
 <runscript name="multistep_aircraft">
   <description>Four attitude steps (6, 12.5, 2, 8 deg) with the faults coming on between them, 3084 m, 100 KCAS.</description>
-  <use aircraft="pitchlab_c172x" initialize="cruise_3084m_100kcas"/>
+  <use aircraft="c172x" initialize="cruise_3084m_100kcas"/>
   <pitchlab plant="aircraft" design="thesis_12p5deg_aircraft"/>
   <run start="0.0" end="21.0" dt="0.0083333333333333">
     <event name="step 1">

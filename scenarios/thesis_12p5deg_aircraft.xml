@@ -1,12 +1,12 @@
 <?xml version="1.0"?>
 <!--
-  Thesis case, 12.5 deg pitch attitude command, pitchlab_c172x trimmed at 3084 m and 100 KCAS.
+  Thesis case, 12.5 deg pitch attitude command, c172x trimmed at 3084 m and 100 KCAS.
   Timeline (pitchlab's reading of the thesis, docs/scenarios.md): the pitch command steps
   at 1.0 s; the temperature fault comes on at 5.0 s, the noise fault at 7.0 s, both stay on to the end.
 -->
 <runscript name="thesis_12p5deg_aircraft">
-  <description>Thesis case, 12.5 deg pitch attitude command, pitchlab_c172x trimmed at 3084 m and 100 KCAS.</description>
-  <use aircraft="pitchlab_c172x" initialize="cruise_3084m_100kcas"/>
+  <description>Thesis case, 12.5 deg pitch attitude command, c172x trimmed at 3084 m and 100 KCAS.</description>
+  <use aircraft="c172x" initialize="cruise_3084m_100kcas"/>
   <pitchlab plant="aircraft"/>
   <run start="0.0" end="11.0" dt="0.0083333333333333">
     <event name="pitch command">

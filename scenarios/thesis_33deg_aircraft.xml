@@ -1,12 +1,12 @@
 <?xml version="1.0"?>
 <!--
-  Thesis case, 33 deg pitch attitude command, pitchlab_c172x trimmed at 3084 m, 130 KCAS, in a 5 deg descent.
+  Thesis case, 33 deg pitch attitude command, c172x trimmed at 3084 m, 130 KCAS, in a 5 deg descent.
   Timeline (pitchlab's reading of the thesis, docs/scenarios.md): the pitch command steps
   at 1.0 s; the temperature fault comes on at 5.0 s, the noise fault at 7.0 s, both stay on to the end.
 -->
 <runscript name="thesis_33deg_aircraft">
-  <description>Thesis case, 33 deg pitch attitude command, pitchlab_c172x trimmed at 3084 m, 130 KCAS, in a 5 deg descent.</description>
-  <use aircraft="pitchlab_c172x" initialize="descent_3084m_130kcas"/>
+  <description>Thesis case, 33 deg pitch attitude command, c172x trimmed at 3084 m, 130 KCAS, in a 5 deg descent.</description>
+  <use aircraft="c172x" initialize="descent_3084m_130kcas"/>
   <pitchlab plant="aircraft"/>
   <run start="0.0" end="11.0" dt="0.0083333333333333">
     <event name="pitch command">

@@ -6,7 +6,7 @@
 -->
 <runscript name="thesis_33deg_bench">
   <description>Thesis case, 33 deg pitch command on the servo bench at 3084 m.</description>
-  <use aircraft="pitchlab_c172x" initialize="cruise_3084m_100kcas"/>
+  <use aircraft="c172x" initialize="cruise_3084m_100kcas"/>
   <pitchlab plant="bench"/>
   <run start="0.0" end="5.0" dt="0.001">
     <event name="pitch command">

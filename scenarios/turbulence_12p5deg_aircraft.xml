@@ -8,7 +8,7 @@
 -->
 <runscript name="turbulence_12p5deg_aircraft">
   <description>12.5 deg step in moderate MIL-F-8785C turbulence at 3084 m, 100 KCAS, thesis faults.</description>
-  <use aircraft="pitchlab_c172x" initialize="cruise_3084m_100kcas"/>
+  <use aircraft="c172x" initialize="cruise_3084m_100kcas"/>
   <pitchlab plant="aircraft" design="thesis_12p5deg_aircraft"/>
   <run start="0.0" end="20.0" dt="0.0083333333333333">
     <property value="3">atmosphere/turb-type</property>

@@ -1,10 +1,11 @@
-"""JSBSim plant: pitchlab's c172x trimmed in wings-level flight, elevator driven by the channel.
+"""JSBSim plant: an aircraft profile's model trimmed in wings-level flight, elevator driven by the channel.
 
-At engagement the aircraft is put at its initial conditions, the engine started, trimmed
-with ``simulation/do_simple_trim`` (the trim writes the trim path, ``fcs/pitch-trim-cmd-norm``),
-and the wing leveler engaged. The servo's output then adds to the trim deflection through
+At engagement the aircraft is put at its initial conditions, the profile's trim controls set,
+the engine started, trimmed with ``simulation/do_simple_trim`` (the trim writes the trim path,
+``fcs/pitch-trim-cmd-norm``), and the wing leveler engaged (the profile's
+``roll_engage_property``). The servo's output then adds to the trim deflection through
 ``pitchlab/servo/elevator-delta-rad``; the flight control system clips the sum to the
-elevator's -28/+23 deg travel (Cessna 172P Information Manual).
+elevator's travel (the profile's; c172x: -28/+23 deg, Cessna 172P Information Manual).
 
 The servo feels the elevator's hinge moment, H = qbar S_e c_e Ch_delta delta, as a
 restoring stiffness qbar S_e c_e |Ch_delta| that follows dynamic pressure every frame.
@@ -25,11 +26,13 @@ from ..units import DEG, FT, KT, PSF_TO_PA, RANKINE_TO_KELVIN
 from .base import PlantSample
 from .bench import BENCH
 from .jsbsim_model import ModelCache
+from .profiles import AircraftProfile, envelope_limits, hinge_params, load_profile
 
 EXTRA_COLUMNS = ("elevator_deg", "cas_kts", "alpha_deg", "altitude_m", "load_factor_g", "phi_deg", "qbar_pa")
 
 ELEVATOR_TRAVEL_DEG = (-28.0, 23.0)
-"""Elevator travel, JSBSim sign (trailing edge down positive): 28 deg up, 23 deg down."""
+"""c172x's elevator travel, JSBSim sign (trailing edge down positive): 28 deg up, 23 deg down
+(its profile's ``[elevator] travel_deg``; other aircraft take theirs from their profile)."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +67,8 @@ REFERENCE_QBAR_PA = 0.5 * 1.225 * (100.0 * KT) ** 2
 """Dynamic pressure at 100 KCAS, Pa: the cruise the aircraft servo is geared for."""
 
 
-def aircraft_servo_params(hinge: HingeParams = HINGE, bench=BENCH) -> ServoParams:
+def aircraft_servo_params(hinge: HingeParams = HINGE, bench=BENCH, gearing_cas_kt: float = 100.0,
+                          current_limit_a: float = 2.0, rate_limit_dps: float = 60.0) -> ServoParams:
     """The bench's motor, geared so that at 100 KCAS the hinge stiffness it feels (reflected
     to the motor) equals the bench's load: the aircraft servo then behaves at cruise as the
     calibrated bench does. Output rate limited to 60 deg/s (assumed, typical of
@@ -73,40 +77,54 @@ def aircraft_servo_params(hinge: HingeParams = HINGE, bench=BENCH) -> ServoParam
     Ziegler-Nichols gains come from its own oscillation, it makes a stick-slip limit cycle (PI on
     the 12.5 deg case: 10.4 deg final error with it, measured)."""
     base = bench.servo
-    ratio = base.gear_ratio * math.sqrt(hinge.stiffness(REFERENCE_QBAR_PA) / bench.load_stiffness_n_m_per_rad)
-    return replace(base, gear_ratio=ratio, travel_min_deg=-90.0, travel_max_deg=90.0, rate_limit_dps=60.0,
-                   current_limit_a=2.0, coulomb_friction_n_m=0.0)
+    qbar = 0.5 * 1.225 * (gearing_cas_kt * KT) ** 2  # sea-level density: a calibrated airspeed
+    ratio = base.gear_ratio * math.sqrt(hinge.stiffness(qbar) / bench.load_stiffness_n_m_per_rad)
+    return replace(base, gear_ratio=ratio, travel_min_deg=-90.0, travel_max_deg=90.0, rate_limit_dps=rate_limit_dps,
+                   current_limit_a=current_limit_a, coulomb_friction_n_m=0.0)
+
+
+def profile_servo_params(profile: AircraftProfile, bench=BENCH) -> ServoParams:
+    """:func:`aircraft_servo_params` with the profile's hinge geometry, gearing and limits."""
+    return aircraft_servo_params(hinge_params(profile), bench, profile.gearing_cas_kt.value,
+                                 profile.current_limit_a.value, profile.rate_limit_dps.value)
 
 
 class AircraftPlant:
-    """pitchlab_c172x in JSBSim.
+    """An aircraft profile's model in JSBSim.
 
     Parameters
     ----------
     aircraft, initialize : str
-        Aircraft and initial-conditions names (``aircraft/NAME/``).
+        Aircraft profile (or alias) and condition names (``aircraft/NAME/pitchlab.toml``).
     dt_s : float
         Frame step, s (JSBSim's dt).
     root : Path, optional
         Project root.
-    hinge : HingeParams
+    hinge : HingeParams, optional
+        Default: the profile's.
     models : ModelCache, optional
         Where to take a loaded model from for reuse (workers keep one cache); default: a
         fresh model.
-    limits : EnvelopeLimits
-        What the plant flags for the envelope monitor.
+    limits : EnvelopeLimits, optional
+        What the plant flags for the envelope monitor; default: the profile's.
     """
 
     name = "aircraft"
     EXTRA_COLUMNS = EXTRA_COLUMNS
 
     def __init__(self, aircraft: str, initialize: str, dt_s: float, root: Path | None = None,
-                 hinge: HingeParams = HINGE, models: ModelCache | None = None,
-                 limits: EnvelopeLimits = EnvelopeLimits(), ic_overrides: tuple = ()):
+                 hinge: HingeParams | None = None, models: ModelCache | None = None,
+                 limits: EnvelopeLimits | None = None, ic_overrides: tuple = ()):
         import jsbsim
 
         self.FAILURES = (jsbsim.BaseError,)  # what pitchlab.run.simulate ends a run with status error on
+        self.profile = profile = load_profile(aircraft, root)
+        aircraft = profile.name
+        hinge = hinge_params(profile) if hinge is None else hinge
+        limits = envelope_limits(profile) if limits is None else limits
+        self.limits = limits
         self.frame_dt_s = dt_s
+        self.aircraft = aircraft
         self.initialize = initialize
         self.hinge = hinge
         self.root = root
@@ -139,7 +157,10 @@ class AircraftPlant:
         self._elevator = node(P.ELEVATOR_POS_RAD).get_double_value
         self._set_servo = node(P.SERVO_ELEVATOR_DELTA_RAD).set_double_value
         self._run = self.fdm.run
-        self._travel_rad = (ELEVATOR_TRAVEL_DEG[0] * DEG, ELEVATOR_TRAVEL_DEG[1] * DEG)
+        self._travel_deg = profile.travel_deg
+        self._travel_rad = (self._travel_deg[0] * DEG, self._travel_deg[1] * DEG)
+        self._roll_on = node(profile.roll_engage_property).set_double_value
+        self._trim_controls = [(node(name).set_double_value, value) for name, value in profile.trim_controls]
         self.trim: dict = {}
         self._sample = PlantSample(0.0, 0.0, 288.15, 0.0)
         self._stiffness_per_psf = hinge.stiffness(PSF_TO_PA)
@@ -160,20 +181,24 @@ class AircraftPlant:
         self._set_servo(0.0)
         for name, default in P.SCENARIO_PROPERTIES.items():
             self._node(name).set_double_value(0.0 if default is None else default)
-        fdm[P.ROLL_AUTOPILOT_ON] = 0
+        self._roll_on(0.0)
         # the model holds this plant's initial conditions (ModelCache); a reused one must
         # forget its previous run: reset every model's state (engine temperatures, FCS
         # integrators, tanks), not only the position
         for control in P.TRIMMED_CONTROLS:  # the trim starts from the controls it finds
             fdm[control] = 0.0
         fdm.reset_to_initial_conditions(0)
+        for set_control, value in self._trim_controls:  # the profile's (propeller, gear, ...)
+            set_control(value)
         fdm[P.SET_RUNNING] = -1
         fdm.run_ic()
         try:
             fdm[P.DO_SIMPLE_TRIM] = 1
         except Exception as exc:  # jsbsim.TrimFailureError
-            raise TrimError(f"JSBSim trim failed at {self.initialize!r}: {exc}") from None
-        fdm[P.ROLL_AUTOPILOT_ON] = 1
+            note = self.profile.condition_note(self.initialize)
+            raise TrimError(f"aircraft {self.aircraft} cannot trim at condition {self.initialize}"
+                            f"{' (' + note + ')' if note else ''}: JSBSim: {' '.join(str(exc).split())}") from None
+        self._roll_on(1.0)
         fdm[P.RANDOM_SEED] = int(seed) % 2_147_483_647
         self.trim = {
             "theta_deg": self._theta() / DEG,
@@ -201,7 +226,13 @@ class AircraftPlant:
     def servo_travel_deg(self) -> tuple[float, float]:
         # servo nose-up positive = elevator trailing edge up = JSBSim negative
         trim = self._trim_elevator_rad / DEG
-        return trim - ELEVATOR_TRAVEL_DEG[1], trim - ELEVATOR_TRAVEL_DEG[0]
+        return trim - self._travel_deg[1], trim - self._travel_deg[0]
+
+    def air_data(self) -> dict:
+        """SI air data of the current frame: angle of attack (rad), calibrated airspeed (m/s),
+        dynamic pressure (Pa), altitude above sea level (m)."""
+        _, vc, alpha, h, _, _, qbar = self._sample.raw
+        return {"alpha_rad": alpha, "cas_m_s": vc * KT, "qbar_pa": qbar * PSF_TO_PA, "altitude_m": h * FT}
 
     def _update_sample(self) -> None:
         self._read()

@@ -1,8 +1,10 @@
 """Loading pitchlab's JSBSim aircraft: a small helper in the spirit of JSBSim's
 tests/JSBSim_utils.py FlightModel.
 
-JSBSim reads ``aircraft/NAME/NAME.xml`` below the project root, and the engines and
-systems shipped in the jsbsim wheel by path, so nothing is copied anywhere. The model's
+JSBSim reads ``aircraft/NAME/NAME.xml`` below the project root (pitchlab's own model, c172x)
+or below the sandbox :mod:`.attach` builds for a stock aircraft, and the engines and systems
+shipped in the jsbsim wheel by path. The aircraft is named by its profile
+(:mod:`.profiles`), and an initial condition by the profile's condition name. The model's
 start-up banner and console chatter are silenced; it writes no output files.
 
 Aircraft and initial-conditions files are checked in Python first
@@ -16,45 +18,55 @@ from pathlib import Path
 
 from ..errors import PitchlabError
 from ..jsbsim_files import check_aircraft_file, check_initial_conditions
-from ..paths import AIRCRAFT_NAME, aircraft_dir, check_file_name, jsbsim_data_dir, project_root
+from ..paths import AIRCRAFT_NAME, check_file_name, jsbsim_data_dir, project_root
+from .attach import model_location
+from .profiles import load_profile
 
 
 def new_fdm(aircraft: str = AIRCRAFT_NAME, root: Path | None = None, dt_s: float = 1.0 / 120.0):
-    """A loaded ``jsbsim.FGFDMExec`` of ``aircraft``, outputs off, frame step ``dt_s``."""
+    """A loaded ``jsbsim.FGFDMExec`` of the aircraft profile ``aircraft``, outputs off, frame
+    step ``dt_s``."""
     import jsbsim
 
     root = project_root() if root is None else root
-    check_aircraft_file(aircraft_dir(root, aircraft) / f"{aircraft}.xml")
+    profile = load_profile(aircraft, root)
+    jsbsim_root, model = model_location(profile)
+    check_aircraft_file(jsbsim_root / "aircraft" / model / f"{model}.xml")
     jsbsim.FGJSBBase().debug_lvl = 0
-    fdm = jsbsim.FGFDMExec(str(root), None)
+    fdm = jsbsim.FGFDMExec(str(jsbsim_root), None)
     data = jsbsim_data_dir()
     fdm.set_engine_path(str(data / "engine"))
     fdm.set_systems_path(str(data / "systems"))
     fdm.set_debug_level(0)
     try:
-        loaded = fdm.load_model(aircraft)
+        loaded = fdm.load_model(model)
     except jsbsim.BaseError as exc:
-        raise PitchlabError(f"JSBSim could not load aircraft {aircraft!r} from {root / 'aircraft'}: "
+        raise PitchlabError(f"JSBSim could not load aircraft {aircraft!r} from {jsbsim_root / 'aircraft'}: "
                             f"{str(exc).strip()}") from None
     if not loaded:
-        raise PitchlabError(f"JSBSim could not load aircraft {aircraft!r} from {root / 'aircraft'}")
+        raise PitchlabError(f"JSBSim could not load aircraft {aircraft!r} from {jsbsim_root / 'aircraft'}")
     fdm.disable_output()
     fdm.set_dt(dt_s)
     return fdm
 
 
-def load_initial_conditions(fdm, initialize: str, root: Path | None = None) -> None:
-    """Load ``aircraft/NAME/<initialize>.xml`` into ``fdm``, checked first
+def load_initial_conditions(fdm, initialize: str, root: Path | None = None, aircraft: str | None = None) -> None:
+    """Load the initial conditions ``initialize`` into ``fdm``: the file the profile of
+    ``aircraft`` maps that condition name to (:meth:`AircraftProfile.condition_file`), or
+    ``<initialize>.xml`` in the model's folder; checked first
     (:func:`pitchlab.jsbsim_files.check_initial_conditions`: JSBSim aborts on a bad one)."""
     import jsbsim
 
     check_file_name(initialize, "initial conditions")
-    path = Path(fdm.get_full_aircraft_path()) / f"{initialize}.xml"
+    if aircraft is not None:
+        path = load_profile(aircraft, root).condition_file(initialize)
+    else:
+        path = Path(fdm.get_full_aircraft_path()) / f"{initialize}.xml"
     if not path.is_file():
         raise PitchlabError(f"initial conditions {initialize!r} not found: {path} does not exist")
     check_initial_conditions(path)
     try:
-        loaded = fdm.load_ic(initialize, True)
+        loaded = fdm.load_ic(str(path.resolve()), False)
     except jsbsim.BaseError as exc:
         raise PitchlabError(f"JSBSim could not load initial conditions {initialize!r}: {str(exc).strip()}") from None
     if not loaded:
@@ -101,7 +113,7 @@ class ModelCache:
         key = (aircraft, initialize, dt_s, tuple(ic_overrides))
         if key not in self._models:
             fdm = new_fdm(aircraft, self.root, dt_s)
-            load_initial_conditions(fdm, initialize, self.root)
+            load_initial_conditions(fdm, initialize, self.root, aircraft)
             for name, value in ic_overrides:
                 fdm[name] = value
             self._models[key] = fdm

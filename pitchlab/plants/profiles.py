@@ -1,0 +1,367 @@
+"""Aircraft profiles: what pitchlab knows of each aircraft it flies, one TOML file each.
+
+``aircraft/NAME/pitchlab.toml`` (NAME: the profile's name, the folder's name) gives the JSBSim
+model (``[model] stock = "c172p"``, an aircraft of the jsbsim wheel, or ``file = "NAME.xml"``,
+pitchlab's own model in the folder), how pitchlab's channel attaches to it (``[attach]``), the
+elevator's travel and hinge-moment geometry (``[elevator]``), the servo's gearing and limits
+(``[servo]``), the envelope (``[envelope]``), and the named initial conditions
+(``[conditions]``: a shipped scenario's condition name -> this aircraft's own IC file in the
+folder). Every number is an inline table ``{ value = ..., source = "..." }``: where it comes
+from travels with it. docs/aircraft.md describes the format field by field.
+
+:func:`load_profile` reads and validates one (cached), :func:`available_profiles` lists them;
+a bad profile is a PitchlabError naming the file and field, and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from ..errors import PitchlabError
+from ..paths import check_file_name, jsbsim_data_dir, project_root
+from ..units import DEG
+
+PROFILE_FILE = "pitchlab.toml"
+
+LOAD_FACTOR_CATEGORIES = {"normal": (3.8, -1.52), "utility": (4.4, -1.76), "aerobatic": (6.0, -3.0)}
+"""Limit load factors (positive, negative), g, by 14 CFR 23.337 category (normal: the upper bound
+of 2.1 + 24000/(W + 10000), 3.8; negative 0.4 of positive; aerobatic 6.0 and 0.5 of positive)."""
+
+_PROPERTY = r"[A-Za-z_][A-Za-z0-9_.-]*(\[[0-9]+\])?(/[A-Za-z_][A-Za-z0-9_.-]*(\[[0-9]+\])?)*"
+
+
+@dataclass(frozen=True)
+class Sourced:
+    """A number (or pair) and where it comes from."""
+
+    value: object
+    source: str
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A named initial condition: ``file`` (stem of an IC file in the profile folder) and why
+    it is this aircraft's equivalent of the scenario's condition (``note``)."""
+
+    name: str
+    file: str
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class AircraftProfile:
+    """One aircraft, as ``aircraft/NAME/pitchlab.toml`` gives it (see the module docstring).
+
+    Units are in the field names: deg, m^2, m, 1/rad, kt (calibrated), A, deg/s, rad, g.
+    """
+
+    name: str
+    folder: Path
+    description: str
+    stock: str | None
+    model_file: str | None
+    model_source: str
+    elevator_property: str
+    roll_property: str
+    roll_chain: str
+    roll_engage_property: str
+    mixture_properties: tuple
+    trim_controls: tuple
+    elevator_travel_deg: Sourced
+    elevator_area_m2: Sourced
+    elevator_chord_m: Sourced
+    ch_delta_per_rad: Sourced
+    gearing_cas_kt: Sourced
+    current_limit_a: Sourced
+    rate_limit_dps: Sourced
+    alpha_stall_rad: Sourced
+    stall_speed_kcas: Sourced
+    category: Sourced
+    attitude_max_deg: Sourced
+    conditions: tuple
+    aliases: tuple = ()
+
+    @property
+    def path(self) -> Path:
+        return self.folder / PROFILE_FILE
+
+    @property
+    def travel_deg(self) -> tuple[float, float]:
+        low, high = self.elevator_travel_deg.value
+        return float(low), float(high)
+
+    @property
+    def load_factor_limits_g(self) -> tuple[float, float]:
+        """(positive, negative) limit load factor of the category, g."""
+        return LOAD_FACTOR_CATEGORIES[self.category.value]
+
+    def stock_dir(self) -> Path | None:
+        """The jsbsim wheel's folder of the stock model, or None for pitchlab's own."""
+        return None if self.stock is None else jsbsim_data_dir() / "aircraft" / self.stock
+
+    def condition_file(self, name: str) -> Path:
+        """The IC file of the named condition: a ``[conditions]`` entry, else ``NAME.xml`` in
+        the profile folder; PitchlabError if there is none."""
+        check_file_name(name, "initial conditions")
+        stem = next((c.file for c in self.conditions if c.name == name), name)
+        path = self.folder / f"{stem}.xml"
+        if not path.is_file():
+            known = ", ".join(c.name for c in self.conditions)
+            raise PitchlabError(f"initial conditions {name!r} not found for aircraft {self.name!r}: {path} does "
+                                f"not exist (its conditions: {known})")
+        return path
+
+    def condition_note(self, name: str) -> str:
+        return next((c.note for c in self.conditions if c.name == name), "")
+
+
+# -- validation ---------------------------------------------------------------------------
+
+_TOP = {"description", "aliases", "model", "attach", "elevator", "servo", "envelope", "conditions"}
+_SECTIONS = {
+    "model": {"stock", "file", "source"},
+    "attach": {"elevator_property", "roll_property", "roll_chain", "roll_engage_property", "mixture_properties",
+               "trim_controls", "note"},
+    "elevator": {"travel_deg", "area_m2", "chord_m", "ch_delta_per_rad"},
+    "servo": {"gearing_cas_kt", "current_limit_a", "rate_limit_dps"},
+    "envelope": {"alpha_stall_rad", "stall_speed_kcas", "category", "attitude_max_deg"},
+}
+_OPTIONAL = {("model", "stock"), ("model", "file"), ("attach", "mixture_properties"), ("attach", "trim_controls"),
+             ("attach", "note")}
+_RANGES = {
+    ("elevator", "area_m2"): (0.05, 10.0, "m^2"),
+    ("elevator", "chord_m"): (0.02, 2.0, "m"),
+    ("elevator", "ch_delta_per_rad"): (-2.0, -0.01, "1/rad (a restoring hinge moment is negative)"),
+    ("servo", "gearing_cas_kt"): (30.0, 300.0, "kt"),
+    ("servo", "current_limit_a"): (0.1, 50.0, "A"),
+    ("servo", "rate_limit_dps"): (5.0, 500.0, "deg/s"),
+    ("envelope", "alpha_stall_rad"): (0.1, 0.5, "rad (about 6 to 29 deg)"),
+    ("envelope", "stall_speed_kcas"): (20.0, 150.0, "kt"),
+    ("envelope", "attitude_max_deg"): (10.0, 90.0, "deg"),
+}
+
+
+class _Checker:
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, field: str, message: str):
+        raise PitchlabError(f"{self.path}: field {field} {message}")
+
+    def keys(self, table: dict, allowed: set, where: str) -> None:
+        unknown = sorted(set(table) - allowed)
+        if unknown:
+            name = f"{where}.{unknown[0]}" if where else unknown[0]
+            self.fail(name, f"is not known; allowed{' in [' + where + ']' if where else ''}: {', '.join(sorted(allowed))}")
+
+    def string(self, table: dict, key: str, where: str, pattern: str | None = None, what: str = "a string") -> str:
+        value = table.get(key)
+        if not isinstance(value, str) or not value.strip():
+            self.fail(f"{where}.{key}", f"= {value!r} must be {what}")
+        if pattern is not None and not re.fullmatch(pattern, value):
+            self.fail(f"{where}.{key}", f"= {value!r} must be {what}")
+        return value
+
+    def sourced(self, table: dict, key: str, where: str) -> dict:
+        field = f"{where}.{key}"
+        value = table.get(key)
+        if not isinstance(value, dict):
+            self.fail(field, f"= {value!r} must be a table {{ value = ..., source = \"...\" }}")
+        self.keys(value, {"value", "source"}, field)
+        if "value" not in value:
+            self.fail(field, "has no value; give { value = ..., source = \"...\" }")
+        if not isinstance(value.get("source"), str) or not value["source"].strip():
+            self.fail(f"{field}.source", "must be a string naming where the value comes from")
+        return value
+
+    def number(self, table: dict, key: str, where: str) -> Sourced:
+        entry = self.sourced(table, key, where)
+        v = entry["value"]
+        field = f"{where}.{key}"
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.fail(field, f"= {v!r} must be a finite number")
+        low, high, unit = _RANGES[(where, key)]
+        if not low <= v <= high:
+            self.fail(field, f"= {v:g} is outside [{low:g}, {high:g}] {unit}")
+        return Sourced(float(v), entry["source"])
+
+
+def _parse(path: Path, name: str) -> AircraftProfile:
+    c = _Checker(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise PitchlabError(f"{path}: malformed TOML: {exc}") from None
+    c.keys(doc, _TOP, "")
+    for section, allowed in _SECTIONS.items():
+        table = doc.get(section)
+        if not isinstance(table, dict):
+            c.fail(section, f"is missing; give a [{section}] table with {', '.join(sorted(allowed))}")
+        c.keys(table, allowed, section)
+        for key in allowed:
+            if (section, key) not in _OPTIONAL and key not in table:
+                c.fail(f"{section}.{key}", "is missing")
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        c.fail("description", f"= {description!r} must be a string")
+    aliases = doc.get("aliases", [])
+    if not (isinstance(aliases, list) and all(isinstance(a, str) for a in aliases)):
+        c.fail("aliases", f"= {aliases!r} must be a list of names")
+    for a in aliases:
+        check_file_name(a, f"{path}: field aliases")
+
+    model = doc["model"]
+    stock, file = model.get("stock"), model.get("file")
+    if (stock is None) == (file is None):
+        c.fail("model", "must give exactly one of stock (a jsbsim wheel aircraft) or file (a model in the folder)")
+    source = c.string(model, "source", "model")
+    if stock is not None:
+        stock = c.string(model, "stock", "model", r"[A-Za-z0-9_][A-Za-z0-9_.-]*", "a jsbsim aircraft name")
+        stock_xml = jsbsim_data_dir() / "aircraft" / stock / f"{stock}.xml"
+        if not stock_xml.is_file():
+            known = sorted(p.name for p in (jsbsim_data_dir() / "aircraft").iterdir()
+                           if (p / f"{p.name}.xml").is_file())
+            c.fail("model.stock", f"= {stock!r} is not an aircraft of the jsbsim wheel; allowed: {', '.join(known)}")
+    else:
+        file = c.string(model, "file", "model", r"[A-Za-z0-9_][A-Za-z0-9_.-]*\.xml", "a .xml file name in the folder")
+        if file != f"{name}.xml":
+            c.fail("model.file", f"= {file!r} must be {name}.xml (JSBSim loads aircraft/NAME/NAME.xml)")
+        if not (path.parent / file).is_file():
+            c.fail("model.file", f"= {file!r}: {path.parent / file} does not exist")
+
+    attach = doc["attach"]
+    prop = r"%s" % _PROPERTY
+    what = "a JSBSim property name"
+    elevator_property = c.string(attach, "elevator_property", "attach", prop, what)
+    roll_property = c.string(attach, "roll_property", "attach", prop, what)
+    roll_engage = c.string(attach, "roll_engage_property", "attach", prop, what)
+    roll_chain = c.string(attach, "roll_chain", "attach")
+    mixture = attach.get("mixture_properties", [])
+    if not (isinstance(mixture, list) and all(isinstance(m, str) and re.fullmatch(prop, m) for m in mixture)):
+        c.fail("attach.mixture_properties", f"= {mixture!r} must be a list of JSBSim property names")
+    controls = attach.get("trim_controls", {})
+    if not isinstance(controls, dict):
+        c.fail("attach.trim_controls", f"= {controls!r} must be a table of property = value")
+    for k, v in controls.items():
+        if not re.fullmatch(prop, k) or k.startswith(("simulation/", "ic/")):
+            c.fail(f"attach.trim_controls.{k}", "must be a JSBSim control property (not simulation/ or ic/)")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1.0 <= v <= 3.0:
+            c.fail(f"attach.trim_controls.{k}", f"= {v!r} must be a number in [-1, 3]")
+
+    elevator = doc["elevator"]
+    travel = c.sourced(elevator, "travel_deg", "elevator")
+    t = travel["value"]
+    if not (isinstance(t, list) and len(t) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                        and math.isfinite(x) for x in t)):
+        c.fail("elevator.travel_deg", f"= {t!r} must be [low, high] in deg (JSBSim sign, trailing edge down positive)")
+    if not (-60.0 <= t[0] < 0.0 < t[1] <= 60.0):
+        c.fail("elevator.travel_deg", f"= {t!r}: allowed -60 <= low < 0 < high <= 60 deg (low: trailing edge up)")
+    env = doc["envelope"]
+    category = c.sourced(env, "category", "envelope")
+    if category["value"] not in LOAD_FACTOR_CATEGORIES:
+        c.fail("envelope.category", f"= {category['value']!r}; allowed: {', '.join(LOAD_FACTOR_CATEGORIES)}")
+
+    conditions_doc = doc.get("conditions")
+    if not isinstance(conditions_doc, dict) or not conditions_doc:
+        c.fail("conditions", "is missing; give [conditions.NAME] tables with file (an IC file stem in the folder)")
+    conditions = []
+    for cname, entry in conditions_doc.items():
+        field = f"conditions.{cname}"
+        if not isinstance(entry, dict):
+            c.fail(field, f"= {entry!r} must be a table with file and note")
+        c.keys(entry, {"file", "note"}, field)
+        stem = c.string(entry, "file", field, r"[A-Za-z0-9_][A-Za-z0-9_.-]*", "an IC file stem in the folder")
+        if not (path.parent / f"{stem}.xml").is_file():
+            c.fail(f"{field}.file", f"= {stem!r}: {path.parent / (stem + '.xml')} does not exist")
+        note = entry.get("note", "")
+        if not isinstance(note, str):
+            c.fail(f"{field}.note", f"= {note!r} must be a string")
+        conditions.append(Condition(cname, stem, note))
+
+    return AircraftProfile(
+        name=name, folder=path.parent, description=description.strip(), stock=stock, model_file=file,
+        model_source=source, elevator_property=elevator_property, roll_property=roll_property, roll_chain=roll_chain,
+        roll_engage_property=roll_engage, mixture_properties=tuple(mixture),
+        trim_controls=tuple((k, float(v)) for k, v in controls.items()),
+        elevator_travel_deg=Sourced((float(t[0]), float(t[1])), travel["source"]),
+        elevator_area_m2=c.number(elevator, "area_m2", "elevator"),
+        elevator_chord_m=c.number(elevator, "chord_m", "elevator"),
+        ch_delta_per_rad=c.number(elevator, "ch_delta_per_rad", "elevator"),
+        gearing_cas_kt=c.number(doc["servo"], "gearing_cas_kt", "servo"),
+        current_limit_a=c.number(doc["servo"], "current_limit_a", "servo"),
+        rate_limit_dps=c.number(doc["servo"], "rate_limit_dps", "servo"),
+        alpha_stall_rad=c.number(env, "alpha_stall_rad", "envelope"),
+        stall_speed_kcas=c.number(env, "stall_speed_kcas", "envelope"),
+        category=Sourced(category["value"], category["source"]),
+        attitude_max_deg=c.number(env, "attitude_max_deg", "envelope"),
+        conditions=tuple(conditions), aliases=tuple(aliases),
+    )
+
+
+# -- discovery ----------------------------------------------------------------------------
+
+def _root(root: Path | None) -> Path:
+    return project_root() if root is None else Path(root)
+
+
+def available_profiles(root: Path | None = None) -> list[str]:
+    """Names of the aircraft with a profile (``aircraft/NAME/pitchlab.toml``), sorted."""
+    folder = _root(root) / "aircraft"
+    return sorted(p.parent.name for p in folder.glob(f"*/{PROFILE_FILE}")) if folder.is_dir() else []
+
+
+def _aliases(root: Path) -> dict:
+    out = {}
+    for name in available_profiles(root):
+        for alias in load_profile(name, root).aliases:
+            out[alias] = name
+    return out
+
+
+def canonical_name(name: str, root: Path | None = None) -> str:
+    """The profile name ``name`` stands for (itself, or the profile listing it in ``aliases``)."""
+    check_file_name(name, "aircraft")
+    root = _root(root)
+    if (root / "aircraft" / name / PROFILE_FILE).is_file():
+        return name
+    alias = _aliases(root).get(name)
+    if alias is not None:
+        return alias
+    raise PitchlabError(f"aircraft {name!r} not found: {root / 'aircraft' / name / PROFILE_FILE} does not exist; "
+                        f"allowed: {', '.join(available_profiles(root))}")
+
+
+def load_profile(name: str, root: Path | None = None) -> AircraftProfile:
+    """The profile of aircraft ``name`` (or an alias), validated; cached per file contents."""
+    root = _root(root)
+    name = canonical_name(name, root)
+    path = root / "aircraft" / name / PROFILE_FILE
+    return _load_cached(str(path), name, path.stat().st_mtime_ns, path.stat().st_size)
+
+
+@lru_cache(maxsize=64)
+def _load_cached(path: str, name: str, _mtime: int, _size: int) -> AircraftProfile:
+    return _parse(Path(path), name)
+
+
+def hinge_params(profile: AircraftProfile):
+    """The profile's :class:`pitchlab.plants.aircraft.HingeParams`."""
+    from .aircraft import HingeParams
+
+    return HingeParams(area_m2=profile.elevator_area_m2.value, chord_m=profile.elevator_chord_m.value,
+                       ch_delta_per_rad=profile.ch_delta_per_rad.value)
+
+
+def envelope_limits(profile: AircraftProfile):
+    """The profile's :class:`pitchlab.envelope.EnvelopeLimits`."""
+    from ..envelope import EnvelopeLimits
+
+    high, low = profile.load_factor_limits_g
+    return EnvelopeLimits(alpha_stall_rad=profile.alpha_stall_rad.value, stall_speed_kcas=profile.stall_speed_kcas.value,
+                          load_factor_max_g=high, load_factor_min_g=low,
+                          attitude_max_rad=profile.attitude_max_deg.value * DEG)
