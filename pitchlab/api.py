@@ -28,7 +28,7 @@ from .paths import portable_path
 from .plants.aircraft import aircraft_servo_params
 from .plants.bench import BENCH, BenchParams
 from .run import RunResult, check_run, simulate
-from .scenarios import Event, Scenario, SetAction, load_scenario
+from .scenarios import Event, Scenario, SetAction, load_scenario, with_aircraft
 from .settings import RunSettings
 from .tuning.ziegler_nichols import UltimateGain, find_ultimate_gain, ziegler_nichols_gains
 
@@ -156,7 +156,8 @@ def design_scenario_of(scenario: Scenario, root: Path | None = None) -> Scenario
     the one its ``<pitchlab design=...>`` names."""
     if scenario.design_scenario == scenario.name:
         return scenario
-    return load_scenario(scenario.design_scenario, root)
+    design = load_scenario(scenario.design_scenario, root)
+    return design if design.aircraft == scenario.aircraft else with_aircraft(design, scenario.aircraft, root)
 
 
 def designed_controller(scenario: Scenario, plant: str, controller: str, root: Path | None = None, models=None,
@@ -169,7 +170,8 @@ def designed_controller(scenario: Scenario, plant: str, controller: str, root: P
     return controller_gains(design, settings, root, models, progress, params_file)
 
 
-def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str | None = None,
+def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | None = None,
+        controller: str | None = None,
         gyro_preset: str | None = None, gyro_placement: str | None = None, seed: int | None = None,
         controller_rate_hz: float | None = None, fuzzy_reading: str | None = None, gains=None,
         params_file: Path | None = None, root: Path | None = None, models=None,
@@ -177,12 +179,15 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, controller: str |
     """Fly a scenario (a name, a path or a :class:`Scenario`).
 
     Keyword arguments override the scenario's ``<pitchlab>`` settings. The controller is
-    designed on the scenario's ``design_scenario`` (itself unless it names another, as a sweep
+    designed on the scenario's ``design_scenario``; ``aircraft`` (a profile name) flies it on
+    that aircraft, at that aircraft's own equivalent of the scenario's condition (itself unless it names another, as a sweep
     point or a ``<pitchlab design=...>`` scenario does). ``gains`` (any
     controller specification) skips finding the controller; ``params_file`` flies an
     artefact. ``progress`` is called with a stage name and a fraction done.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
+    if aircraft is not None:
+        sc = with_aircraft(sc, aircraft, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
                                 fuzzy_reading=fuzzy_reading)

@@ -86,6 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"bundled scenario name or path to a script (default {DEFAULT_SCENARIO})")
     fly.add_argument("--controller", choices=CONTROLLERS, help="pitch controller (default: the scenario's, else pid)")
     fly.add_argument("--plant", choices=PLANTS, help="aircraft (JSBSim) or bench (the thesis's servo loop)")
+    fly.add_argument("--aircraft", help="fly on this aircraft profile (aircraft/NAME/pitchlab.toml) at its own "
+                                         "equivalent of the scenario's condition (default: the scenario's)")
     fly.add_argument("--seed", type=_seed, help="seed of every random draw (default: the scenario's, else 1)")
     fly.add_argument("--gyro-preset", choices=tuple(PRESETS), help="gyro fault severity (default thesis)")
     fly.add_argument("--gyro-placement", choices=PLACEMENTS, help="feedback (aircraft default) or reference (thesis)")
@@ -189,11 +191,16 @@ def cmd_fly(args) -> int:
     from .scenarios import load_scenario
 
     scenario = load_scenario(args.scenario)
+    if args.aircraft is not None:
+        from .scenarios import with_aircraft
+
+        scenario = with_aircraft(scenario, args.aircraft)
     settings = api.resolve_settings(scenario, plant=args.plant, controller=args.controller,
                                     gyro_preset=args.gyro_preset, gyro_placement=args.gyro_placement,
                                     seed=args.seed, controller_rate_hz=args.controller_rate_hz,
                                     fuzzy_reading=args.fuzzy_reading)
-    out = args.out or Path("results") / f"{scenario.name}-{settings.controller}-{settings.plant}"
+    suffix = f"-{scenario.aircraft}" if args.aircraft is not None else ""
+    out = args.out or Path("results") / f"{scenario.name}-{settings.controller}-{settings.plant}{suffix}"
     check_output_dir(out, args.force, RESULT_FILES)  # every check before anything is made
     params = None
     if args.params is not None:

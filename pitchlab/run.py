@@ -23,7 +23,7 @@ import pandas as pd
 from . import __version__
 from . import jsbsim_properties as P
 from .channel import PitchChannel
-from .envelope import ERROR, OK, EnvelopeMonitor
+from .envelope import ERROR, OK, EnvelopeLimits, EnvelopeMonitor
 from .errors import PitchlabError
 from .gyro import make_gyro
 from .plants.aircraft import EXTRA_COLUMNS as AIRCRAFT_COLUMNS, AircraftPlant, TrimError, aircraft_servo_params
@@ -257,7 +257,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     gyro, servo, controller = channel.gyro, channel.servo, channel.controller
     channel_step, plant_step = channel.step, plant.step
     reference_temperature = gyro.params.reference_temperature_K
-    envelope = EnvelopeMonitor(dt_s=dt)
+    envelope = EnvelopeMonitor(limits=getattr(plant, "limits", None) or EnvelopeLimits(), dt_s=dt)
     stop_hold_limit = getattr(plant, "stop_hold_limit_s", math.inf)
 
     rows: list[float] = []

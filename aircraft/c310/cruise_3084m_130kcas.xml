@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
-<!-- c310: wings-level cruise at 3084 m, 140 KCAS, engines running; pitchlab trims it before the channel engages. -->
-<initialize name="cruise_3084m_140kcas">
-  <vc unit="KTS">        140.0  </vc>
+<!-- c310: wings-level cruise at 3084 m, 130 KCAS, engines running; pitchlab trims it before the channel engages. -->
+<initialize name="cruise_3084m_130kcas">
+  <vc unit="KTS">        130.0  </vc>
   <latitude unit="DEG">   28.0  </latitude>
   <longitude unit="DEG"> -90.0  </longitude>
   <psi unit="DEG">        200.0  </psi>
