@@ -21,16 +21,16 @@ import numpy as np
 
 from . import jsbsim_properties as P
 from .artefacts import default_artefact_path, load_artefact
-from .controllers import TABLE_4_1_PI, TABLE_4_1_PID, FuzzyPIDParams, PIDGains, split_name
+from .controllers import FuzzyPIDParams, PIDGains, split_name
 from .errors import PitchlabError
 from .metrics import run_metrics
 from .paths import portable_path
-from .plants.aircraft import aircraft_servo_params
+from .plants import plant_kind
 from .plants.bench import BENCH, BenchParams
 from .run import RunResult, check_run, simulate
 from .scenarios import Event, Scenario, SetAction, load_scenario, with_aircraft
 from .settings import RunSettings
-from .tuning.ziegler_nichols import UltimateGain, find_ultimate_gain, ziegler_nichols_gains
+from .tuning.ziegler_nichols import UltimateGain, find_ultimate_gain
 
 ZN_PROBE_STEP_DEG = 1.0
 """Attitude step of each Ziegler-Nichols trial, deg above trim: small, so the probe stays linear."""
@@ -83,7 +83,7 @@ def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path
     """Ziegler-Nichols steps i-iii in the aircraft: Ku and Pu of the P-only pitch loop."""
     probe = probe_scenario(scenario)
     probe_settings = replace(settings, gyro_preset="ideal", controller="pid")
-    limit = drive_output_limit_v(settings.plant)
+    limit = drive_output_limit_v(settings.plant, scenario=scenario, root=root)
 
     def error_response(kc):
         result = simulate(probe, probe_settings, PIDGains(kp=kc, ki=0.0, output_limit_v=limit), root=root,
@@ -97,27 +97,21 @@ def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path
     return find_ultimate_gain(error_response, kc_start=1.0, skip_s=ZN_PROBE_SKIP_S, progress=progress)
 
 
-def drive_output_limit_v(plant: str, bench: BenchParams = BENCH) -> float:
+def drive_output_limit_v(plant: str, bench: BenchParams = BENCH, scenario: Scenario | None = None,
+                         root: Path | None = None) -> float:
     """The controller output (V) at which the servo drive saturates: the supply, or the
     voltage that drives the current limit into a stalled motor, over Ksa. Limiting the
-    controller there lets its anti-windup act where the drive saturates."""
-    amplifier = bench.amplifier
-    servo = bench.servo if plant == "bench" else aircraft_servo_params(bench=bench)
-    return min(amplifier.supply_v, servo.resistance_ohm * servo.current_limit_a) / amplifier.ksa
+    controller there lets its anti-windup act where the drive saturates. An aircraft's servo is
+    its profile's (``scenario``'s aircraft; default c172x)."""
+    return plant_kind(plant).drive_output_limit_v(scenario, root, bench)
 
 
 def pid_gains(scenario: Scenario, settings: RunSettings, kind: str, root: Path | None = None, models=None,
               progress=None) -> tuple[PIDGains, UltimateGain | None]:
-    """PI or PID gains (``kind``) for the scenario's plant, and the search behind them if any."""
-    limit = drive_output_limit_v(settings.plant)
-    if settings.plant == "bench":
-        table = TABLE_4_1_PI if kind == "pi" else TABLE_4_1_PID
-        return replace(table, output_limit_v=limit), None
-    try:
-        ultimate = aircraft_ultimate_gain(scenario, settings, root, models, progress)
-        return ziegler_nichols_gains(ultimate, kind, replace(TABLE_4_1_PI, output_limit_v=limit)), ultimate
-    except ValueError as exc:
-        raise PitchlabError(f"{scenario.path}: Ziegler-Nichols search failed: {exc}") from None
+    """PI or PID gains (``kind``) for the scenario's plant, and the search behind them if any
+    (the plant kind's :meth:`~pitchlab.plants.base.PlantKind.untuned_gains`: Table 4.1 on the
+    bench, a Ziegler-Nichols search in the aircraft, refused in one line if it cannot trim)."""
+    return plant_kind(settings.plant).untuned_gains(scenario, settings, kind, root, models, progress)
 
 
 def untuned_spec(scenario: Scenario, settings: RunSettings, base: str, root: Path | None = None, models=None,

@@ -13,7 +13,7 @@ JSBSim's message.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -26,8 +26,9 @@ from .channel import PitchChannel
 from .envelope import ERROR, OK, EnvelopeLimits, EnvelopeMonitor
 from .errors import PitchlabError
 from .gyro import make_gyro
-from .plants.aircraft import EXTRA_COLUMNS as AIRCRAFT_COLUMNS, AircraftPlant, TrimError, aircraft_servo_params
-from .plants.bench import BENCH, BenchParams, BenchPlant
+from .plants import plant_kind
+from .plants.aircraft import TrimError
+from .plants.bench import BENCH, BenchParams
 from .paths import portable_path
 from .scenarios import Scenario, max_frames
 from .servo import DCServo
@@ -101,11 +102,8 @@ def check_run(scenario: Scenario, settings: RunSettings) -> None:
 
 def make_plant(scenario: Scenario, settings: RunSettings, root: Path | None = None, models=None,
                bench: BenchParams = BENCH):
-    """The plant ``settings.plant`` for ``scenario``."""
-    if settings.plant == "bench":
-        return BenchPlant(bench, scenario.initial_altitude_m, scenario.dt_s)
-    return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, models=models,
-                         ic_overrides=scenario.ic_overrides)
+    """The plant ``settings.plant`` for ``scenario`` (:data:`pitchlab.plants.PLANTS`)."""
+    return plant_kind(settings.plant).build(scenario, root, models, bench)
 
 
 def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
@@ -115,12 +113,7 @@ def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
     Transmitters and amplifier are the bench's calibrated ones on either plant; the
     aircraft's servo is the bench motor geared for the elevator's hinge moment.
     """
-    if plant.name == "bench":
-        servo_params, load = bench.servo, bench.load_stiffness_n_m_per_rad
-    else:
-        low, high = plant.servo_travel_deg()
-        servo_params = replace(aircraft_servo_params(bench=bench), travel_min_deg=low, travel_max_deg=high)
-        load = plant.sample().load_stiffness
+    servo_params, load = plant_kind(plant.name).servo_and_load(plant, bench)
     return PitchChannel(
         gyro=make_gyro(settings.gyro_preset, seed=settings.seed),
         pitch_transmitter=Transmitter(bench.transmitter),
@@ -230,7 +223,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         "gyro_placement": settings.placement, "seed": settings.seed, "frame_dt_s": dt,
         "controller_rate_hz": settings.controller_rate_hz or 1.0 / dt, "gains": gains.as_dict(),
     }
-    extra_columns = AIRCRAFT_COLUMNS if settings.plant == "aircraft" else ()
+    extra_columns = plant_kind(settings.plant).extra_columns
     try:
         theta0 = plant.engage(settings.seed)
     except (TrimError, *failures) as exc:

@@ -12,7 +12,10 @@ from dataclasses import dataclass, fields, replace
 from .controllers.fuzzy_pid import DEFAULT_READING
 from .errors import PitchlabError
 
-PLANTS = ("aircraft", "bench")
+from .plants import PLANTS as _PLANT_KINDS
+
+PLANTS = tuple(_PLANT_KINDS)
+"""The plant names (keys of :data:`pitchlab.plants.PLANTS`, which knows what each is)."""
 PLACEMENTS = ("feedback", "reference")
 
 
@@ -52,7 +55,9 @@ class RunSettings:
         """The gyro placement in force."""
         if self.gyro_placement is not None:
             return self.gyro_placement
-        return "feedback" if self.plant == "aircraft" else "reference"
+        from .plants import plant_kind
+
+        return plant_kind(self.plant).default_placement
 
     def with_text_values(self, values: dict[str, str], source: str) -> "RunSettings":
         """A copy with fields given as text (XML attributes, CLI options); errors name ``source``."""

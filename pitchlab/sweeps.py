@@ -163,22 +163,9 @@ def load_scenarios(name_or_path: str, root: Path | None = None) -> list[Scenario
 
 
 def check_plant(sc: Scenario, plant: str, root: Path | None = None) -> None:
-    """Refuse a scenario the plant cannot fly: a property the aircraft does not have (looked up
-    in a loaded model, :func:`pitchlab.plants.jsbsim_model.missing_properties`), or on the bench
-    a JSBSim-only one. Checked before anything is designed, flown or written."""
-    if plant != "bench":
-        from .plants.jsbsim_model import missing_properties
+    """Refuse a scenario the plant cannot fly (its kind's ``check_scenario``: on the aircraft a
+    property the model does not have, looked up in a loaded model; on the bench a JSBSim-only
+    one). Checked before anything is designed, flown or written."""
+    from .plants import plant_kind
 
-        names = list(dict.fromkeys([*sc.initial, *(s.prop for e in sc.events for s in e.sets)]))
-        missing = missing_properties(sc.aircraft, names, root)
-        if missing:
-            raise PitchlabError(f"{sc.path}: {sc.case} sets {missing[0]!r}, which aircraft {sc.aircraft!r} "
-                                "does not have")
-        return
-    jsbsim_only = sorted(name for name in sc.initial if name not in props.SCENARIO_PROPERTIES)
-    jsbsim_only += sorted({s.prop for e in sc.events for s in e.sets if s.prop not in props.SCENARIO_PROPERTIES})
-    if sc.ic_overrides and any(name != props.IC_ALTITUDE_FT for name, _ in sc.ic_overrides):
-        jsbsim_only.append("entry airspeed")
-    if jsbsim_only:
-        raise PitchlabError(f"{sc.path}: {sc.case} sets {jsbsim_only[0]!r}, which the bench does not have; "
-                            "fly it on the aircraft")
+    plant_kind(plant).check_scenario(sc, root)

@@ -24,6 +24,7 @@ from ..controllers import split_name
 from ..errors import PitchlabError
 from ..isolation import ProcessDied, call_isolated
 from ..paths import portable_path, project_root
+from ..plants import plant_kind
 from ..plants.jsbsim_model import ModelCache
 from ..scenarios import scenario_index
 from ..settings import PLANTS
@@ -168,15 +169,16 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
     into a resumed campaign. The metric set is not in it: every run is measured in every set."""
     root_ = project_root() if root is None else root
     scen = []
-    aircraft = set()
+    models = {}
     for plant, sc in cases:
         design = Path(sc.design_scenario) if sc.design_scenario != sc.name else sc.path
         scen.append({"plant": plant, "case": sc.case, "file": portable_path(sc.path, root),
                      "sha256": file_digest(sc.path), "design_sha256": file_digest(design),
                      "ic_overrides": {k: v for k, v in sc.ic_overrides},
                      "initial": dict(sorted(sc.initial.items()))})
-        if plant == "aircraft":
-            aircraft.add(sc.aircraft)
+        digest = plant_kind(plant).model_digest(sc, root_)
+        if digest is not None:
+            models[sc.aircraft] = digest
     artefacts = {}
     for plant in dict.fromkeys(p for p, _ in cases):
         for c in controllers:
@@ -186,7 +188,7 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
                 if path.is_file():
                     artefacts[portable_path(path, root)] = file_digest(path)
     code = tree_digest(Path(__file__).resolve().parent.parent, "*.py")
-    models = {name: tree_digest(root_ / "aircraft" / name, "*.xml") for name in sorted(aircraft)}
+    models = dict(sorted(models.items()))
     return {"cases": scen, "controllers": list(controllers), "seeds": seeds, "seed": seed,
             "gyro_preset": gyro_preset, "artefacts": artefacts, "pitchlab_version": __version__,
             "code_sha256": code, "aircraft_sha256": models, "libraries": _library_versions(),

@@ -1,5 +1,164 @@
-"""Plants the pitch channel flies: the thesis's bench and a JSBSim aircraft, behind one interface."""
+"""Plants the pitch channel flies: the thesis's bench and a JSBSim aircraft, behind one interface.
 
-from .base import Plant, PlantSample
+:data:`PLANTS` maps a plant name to its kind (:class:`pitchlab.plants.base.PlantKind`): what
+callers used to decide by comparing the name (how to build the plant, its servo and load, the
+drive's output limit, the untuned gains, the default gyro placement, its history columns, whether
+it needs a JSBSim model cache, which scenarios it can fly, the digest of what it flies).
+"""
 
-__all__ = ["Plant", "PlantSample"]
+from __future__ import annotations
+
+from dataclasses import replace
+
+from .base import Plant, PlantKind, PlantSample
+from .bench import BENCH, BenchParams
+
+
+class BenchKind:
+    """The thesis's servo-only loop (Fig. 5.5)."""
+
+    name = "bench"
+    needs_models = False
+    default_placement = "reference"
+    extra_columns: tuple = ()
+
+    def build(self, scenario, root=None, models=None, bench: BenchParams = BENCH):
+        from .bench import BenchPlant
+
+        return BenchPlant(bench, scenario.initial_altitude_m, scenario.dt_s)
+
+    def servo_and_load(self, plant, bench: BenchParams = BENCH):
+        return bench.servo, bench.load_stiffness_n_m_per_rad
+
+    def servo_params(self, scenario=None, root=None, bench: BenchParams = BENCH):
+        return bench.servo
+
+    def drive_output_limit_v(self, scenario=None, root=None, bench: BenchParams = BENCH) -> float:
+        return _drive_limit(self.servo_params(scenario, root, bench), bench)
+
+    def untuned_gains(self, scenario, settings, kind: str, root=None, models=None, progress=None):
+        """Table 4.1's PI or PID (the thesis's Ziegler-Nichols result on its servo)."""
+        from ..controllers import TABLE_4_1_PI, TABLE_4_1_PID
+
+        table = TABLE_4_1_PI if kind == "pi" else TABLE_4_1_PID
+        return replace(table, output_limit_v=self.drive_output_limit_v(scenario, root)), None
+
+    def check_scenario(self, sc, root=None) -> None:
+        """Refuse a scenario that sets a JSBSim-only property or moves the entry airspeed."""
+        from .. import jsbsim_properties as props
+        from ..errors import PitchlabError
+
+        jsbsim_only = sorted(name for name in sc.initial if name not in props.SCENARIO_PROPERTIES)
+        jsbsim_only += sorted({s.prop for e in sc.events for s in e.sets if s.prop not in props.SCENARIO_PROPERTIES})
+        if sc.ic_overrides and any(name != props.IC_ALTITUDE_FT for name, _ in sc.ic_overrides):
+            jsbsim_only.append("entry airspeed")
+        if jsbsim_only:
+            raise PitchlabError(f"{sc.path}: {sc.case} sets {jsbsim_only[0]!r}, which the bench does not have; "
+                                "fly it on the aircraft")
+
+    def model_digest(self, scenario, root=None) -> str | None:
+        return None
+
+
+class AircraftKind:
+    """A JSBSim aircraft profile (:mod:`.profiles`), trimmed wings level."""
+
+    name = "aircraft"
+    needs_models = True
+    default_placement = "feedback"
+
+    @property
+    def extra_columns(self) -> tuple:
+        from .aircraft import EXTRA_COLUMNS
+
+        return EXTRA_COLUMNS
+
+    def build(self, scenario, root=None, models=None, bench: BenchParams = BENCH):
+        from .aircraft import AircraftPlant
+
+        return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, models=models,
+                             ic_overrides=scenario.ic_overrides)
+
+    def servo_and_load(self, plant, bench: BenchParams = BENCH):
+        from .aircraft import profile_servo_params
+
+        low, high = plant.servo_travel_deg()
+        params = replace(profile_servo_params(plant.profile, bench), travel_min_deg=low, travel_max_deg=high)
+        return params, plant.sample().load_stiffness
+
+    def servo_params(self, scenario=None, root=None, bench: BenchParams = BENCH):
+        from ..paths import AIRCRAFT_NAME
+        from .aircraft import profile_servo_params
+        from .profiles import load_profile
+
+        name = AIRCRAFT_NAME if scenario is None else scenario.aircraft
+        return profile_servo_params(load_profile(name, root), bench)
+
+    def drive_output_limit_v(self, scenario=None, root=None, bench: BenchParams = BENCH) -> float:
+        return _drive_limit(self.servo_params(scenario, root, bench), bench)
+
+    def untuned_gains(self, scenario, settings, kind: str, root=None, models=None, progress=None):
+        """Ziegler-Nichols gains from the automated ultimate-gain search on the scenario's own
+        trimmed condition; an aircraft that cannot trim there is refused first, in one line."""
+        from ..api import aircraft_ultimate_gain
+        from ..controllers import TABLE_4_1_PI
+        from ..errors import PitchlabError
+        from ..tuning.ziegler_nichols import ziegler_nichols_gains
+        from .aircraft import TrimError
+        from .jsbsim_model import ModelCache
+
+        models = models if models is not None else ModelCache(root)
+        try:
+            self.build(scenario, root, models).engage(0)
+        except TrimError as exc:
+            raise PitchlabError(f"{scenario.path}: {exc}") from None
+        limit = self.drive_output_limit_v(scenario, root)
+        try:
+            ultimate = aircraft_ultimate_gain(scenario, settings, root, models, progress)
+        except ValueError as exc:
+            raise PitchlabError(f"{scenario.path}: Ziegler-Nichols search failed: {exc}") from None
+        return ziegler_nichols_gains(ultimate, kind, replace(TABLE_4_1_PI, output_limit_v=limit)), ultimate
+
+    def check_scenario(self, sc, root=None) -> None:
+        """Refuse a scenario that sets a property the aircraft does not have (looked up in a
+        loaded model)."""
+        from ..errors import PitchlabError
+        from .jsbsim_model import missing_properties
+
+        names = list(dict.fromkeys([*sc.initial, *(s.prop for e in sc.events for s in e.sets)]))
+        missing = missing_properties(sc.aircraft, names, root)
+        if missing:
+            raise PitchlabError(f"{sc.path}: {sc.case} sets {missing[0]!r}, which aircraft {sc.aircraft!r} "
+                                "does not have")
+
+    def model_digest(self, scenario, root=None) -> str:
+        """SHA-256 of what the aircraft flies: its profile folder and, for a stock model, the
+        stock files (:func:`pitchlab.plants.attach.profile_digest`)."""
+        from .attach import profile_digest
+        from .profiles import load_profile
+
+        return profile_digest(load_profile(scenario.aircraft, root))
+
+
+def _drive_limit(servo, bench: BenchParams) -> float:
+    """The controller output (V) at which the servo drive saturates: the supply, or the voltage
+    that drives the current limit into a stalled motor, over Ksa."""
+    amplifier = bench.amplifier
+    return min(amplifier.supply_v, servo.resistance_ohm * servo.current_limit_a) / amplifier.ksa
+
+
+PLANTS: dict = {"aircraft": AircraftKind(), "bench": BenchKind()}
+"""Plant name -> plant kind."""
+
+
+def plant_kind(name: str):
+    """The kind of plant ``name``; PitchlabError naming the allowed ones."""
+    from ..errors import PitchlabError
+
+    try:
+        return PLANTS[name]
+    except KeyError:
+        raise PitchlabError(f"unknown plant {name!r}; allowed: {', '.join(PLANTS)}") from None
+
+
+__all__ = ["PLANTS", "Plant", "PlantKind", "PlantSample", "plant_kind"]

@@ -57,6 +57,44 @@ class Plant(Protocol):
     def check(self, envelope) -> None:
         """Feed the current state to the envelope monitor (when ``sample().in_envelope`` is False)."""
 
+    def air_data(self) -> dict:
+        """SI air data of the current frame: ``alpha_rad``, ``cas_m_s``, ``qbar_pa``,
+        ``altitude_m`` (an aircraft); empty for a plant without air (the bench)."""
+
     @staticmethod
     def convert_raw(columns: dict) -> None:
         """Convert the ``raw`` columns to the units their names give, in place."""
+
+
+class PlantKind(Protocol):
+    """What a kind of plant knows of itself (:data:`pitchlab.plants.PLANTS`), so that no caller
+    compares plant names."""
+
+    name: str
+    needs_models: bool
+    """Whether runs want a JSBSim model cache (:class:`pitchlab.plants.jsbsim_model.ModelCache`)."""
+    default_placement: str
+    """The gyro placement when the settings give none."""
+    extra_columns: tuple
+    """Time-history columns beyond the channel's (plotted as extra panels when present)."""
+
+    def build(self, scenario, root=None, models=None, bench=None) -> Plant:
+        """The plant for ``scenario``."""
+
+    def servo_and_load(self, plant: Plant, bench=None) -> tuple:
+        """(ServoParams, load stiffness N m/rad) of the engaged ``plant``'s servo."""
+
+    def servo_params(self, scenario=None, root=None, bench=None):
+        """The servo's ServoParams (an aircraft's: its profile's gearing and limits)."""
+
+    def drive_output_limit_v(self, scenario=None, root=None, bench=None) -> float:
+        """The controller output, V, at which the servo drive saturates."""
+
+    def untuned_gains(self, scenario, settings, kind: str, root=None, models=None, progress=None) -> tuple:
+        """(PI or PID gains, the Ziegler-Nichols search behind them or None)."""
+
+    def check_scenario(self, scenario, root=None) -> None:
+        """PitchlabError for a scenario this plant cannot fly."""
+
+    def model_digest(self, scenario, root=None) -> str | None:
+        """Digest of the model files a campaign's identity covers (None: no files)."""

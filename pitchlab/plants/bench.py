@@ -130,5 +130,9 @@ class BenchPlant:
         s = self._sample
         envelope.check_bench(s.theta_rad, s.q_rad_s)
 
+    def air_data(self) -> dict:
+        """The bench has no air."""
+        return {}
+
     def close(self) -> None:
         pass

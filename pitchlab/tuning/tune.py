@@ -43,7 +43,9 @@ def _worker_init(plant: str, dt_s: float, root):
 
     gain_surface("pi")
     gain_surface("pid")
-    return ModelCache(root) if plant == "aircraft" else None
+    from ..plants import plant_kind
+
+    return ModelCache(root) if plant_kind(plant).needs_models else None
 
 
 @dataclass
@@ -100,7 +102,7 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, seed=seed, fuzzy_reading=fuzzy_reading)
     spec0 = base_spec(sc, settings, controller, root)
-    limit = drive_output_limit_v(settings.plant)
+    limit = drive_output_limit_v(settings.plant, scenario=sc, root=root)
     flight = FlightObjective(sc, settings, spec0, TRAINING_SEEDS, limit)
     if objective == "fit":
         from .training import teacher_data
