@@ -13,7 +13,7 @@ from pitchlab.units import DEG, FT, RANKINE_TO_KELVIN
 
 @pytest.fixture(scope="module")
 def plant():
-    p = AircraftPlant("pitchlab_c172x", "cruise_3084m_100kcas", 1.0 / 120.0)
+    p = AircraftPlant("c172x", "cruise_3084m_100kcas", 1.0 / 120.0)
     p.engage()
     return p
 
@@ -44,7 +44,7 @@ def test_trimmed_flight_holds_with_the_servo_at_rest(plant):
 
 
 def test_servo_deflection_adds_to_trim_and_is_clipped():
-    p = AircraftPlant("pitchlab_c172x", "cruise_3084m_100kcas", 1.0 / 120.0)
+    p = AircraftPlant("c172x", "cruise_3084m_100kcas", 1.0 / 120.0)
     p.engage()
     trim = p.fdm[P.ELEVATOR_POS_RAD]
     p.step(1 / 120, 3.0 * DEG, 0.0)  # servo nose up = trailing edge up = JSBSim negative
@@ -69,4 +69,4 @@ def test_the_aircraft_writes_no_output_files(tmp_path, monkeypatch):
     for _ in range(10):
         fdm.run()
     assert list(tmp_path.iterdir()) == []
-    assert (project_root() / "aircraft" / "pitchlab_c172x" / "pitchlab_c172x.xml").is_file()
+    assert (project_root() / "aircraft" / "c172x" / "c172x.xml").is_file()

@@ -65,7 +65,7 @@ def _bad_files(tmp_path):
     malformed.write_text("<runscript><run></runscript")
     text = (ROOT / "scenarios" / "thesis_12p5deg_bench.xml").read_text()
     no_aircraft = tmp_path / "no_aircraft.xml"
-    no_aircraft.write_text(text.replace('aircraft="pitchlab_c172x"', 'aircraft="nope"'))
+    no_aircraft.write_text(text.replace('aircraft="c172x"', 'aircraft="nope"'))
     zero = tmp_path / "zero.xml"
     zero.write_text(text.replace('end="5.0"', 'end="0.0"'))
     neg_dt = tmp_path / "neg_dt.xml"

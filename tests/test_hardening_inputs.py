@@ -21,7 +21,7 @@ from pitchlab.errors import PitchlabError
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = (ROOT / "scenarios" / "thesis_12p5deg_bench.xml").read_text()
 AIRCRAFT = (ROOT / "scenarios" / "thesis_12p5deg_aircraft.xml").read_text()
-IC = (ROOT / "aircraft" / "pitchlab_c172x" / "cruise_3084m_100kcas.xml").read_text()
+IC = (ROOT / "aircraft" / "c172x" / "cruise_3084m_100kcas.xml").read_text()
 USE = 'initialize="cruise_3084m_100kcas"'
 TEMPERATURE_ON = '<set name="pitchlab/fault/temperature-on" value="1"/>'
 NOISE_ON = '<set name="pitchlab/fault/noise-on" value="1"/>'
@@ -56,7 +56,7 @@ def own_root(tmp_path_factory):
     """A project root of our own (a copy of aircraft/), where bad initial-conditions files can lie."""
     root = tmp_path_factory.mktemp("root")
     shutil.copytree(ROOT / "aircraft", root / "aircraft")
-    folder = root / "aircraft" / "pitchlab_c172x"
+    folder = root / "aircraft" / "c172x"
     (folder / "foo_root.xml").write_text("<foo><altitude unit='M'>3084</altitude></foo>")
     (folder / "bad_unit.xml").write_text(IC.replace('<vc unit="KTS">', '<vc unit="FOO">'))
     (folder / "lower_unit.xml").write_text(IC.replace('<psi unit="DEG">', '<psi unit="deg">'))
@@ -73,16 +73,16 @@ def own_root(tmp_path_factory):
 
 # (name, scenario text, needs own_root, phrases of the one-line refusal)
 CASES = [
-    ("initialize-dotdot", AIRCRAFT.replace(USE, 'initialize="../pitchlab_c172x/pitchlab_c172x"'), False,
+    ("initialize-dotdot", AIRCRAFT.replace(USE, 'initialize="../c172x/c172x"'), False,
      ["<use initialize=...>", "must name a file in the aircraft folder"]),
     ("initialize-absolute", AIRCRAFT.replace(USE, 'initialize="/etc/passwd"'), False,
      ["<use initialize=...>", "no path separator"]),
-    ("aircraft-dotdot", AIRCRAFT.replace('aircraft="pitchlab_c172x"', 'aircraft="../aircraft/pitchlab_c172x"'), False,
+    ("aircraft-dotdot", AIRCRAFT.replace('aircraft="c172x"', 'aircraft="../aircraft/c172x"'), False,
      ["<use aircraft=...>", "must name a file in the aircraft folder"]),
     ("initialize-root-foo", AIRCRAFT.replace(USE, 'initialize="foo_root"'), True,
      ["foo_root.xml", "root element <foo>", "<initialize>"]),
-    ("bench-initialize-is-the-aircraft", BENCH.replace(USE, 'initialize="pitchlab_c172x"'), False,
-     ["initialize='pitchlab_c172x'", "root element <fdm_config>"]),
+    ("bench-initialize-is-the-aircraft", BENCH.replace(USE, 'initialize="c172x"'), False,
+     ["initialize='c172x'", "root element <fdm_config>"]),
     ("ic-unknown-unit", AIRCRAFT.replace(USE, 'initialize="bad_unit"'), True, ["<vc> unit 'FOO'", "allowed: KTS"]),
     ("ic-lower-case-unit", AIRCRAFT.replace(USE, 'initialize="lower_unit"'), True, ["<psi> unit 'deg'", "DEG"]),
     ("ic-two-numbers", AIRCRAFT.replace(USE, 'initialize="two_numbers"'), True, ["<vc> = '100 200' is not a number"]),
@@ -159,7 +159,7 @@ def test_fly_refuses_an_unknown_aircraft_property_before_designing(tmp_path):
 @pytest.mark.parametrize("change,phrases", [
     ((NOISE_ON, '<set name="fcs/no-such-thing" value="1"/>'), ["campaign refused", "'fcs/no-such-thing'"]),
     ((TEMPERATURE_ON, '<set name="simulation/do_simple_trim" value="1"/>'), ["campaign refused", "do_simple_trim"]),
-    ((USE, 'initialize="../pitchlab_c172x/pitchlab_c172x"'), ["campaign refused", "aircraft folder"]),
+    ((USE, 'initialize="../c172x/c172x"'), ["campaign refused", "aircraft folder"]),
 ], ids=["unknown-property", "trim-event", "initialize-dotdot"])
 def test_compare_refuses_what_fly_refuses_before_writing(change, phrases, tmp_path):
     path = tmp_path / "bad.xml"
@@ -212,7 +212,7 @@ def test_every_accepted_initial_condition_unit_loads_in_jsbsim(tmp_path):
             unit = list(units)[min(position, len(units) - 1)] if units else None
             attr = f' unit="{unit}"' if unit else ""
             body += f"<{element}{attr}>{values.get(element, 1)}</{element}>"
-        path = root / "aircraft" / "pitchlab_c172x" / f"units{position}.xml"
+        path = root / "aircraft" / "c172x" / f"units{position}.xml"
         path.write_text(f'<initialize name="units{position}">{body}</initialize>')
         check_initial_conditions(path)  # pitchlab accepts it
         names.append(path.stem)
@@ -232,7 +232,7 @@ def test_every_accepted_initial_condition_unit_loads_in_jsbsim(tmp_path):
 def test_the_aircraft_plant_refuses_an_unparseable_property_without_aborting():
     script = ("from pitchlab.plants.aircraft import AircraftPlant\n"
               "from pitchlab.errors import PitchlabError\n"
-              "plant = AircraftPlant('pitchlab_c172x', 'cruise_3084m_100kcas', 1 / 120)\n"
+              "plant = AircraftPlant('c172x', 'cruise_3084m_100kcas', 1 / 120)\n"
               "try:\n"
               "    plant.node('a b')\n"
               "except PitchlabError as exc:\n"

@@ -47,7 +47,7 @@ def test_thesis_timeline_reading():
 
 GOOD = """<?xml version="1.0"?>
 <runscript name="t">
-  <use aircraft="pitchlab_c172x" initialize="cruise_3084m_100kcas"/>
+  <use aircraft="c172x" initialize="cruise_3084m_100kcas"/>
   <run start="0" end="{end}" dt="{dt}">
     <event name="e">
       <condition> {condition} </condition>
@@ -100,7 +100,7 @@ def test_refuses_malformed_xml(tmp_path):
 def test_refuses_a_missing_aircraft(tmp_path):
     path = tmp_path / "s.xml"
     path.write_text(GOOD.format(end=5, dt=0.01, condition="simulation/sim-time-sec ge 1", value=5, extra="")
-                    .replace("pitchlab_c172x", "no_such_plane"))
+                    .replace("c172x", "no_such_plane"))
     with pytest.raises(PitchlabError, match="aircraft 'no_such_plane' not found"):
         load_scenario(str(path))
 
