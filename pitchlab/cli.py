@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .campaign.claims import CLAIMS_METRIC_SET
     from .controllers import CONTROLLERS
     from .controllers.fuzzy_pid import READINGS
-    from .gyro import PRESETS
+    from .gyro_presets import GYRO_PRESETS as PRESETS
     from .metrics import METRIC_SETS
     from .report import SUMMARY_METRIC_SET
     from .settings import PLACEMENTS, PLANTS
@@ -376,7 +376,7 @@ def cmd_compare(args, argv=None) -> int:
 
 def cmd_list(args) -> int:
     from .controllers import CONTROLLERS
-    from .gyro import PRESETS
+    from .gyro_presets import GYRO_PRESETS as PRESETS
     from .scenarios import available_scenarios, load_scenario
     from .settings import PLANTS
 

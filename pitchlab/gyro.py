@@ -21,7 +21,8 @@ nominal scale factor), in this order:
 5. The read-out's low-pass filter (2nd order), saturation at the input range, and
    quantisation to the resolution.
 
-Presets are in :data:`PRESETS`. Where a number is not the thesis's, the field's docstring
+Presets are named in :data:`pitchlab.gyro_presets.GYRO_PRESETS` (the one registry); their
+behavioural parameters are in :data:`BEHAVIOURAL`. Where a number is not the thesis's, the field's docstring
 names its source. Every random draw comes from the seed given to :class:`MemsGyro`.
 """
 
@@ -196,7 +197,11 @@ DATASHEET = GyroParams(
 )
 """Table 2.1's typical data sheet."""
 
-PRESETS: dict[str, GyroParams] = {p.name: p for p in (THESIS, DATASHEET, IDEAL)}
+BEHAVIOURAL: dict[str, GyroParams] = {p.name: p for p in (THESIS, DATASHEET, IDEAL)}
+"""The behavioural parameters of each preset of :data:`pitchlab.gyro_presets.GYRO_PRESETS`."""
+PRESETS = BEHAVIOURAL
+"""Kept for callers of the behavioural model; the preset names come from
+:data:`pitchlab.gyro_presets.GYRO_PRESETS`."""
 
 
 class MemsGyro:
@@ -309,11 +314,10 @@ class MemsGyro:
 
 
 def preset(name: str) -> GyroParams:
-    """The preset called ``name``; KeyError lists the known ones."""
-    try:
-        return PRESETS[name]
-    except KeyError:
-        raise KeyError(f"unknown gyro preset {name!r}; known: {', '.join(PRESETS)}") from None
+    """The behavioural parameters of the preset called ``name``; KeyError lists the known ones."""
+    from .gyro_presets import gyro_preset
+
+    return gyro_preset(name).behavioural()
 
 
 def with_overrides(params: GyroParams, **changes) -> GyroParams:
@@ -329,6 +333,6 @@ def make_gyro(preset_name: str, seed: int = 0):
     Since the physical model (:mod:`pitchlab.mems`) this is the reduced 3-DoF model of the
     preset's design; :class:`MemsGyro` stays as the behavioural reference.
     """
-    from .mems.presets import make_physical_gyro
+    from .gyro_presets import gyro_preset
 
-    return make_physical_gyro(preset_name, seed=seed)
+    return gyro_preset(preset_name).make(seed)

@@ -30,7 +30,7 @@ class RunSettings:
     controller : str
         A name from :data:`pitchlab.controllers.CONTROLLERS`.
     gyro_preset : str
-        A name from :data:`pitchlab.gyro.PRESETS`.
+        A name from :data:`pitchlab.gyro_presets.GYRO_PRESETS`.
     gyro_placement : {"feedback", "reference"} or None
         None: ``feedback`` in the aircraft, ``reference`` (the thesis's) on the bench.
     seed : int
@@ -63,7 +63,7 @@ class RunSettings:
         """A copy with fields given as text (XML attributes, CLI options); errors name ``source``."""
         from .controllers import CONTROLLERS
         from .controllers.fuzzy_pid import READINGS
-        from .gyro import PRESETS
+        from .gyro_presets import GYRO_PRESETS as PRESETS
 
         known = {f.name for f in fields(self)}
         changes: dict = {}

@@ -103,3 +103,20 @@ def test_noise_only_while_switched_on_and_seeded():
     [again.step(DT, 0.1) for _ in range(2000)]
     again.set_noise(True)
     assert np.array_equal(noisy, [again.step(DT, 0.1) for _ in range(2000)])
+
+
+def test_one_gyro_preset_registry_serves_the_channel_and_the_mems_tools():
+    from pitchlab.gyro import BEHAVIOURAL, make_gyro
+    from pitchlab.gyro_presets import GYRO_PRESETS, gyro_preset
+    from pitchlab.mems.presets import PRESET_NAMES, make_physical_gyro, physical_params
+    from pitchlab.settings import RunSettings
+
+    assert tuple(GYRO_PRESETS) == PRESET_NAMES == tuple(BEHAVIOURAL)
+    for name, preset in GYRO_PRESETS.items():
+        assert preset.physical() is physical_params(name)
+        assert preset.behavioural() is BEHAVIOURAL[name]
+        a, b = make_gyro(name, seed=3), make_physical_gyro(name, seed=3)
+        assert [a.step(1e-3, 0.2) for _ in range(50)] == [b.step(1e-3, 0.2) for _ in range(50)]
+        assert RunSettings().with_text_values({"gyro_preset": name}, "test").gyro_preset == name
+    with pytest.raises(KeyError, match="known: thesis, datasheet, ideal"):
+        gyro_preset("shiny")

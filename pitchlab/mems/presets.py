@@ -52,6 +52,7 @@ from scipy.linalg import solve_continuous_lyapunov
 from scipy.optimize import brentq
 from scipy.special import erf
 
+from ..gyro_presets import GYRO_PRESETS
 from ..isa import isa_temperature_K
 from ..units import DEG, DEG_PER_HOUR
 from .design import DEFAULT_DESIGN, GyroDesign
@@ -81,7 +82,8 @@ DATASHEET_BIAS_DPH = 56.18
 DATASHEET_WHITE_DPH_RTHZ = 13.72
 """Table 2.1: noise floor, deg/h/sqrt(Hz)."""
 
-PRESET_NAMES = ("thesis", "datasheet", "ideal")
+PRESET_NAMES = tuple(GYRO_PRESETS)
+"""The preset names, from the one registry (:data:`pitchlab.gyro_presets.GYRO_PRESETS`)."""
 
 
 # -- solvers --------------------------------------------------------------------------------
@@ -214,16 +216,15 @@ def _ideal() -> PhysicalParams:
 
 
 _BUILDERS = {"thesis": _thesis, "datasheet": _datasheet, "ideal": _ideal}
+"""How each preset of :data:`pitchlab.gyro_presets.GYRO_PRESETS` is solved."""
 
 
 @lru_cache(maxsize=None)
 def physical_params(preset_name: str) -> PhysicalParams:
     """The parameter set of a preset (solved once per process, deterministically)."""
-    try:
-        builder = _BUILDERS[preset_name]
-    except KeyError:
-        raise KeyError(f"unknown gyro preset {preset_name!r}; known: {', '.join(PRESET_NAMES)}") from None
-    return builder()
+    if preset_name not in GYRO_PRESETS:
+        raise KeyError(f"unknown gyro preset {preset_name!r}; known: {', '.join(GYRO_PRESETS)}")
+    return _BUILDERS[preset_name]()
 
 
 @lru_cache(maxsize=None)
