@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .plants import plant_kind
+
 HISTORY_FILE = "history.csv"
 METRICS_FILE = "metrics.json"
 PLOT_FILE = "response.png"
@@ -86,7 +88,6 @@ def plot_flight(path: Path, flight) -> None:
 
     h = flight.run.history
     t = h.index.to_numpy()
-    aircraft = "cas_kts" in h.columns
     fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
     ax = axes[0]
     ax.plot(t, h["theta_cmd_deg"], "k--", lw=1, label="command")
@@ -109,27 +110,9 @@ def plot_flight(path: Path, flight) -> None:
         low, high = np.percentile(steady, [0.5, 99.5])
         pad = max(high - low, 1e-3) * 0.2
         error_axis.set_ylim(low - pad, high + pad)
-    ax = axes[2]
-    if aircraft:
-        ax.plot(t, h["elevator_deg"], lw=1.2, label="elevator (+ TE down)")
-        ax.set_ylabel("elevator, deg")
-    else:
-        ax.plot(t, h["servo_angle_deg"], lw=1.2, label="servo angle")
-        ax.set_ylabel("servo, deg")
-    ax = axes[3]
-    if aircraft:
-        ax.plot(t, h["cas_kts"], lw=1.2, label="calibrated airspeed")
-        ax.set_ylabel("CAS, kt")
-    else:
-        ax.plot(t, h["servo_voltage_v"], lw=1.2, label="armature voltage")
-        ax.set_ylabel("servo, V")
-    ax = axes[4]
-    if aircraft:
-        ax.plot(t, h["alpha_deg"], lw=1.2, label="angle of attack")
-        ax.set_ylabel("alpha, deg")
-    else:
-        ax.plot(t, h["servo_current_a"], lw=1.2, label="armature current")
-        ax.set_ylabel("servo, A")
+    for ax, (column, label, ylabel) in zip(axes[2:], plant_kind(flight.settings.plant).plot_panels):
+        ax.plot(t, h[column], lw=1.2, label=label)
+        ax.set_ylabel(ylabel)
     ax.set_xlabel("time, s")
     for label, time in fault_onsets(h):
         for a in axes:

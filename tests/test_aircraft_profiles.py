@@ -185,3 +185,24 @@ def test_stock_models_are_not_copied_into_the_project():
         profile = load_profile(name, ROOT)
         assert profile.stock == name and (jsbsim_data_dir() / "aircraft" / name).is_dir()
         assert not list(profile.folder.glob(f"{name}.xml"))
+
+
+def test_model_digest_covers_the_profile_its_ic_files_and_the_stock_model(tmp_path):
+    from types import SimpleNamespace
+
+    from pitchlab.plants import PLANTS
+    from pitchlab.plants.profiles import _load_cached
+
+    path = _copy(tmp_path, "J3Cub")
+    kind = PLANTS["aircraft"]
+    scenario = SimpleNamespace(aircraft="J3Cub")
+    first = kind.model_digest(scenario, tmp_path)
+    assert first == kind.model_digest(scenario, ROOT)  # the same files, wherever the project is
+    ic = next(path.parent.glob("cruise_*.xml"))
+    ic.write_text(ic.read_text().replace("<phi unit=\"DEG\">          0.0", "<phi unit=\"DEG\">          0.5"))
+    second = kind.model_digest(scenario, tmp_path)
+    path.write_text(path.read_text().replace("description = ", "description = \"x\"\n# ", 1))
+    _load_cached.cache_clear()
+    third = kind.model_digest(scenario, tmp_path)
+    assert len({first, second, third}) == 3
+    assert PLANTS["bench"].model_digest(scenario, tmp_path) is None

@@ -21,6 +21,9 @@ class BenchKind:
     needs_models = False
     default_placement = "reference"
     extra_columns: tuple = ()
+    plot_panels = (("servo_angle_deg", "servo angle", "servo, deg"), ("servo_voltage_v", "armature voltage", "servo, V"),
+                   ("servo_current_a", "armature current", "servo, A"))
+    """(column, label, axis label) of the response plot's three plant panels."""
 
     def build(self, scenario, root=None, models=None, bench: BenchParams = BENCH):
         from .bench import BenchPlant
@@ -66,6 +69,8 @@ class AircraftKind:
     name = "aircraft"
     needs_models = True
     default_placement = "feedback"
+    plot_panels = (("elevator_deg", "elevator (+ TE down)", "elevator, deg"),
+                   ("cas_kts", "calibrated airspeed", "CAS, kt"), ("alpha_deg", "angle of attack", "alpha, deg"))
 
     @property
     def extra_columns(self) -> tuple:

@@ -76,7 +76,9 @@ class PlantKind(Protocol):
     default_placement: str
     """The gyro placement when the settings give none."""
     extra_columns: tuple
-    """Time-history columns beyond the channel's (plotted as extra panels when present)."""
+    """Time-history columns beyond the channel's."""
+    plot_panels: tuple
+    """(column, label, axis label) of the response plot's three plant panels."""
 
     def build(self, scenario, root=None, models=None, bench=None) -> Plant:
         """The plant for ``scenario``."""
