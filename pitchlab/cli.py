@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .campaign.claims import CLAIMS_METRIC_SET
     from .controllers import CONTROLLERS
     from .controllers.fuzzy_pid import READINGS
-    from .gyro import PRESETS
+    from .gyro_presets import GYRO_PRESETS as PRESETS
     from .metrics import METRIC_SETS
     from .report import SUMMARY_METRIC_SET
     from .settings import PLACEMENTS, PLANTS
@@ -88,6 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"pitch controller: {', '.join(CONTROLLERS)}, an entry point's name, or a user's "
                           "controller class (default: the scenario's, else pid)")
     fly.add_argument("--plant", choices=PLANTS, help="aircraft (JSBSim) or bench (the thesis's servo loop)")
+    fly.add_argument("--aircraft", help="fly on this aircraft profile (aircraft/NAME/pitchlab.toml) at its own "
+                                         "equivalent of the scenario's condition (default: the scenario's)")
     fly.add_argument("--seed", type=_seed, help="seed of every random draw (default: the scenario's, else 1)")
     fly.add_argument("--gyro-preset", choices=tuple(PRESETS), help="gyro fault severity (default thesis)")
     fly.add_argument("--gyro-placement", choices=PLACEMENTS, help="feedback (aircraft default) or reference (thesis)")
@@ -194,12 +196,17 @@ def cmd_fly(args) -> int:
     from .scenarios import load_scenario
 
     scenario = load_scenario(args.scenario)
+    if args.aircraft is not None:
+        from .scenarios import with_aircraft
+
+        scenario = with_aircraft(scenario, args.aircraft)
     settings = api.resolve_settings(scenario, plant=args.plant, controller=args.controller,
                                     gyro_preset=args.gyro_preset, gyro_placement=args.gyro_placement,
                                     seed=args.seed, controller_rate_hz=args.controller_rate_hz,
                                     fuzzy_reading=args.fuzzy_reading)
     kind = controller_kind(settings.controller)
-    out = args.out or Path("results") / f"{scenario.name}-{kind.name}-{settings.plant}"
+    suffix = f"-{scenario.aircraft}" if args.aircraft is not None else ""
+    out = args.out or Path("results") / f"{scenario.name}-{kind.name}-{settings.plant}{suffix}"
     check_output_dir(out, args.force, RESULT_FILES)  # every check before anything is made
     params = None
     if args.params is not None:
@@ -375,7 +382,7 @@ def cmd_compare(args, argv=None) -> int:
 
 def cmd_list(args) -> int:
     from .controllers import CONTROLLERS
-    from .gyro import PRESETS
+    from .gyro_presets import GYRO_PRESETS as PRESETS
     from .scenarios import available_scenarios, load_scenario
     from .settings import PLANTS
 

@@ -23,6 +23,7 @@ from ..controllers import controller_kind
 from ..errors import PitchlabError
 from ..isolation import ProcessDied, call_isolated
 from ..paths import portable_path, project_root
+from ..plants import plant_kind
 from ..plants.jsbsim_model import ModelCache
 from ..scenarios import scenario_index
 from ..settings import PLANTS
@@ -170,15 +171,16 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
     into a resumed campaign. The metric set is not in it: every run is measured in every set."""
     root_ = project_root() if root is None else root
     scen = []
-    aircraft = set()
+    models = {}
     for plant, sc in cases:
         design = Path(sc.design_scenario) if sc.design_scenario != sc.name else sc.path
         scen.append({"plant": plant, "case": sc.case, "file": portable_path(sc.path, root),
                      "sha256": file_digest(sc.path), "design_sha256": file_digest(design),
                      "ic_overrides": {k: v for k, v in sc.ic_overrides},
                      "initial": dict(sorted(sc.initial.items()))})
-        if plant == "aircraft":
-            aircraft.add(sc.aircraft)
+        digest = plant_kind(plant).model_digest(sc, root_)
+        if digest is not None:
+            models[sc.aircraft] = digest
     artefacts = {}
     kinds = [controller_kind(c) for c in controllers]
     for plant in dict.fromkeys(p for p, _ in cases):
@@ -188,7 +190,7 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
                 if path.is_file():
                     artefacts[portable_path(path, root)] = file_digest(path)
     code = tree_digest(Path(__file__).resolve().parent.parent, "*.py")
-    models = {name: tree_digest(root_ / "aircraft" / name, "*.xml") for name in sorted(aircraft)}
+    models = dict(sorted(models.items()))
     users = {k.name: k.as_dict() for k in kinds if k.source.reference is not None}
     return {"cases": scen, "controllers": [k.name for k in kinds], **({"controller_sources": users} if users else {}),
             "seeds": seeds, "seed": seed,

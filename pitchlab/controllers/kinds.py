@@ -286,7 +286,7 @@ class DesignContext:
         """The controller output (V) at which the servo drive saturates."""
         from ..api import drive_output_limit_v
 
-        return drive_output_limit_v(self.settings.plant)
+        return drive_output_limit_v(self.settings.plant, scenario=self.scenario, root=self.root)
 
     @property
     def transmitter_gain_v_per_rad(self) -> float:

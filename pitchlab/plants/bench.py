@@ -103,10 +103,6 @@ class BenchPlant:
         self._sample.q_rad_s = 0.0
         return 0.0
 
-    def air_data(self) -> dict:
-        """The bench has no air data (:mod:`pitchlab.controllers.bus`)."""
-        return {}
-
     def node(self, name: str):
         try:
             value = self._properties[name]
@@ -135,6 +131,10 @@ class BenchPlant:
     def check(self, envelope) -> None:
         s = self._sample
         envelope.check_bench(s.theta_rad, s.q_rad_s)
+
+    def air_data(self) -> dict:
+        """The bench has no air."""
+        return {}
 
     def close(self) -> None:
         pass
