@@ -144,7 +144,7 @@ def controller_gains(scenario: Scenario, settings: RunSettings, root: Path | Non
     """
     kind = controller_kind(settings.controller)
     if params_file is not None or kind.needs_artefact:
-        path = params_file or kind.artefact_path(settings.plant, root)
+        path = params_file or kind.artefact_path(settings.plant, root, scenario)
         artefact = load_artefact(path, controller=kind.name, plant=None if params_file is not None else settings.plant,
                                  kind=kind)
         return artefact.spec, None, artefact

@@ -4,7 +4,9 @@ An artefact holds ``controller`` (a CLI name such as ``fuzzy-pid-pso``), ``plant
 ``scenario``, ``optimiser``, ``objective``, ``seed``, the training and held-out seeds, the
 controller's ``params`` (its ``as_dict()``), the optimiser ``history``, the costs before and
 after tuning, the ``command`` that regenerates it, and ``pitchlab_version``. The shipped ones
-live in ``artefacts/PLANT/CONTROLLER.json``; ``pitchlab fly --params FILE`` flies any other.
+live in ``artefacts/bench/CONTROLLER.json`` and ``artefacts/aircraft/PROFILE/CONTROLLER.json``
+(one folder per aircraft profile: a controller tuned on one aircraft is not another's);
+``pitchlab fly --params FILE`` flies any other.
 """
 
 from __future__ import annotations
@@ -25,9 +27,12 @@ def artefacts_dir(root: Path | None = None) -> Path:
     return (project_root() if root is None else root) / "artefacts"
 
 
-def default_artefact_path(controller: str, plant: str, root: Path | None = None) -> Path:
-    """Where the shipped artefact of ``controller`` on ``plant`` lives."""
-    return artefacts_dir(root) / plant / f"{controller}.json"
+def default_artefact_path(controller: str, plant: str, root: Path | None = None, scenario=None) -> Path:
+    """Where the shipped artefact of ``controller`` on ``plant`` (and ``scenario``'s aircraft:
+    ``artefacts/aircraft/PROFILE/``) lives."""
+    from .plants import plant_kind
+
+    return artefacts_dir(root) / plant_kind(plant).artefact_folder(scenario, root) / f"{controller}.json"
 
 
 @dataclass(frozen=True)

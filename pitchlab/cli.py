@@ -114,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--optimiser", required=True, choices=tuple(OPTIMISERS))
     tune.add_argument("--scenario", required=True, help="bundled scenario name or path")
     tune.add_argument("--plant", choices=PLANTS)
+    tune.add_argument("--aircraft", help="tune on this aircraft profile, at its own equivalent of the scenario's "
+                                          "condition (default: the scenario's)")
     tune.add_argument("--objective", choices=OBJECTIVES, default="flight")
     tune.add_argument("--workers", type=_seed, default=1, help="worker processes (default 1: serial)")
     tune.add_argument("--seed", type=_seed, default=1, help="optimiser seed (default 1)")
@@ -127,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     train = sub.add_parser("train-anfis", help="train the ANFIS on a fuzzy-PID teacher's flight (anfis12_5)")
     train.add_argument("--scenario", default="thesis_12p5deg_aircraft")
     train.add_argument("--plant", choices=PLANTS)
+    train.add_argument("--aircraft", help="train on this aircraft profile's flight (default: the scenario's)")
     train.add_argument("--seed", type=_seed, default=1)
     train.add_argument("--fuzzy-reading", choices=tuple(READINGS),
                        help="the fuzzy-PID teacher's reading of its rule tables (default: the scenario's, else normalised)")
@@ -137,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help="scenario or sweep names or files (default: the thesis's two cases on both plants)")
     compare.add_argument("--controllers", default="all", help="all (the eleven) or a comma-separated list")
     compare.add_argument("--plant", choices=PLANTS, help="fly every scenario on this plant (default: each scenario's own)")
+    compare.add_argument("--aircraft", metavar="A,B,C",
+                         help="fly every aircraft case on each of these profiles (aircraft/NAME/pitchlab.toml), "
+                              "as cases of their own, CASE@NAME; the report compares them")
     compare.add_argument("--seeds", type=_seed, default=5, help="noise seeds per case (default 5)")
     compare.add_argument("--seed", type=_seed, default=1, help="campaign seed; every run's seed derives from it (default 1)")
     compare.add_argument("--executor", choices=("local", "dask"), default="local",
@@ -195,18 +201,13 @@ def cmd_fly(args) -> int:
     from .report import RESULT_FILES, flight_metric_sets, summary_text, write_flight_files
     from .scenarios import load_scenario
 
-    scenario = load_scenario(args.scenario)
-    if args.aircraft is not None:
-        from .scenarios import with_aircraft
-
-        scenario = with_aircraft(scenario, args.aircraft)
+    scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
     settings = api.resolve_settings(scenario, plant=args.plant, controller=args.controller,
                                     gyro_preset=args.gyro_preset, gyro_placement=args.gyro_placement,
                                     seed=args.seed, controller_rate_hz=args.controller_rate_hz,
                                     fuzzy_reading=args.fuzzy_reading)
     kind = controller_kind(settings.controller)
-    suffix = f"-{scenario.aircraft}" if args.aircraft is not None else ""
-    out = args.out or Path("results") / f"{scenario.name}-{kind.name}-{settings.plant}{suffix}"
+    out = args.out or Path("results") / f"{scenario.name}-{kind.name}-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
     check_output_dir(out, args.force, RESULT_FILES)  # every check before anything is made
     params = None
     if args.params is not None:
@@ -228,6 +229,29 @@ def cmd_fly(args) -> int:
     return 0 if flight.run.ok else EXIT_TROUBLE
 
 
+def _on_aircraft(scenario, aircraft: str | None):
+    """``scenario`` on the aircraft profile ``aircraft`` (``--aircraft``; None: its own)."""
+    if aircraft is None:
+        return scenario
+    from .scenarios import with_aircraft
+
+    return with_aircraft(scenario, aircraft)
+
+
+def _aircraft_list(text: str | None) -> list[str] | None:
+    """``--aircraft a,b,c`` as a list (None when not given); an empty list is refused."""
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise PitchlabError("--aircraft is empty; give profile names, e.g. c172x,c310,J3Cub")
+    return names
+
+
+def _aircraft_suffix(scenario, aircraft: str | None) -> str:
+    return f"-{scenario.aircraft}" if aircraft is not None else ""
+
+
 def _command_line(argv) -> str:
     return "pitchlab " + " ".join(argv if argv is not None else sys.argv[1:])
 
@@ -241,11 +265,11 @@ def cmd_tune(args, argv=None) -> int:
     from .tuning.report import convergence_files, write_convergence
 
     check_request(args.controller, args.optimiser, args.objective, args.workers, args.population, args.iterations)
-    scenario = load_scenario(args.scenario)
+    scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
     plant = args.plant or scenario.settings.get("plant", "aircraft")
     resolve_settings(scenario, plant=plant, controller=args.controller, fuzzy_reading=args.fuzzy_reading)
     name = f"{tunable_kind(args.controller).name}-{args.optimiser}"
-    out = args.out or Path("results") / f"tune-{name}-{plant}"
+    out = args.out or Path("results") / f"tune-{name}-{plant}{_aircraft_suffix(scenario, args.aircraft)}"
     files = convergence_files(name)
     check_output_dir(out, args.force, files)  # every check before anything is made
 
@@ -282,10 +306,10 @@ def cmd_train_anfis(args, argv=None) -> int:
     from .tuning.training import TEACHER
     from .tuning.report import write_training_data
 
-    scenario = load_scenario(args.scenario)
+    scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
     settings = api.resolve_settings(scenario, plant=args.plant, controller="fuzzy-pid",
                                     fuzzy_reading=args.fuzzy_reading)
-    out = args.out or Path("results") / f"train-anfis-{settings.plant}"
+    out = args.out or Path("results") / f"train-anfis-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
     files = ("anfis.json", "anfis_training_data.csv")
     check_output_dir(out, args.force, files)  # every check before anything is made
     with OutputFolder(out, args.force, files) as folder:
@@ -306,6 +330,7 @@ def _train_anfis(args, argv, scenario, settings):
     """(the ANFIS artefact, the teacher's training data) of ``train-anfis``."""
     from . import api
     from .artefacts import FORMAT
+    from .plants import plant_kind
     from .tuning.training import EPOCHS, TEACHER, teacher_data, train_controller
 
     teacher = api.untuned_spec(scenario, settings, TEACHER)[0]
@@ -317,6 +342,7 @@ def _train_anfis(args, argv, scenario, settings):
         return float(np.sqrt(np.mean((spec.fis.evaluate(x) - y) ** 2)))
 
     artefact = {"format": FORMAT, "controller": "anfis", "base_controller": "anfis", "plant": settings.plant,
+                **plant_kind(settings.plant).artefact_tags(scenario),
                 "scenario": scenario.name, "teacher": TEACHER, "teacher_params": data.teacher,
                 "seed": args.seed, "epochs": EPOCHS, "samples": int(len(data.target)),
                 "train_rmse_v": rmse(data.train_inputs, data.train_target),
@@ -369,7 +395,7 @@ def cmd_compare(args, argv=None) -> int:
                      scheduler=args.scheduler, scheduler_security=args.scheduler_security,
                      out=args.out, gyro_preset=args.gyro_preset,
                      noise=args.noise, fuzzy_reading=args.fuzzy_reading, metric_set=args.metric_set,
-                     progress=progress, command=command)
+                     progress=progress, command=command, aircraft=_aircraft_list(args.aircraft))
     if interactive:
         sys.stderr.write("\n")
     m = result.runs

@@ -290,17 +290,41 @@ def test_examples_fly_from_the_cli(tmp_path):
         assert math.isfinite(m["rise_time_s"]) and abs(m["state_high_deg"] - 12.5) < 0.5
 
 
-def test_examples_compare_identically_on_both_executors(tmp_path, monkeypatch):
+def test_examples_compare_across_aircraft_identically_on_both_executors(tmp_path, monkeypatch):
+    """The issue's command: pitchlab compare thesis_12p5deg_aircraft --aircraft c172x,c310,J3Cub
+    --controllers pi,pid,<the two examples>, on the local and the dask executor."""
     monkeypatch.chdir(ROOT)
-    controllers = ["pi", SCHEDULED, DAMPER]
-    local = compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, workers=2, out=tmp_path / "l")
-    dask = compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, executor="dask", workers=2,
-                   out=tmp_path / "d")
+    controllers = ["pi", "pid", SCHEDULED, DAMPER]
+    aircraft = ["c172x", "c310", "J3Cub"]
+    local = compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, workers=2, out=tmp_path / "l",
+                    aircraft=aircraft)
+    compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, executor="dask", workers=2,
+            out=tmp_path / "d", aircraft=aircraft)
     for name in ("metrics.csv", "summary.csv", "claims.csv"):
         assert (tmp_path / "l" / name).read_bytes() == (tmp_path / "d" / name).read_bytes()
-    assert set(local.runs["controller"]) == {"pi", "qbar-scheduled-pid", "pitch-damper"}
-    assert (local.runs["status"] == "ok").all()
+    runs = local.runs
+    assert set(runs["controller"]) == {"pi", "pid", "qbar-scheduled-pid", "pitch-damper"}
+    assert set(runs["case"]) == {f"thesis_12p5deg_aircraft@{a}" for a in aircraft}
+    assert (runs["status"] == "ok").all()
     # the campaign's identity records each user's controller by name, source and SHA-256
     sources = json.loads((tmp_path / "l" / "campaign.json").read_text())["identity"]["controller_sources"]
     file = ROOT / SCHEDULED.split(":")[0]
     assert sources["qbar-scheduled-pid"]["sha256"] == hashlib.sha256(file.read_bytes()).hexdigest()
+
+
+def test_each_aircraft_gets_its_own_design(monkeypatch):
+    """A campaign designs the controllers on each aircraft's own trim (its own Ziegler-Nichols
+    search), not once per scenario file."""
+    from pitchlab.campaign.runner import design_specs, resolve_cases
+    from pitchlab.tuning.ziegler_nichols import ziegler_nichols_gains
+
+    monkeypatch.chdir(ROOT)
+    cases = resolve_cases(["thesis_12p5deg_aircraft"], None, aircraft=["c172x", "c310"])
+    specs = design_specs(cases, ["pi"])
+    a, b = (specs[("aircraft", f"thesis_12p5deg_aircraft@{n}", "pi")] for n in ("c172x", "c310"))
+    assert a.kp != b.kp
+    # each is the Ziegler-Nichols PI of that aircraft's own search (fly finds the same)
+    for name, spec in (("c172x", a), ("c310", b)):
+        flight = fly("thesis_12p5deg_aircraft", aircraft=name, controller="pi")
+        assert spec == flight.gains
+        assert spec.kp == ziegler_nichols_gains(flight.ultimate_gain, "pi").kp

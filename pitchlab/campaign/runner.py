@@ -86,8 +86,12 @@ class Progress:
 
 
 def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
-                  gyro_preset: str | None = None, fuzzy_reading: str | None = None) -> list[tuple[str, object]]:
-    """(plant, scenario) of every case; every problem is collected into one refusal."""
+                  gyro_preset: str | None = None, fuzzy_reading: str | None = None,
+                  aircraft=None) -> list[tuple[str, object]]:
+    """(plant, scenario) of every case; every problem is collected into one refusal.
+
+    ``aircraft`` (profile names): each case of a plant that flies aircraft becomes one case per
+    profile, ``CASE@PROFILE`` (:meth:`~pitchlab.plants.base.PlantKind.on_aircraft`)."""
     from ..api import resolve_settings
 
     problems, cases = [], []
@@ -104,8 +108,11 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
             try:
                 if p not in PLANTS:
                     raise PitchlabError(f"{sc.path}: plant {p!r}; allowed: {', '.join(PLANTS)}")
-                resolve_settings(sc, plant=p, gyro_preset=gyro_preset, fuzzy_reading=fuzzy_reading)  # settings and plant
-                cases.append((p, sc))
+                kind = plant_kind(p)
+                flown = [kind.on_aircraft(sc, a, root) for a in aircraft] if aircraft and kind.has_aircraft else [sc]
+                for variant in flown:
+                    resolve_settings(variant, plant=p, gyro_preset=gyro_preset, fuzzy_reading=fuzzy_reading)
+                    cases.append((p, variant))
             except PitchlabError as exc:
                 problems.append(f"{name}: {exc}" if len(loaded) > 1 else str(exc))
                 break  # the points of a sweep share their problem
@@ -145,11 +152,12 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
         design = api.design_scenario_of(sc, root)
         for reference in controllers:
             c = controller_kind(reference).name
-            key = (plant, str(design.path), c)
+            key = (plant, str(design.path), design.aircraft, c)  # a design per aircraft profile
             if key not in designs:
-                if progress is not None and (plant, str(design.path)) not in announced:
-                    announced.add((plant, str(design.path)))
-                    progress(f"designing the controllers on {design.name} ({plant})")
+                if progress is not None and key[:3] not in announced:
+                    announced.add(key[:3])
+                    where = f"{plant}, {design.aircraft}" if plant_kind(plant).has_aircraft else plant
+                    progress(f"designing the controllers on {design.name} ({where})")
                 try:
                     designs[key] = api.designed_controller(sc, plant, reference, root, models,
                                                            fuzzy_reading=fuzzy_reading)[0]
@@ -183,12 +191,13 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
             models[sc.aircraft] = digest
     artefacts = {}
     kinds = [controller_kind(c) for c in controllers]
-    for plant in dict.fromkeys(p for p, _ in cases):
+    for plant, sc in cases:
         for kind in kinds:
             if kind.needs_artefact:
-                path = kind.artefact_path(plant, root_)
+                path = kind.artefact_path(plant, root_, sc)
                 if path.is_file():
                     artefacts[portable_path(path, root)] = file_digest(path)
+    artefacts = dict(sorted(artefacts.items()))
     code = tree_digest(Path(__file__).resolve().parent.parent, "*.py")
     models = dict(sorted(models.items()))
     users = {k.name: k.as_dict() for k in kinds if k.source.reference is not None}
@@ -250,7 +259,7 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
             out: Path = Path("results") / "compare", gyro_preset: str | None = None, noise: str = DEFAULT_NOISE,
             fuzzy_reading: str | None = None, metric_set: str = CLAIMS_METRIC_SET, root: Path | None = None,
             progress: Callable[[str], None] | None = None, command: str = "", runner=None,
-            scheduler_security: Path | None = None) -> CampaignResult:
+            scheduler_security: Path | None = None, aircraft=None) -> CampaignResult:
     """Fly a comparison campaign and write its tables and report into ``out``.
 
     Parameters
@@ -262,6 +271,9 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
         or users' controller classes (default: the eleven).
     plant : {"aircraft", "bench"}, optional
         Fly every scenario on this plant; default each scenario's own.
+    aircraft : sequence of str, optional
+        Aircraft profile names: every aircraft case is flown on each, as a case of its own
+        (``CASE@PROFILE``), and the report compares the controllers across them.
     seeds : int
         Seeds per case; every run's seed derives from ``seed`` and the run's identity.
     executor, workers, scheduler :
@@ -300,12 +312,14 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
     if fuzzy_reading is not None and fuzzy_reading not in READINGS:
         raise PitchlabError(f"unknown fuzzy reading {fuzzy_reading!r}; allowed: {', '.join(READINGS)}")
     ex = runner or make_executor(executor, workers, scheduler, root, scheduler_security)
-    cases = resolve_cases(list(scenarios), plant, root, gyro_preset, fuzzy_reading)
+    aircraft = list(dict.fromkeys(aircraft)) if aircraft else None
+    cases = resolve_cases(list(scenarios), plant, root, gyro_preset, fuzzy_reading, aircraft)
     ex.check()
     identity = campaign_identity(cases, controllers, seeds, seed, gyro_preset, root, noise, fuzzy_reading)
     request = {"scenarios": list(scenarios), "controllers": names, "plant": plant, "seeds": seeds,
                "seed": seed, "gyro_preset": gyro_preset, "noise": noise, "fuzzy_reading": fuzzy_reading,
-               "metric_set": metric_set, "pitchlab_version": __version__, "command": command}
+               "metric_set": metric_set, "pitchlab_version": __version__, "command": command,
+               **({"aircraft": aircraft} if aircraft else {})}
     store = CampaignStore(Path(out), identity)
     store.check()  # a refused campaign writes nothing: the folder is created once all is known good
     try:  # in a child process: a JSBSim abort while designing refuses the campaign, in one line

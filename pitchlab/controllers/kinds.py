@@ -117,11 +117,11 @@ class ControllerKind:
             text = (f"{text}, " if text else "") + _pid_text(base)
         return text
 
-    def artefact_path(self, plant: str, root: Path | None = None) -> Path:
-        """Where the shipped artefact of this kind on ``plant`` lives."""
+    def artefact_path(self, plant: str, root: Path | None = None, scenario=None) -> Path:
+        """Where the shipped artefact of this kind on ``plant`` (``scenario``'s aircraft) lives."""
         from ..artefacts import default_artefact_path
 
-        return default_artefact_path(self.name, plant, root)
+        return default_artefact_path(self.name, plant, root, scenario)
 
     def tuned_base(self):
         """For a tuned variant, the kind it tunes; else None."""

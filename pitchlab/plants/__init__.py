@@ -18,6 +18,8 @@ class BenchKind:
     """The thesis's servo-only loop (Fig. 5.5)."""
 
     name = "bench"
+    has_aircraft = False
+    """Whether its scenarios can be flown on other aircraft profiles (``--aircraft``)."""
     needs_models = False
     default_placement = "reference"
     extra_columns: tuple = ()
@@ -61,11 +63,20 @@ class BenchKind:
     def model_digest(self, scenario, root=None) -> str | None:
         return None
 
+    def artefact_folder(self, scenario=None, root=None) -> str:
+        """Where the shipped artefacts for this plant live, below ``artefacts/``."""
+        return "bench"
+
+    def artefact_tags(self, scenario) -> dict:
+        """What an artefact made on this plant records of it beyond the plant's name."""
+        return {}
+
 
 class AircraftKind:
     """A JSBSim aircraft profile (:mod:`.profiles`), trimmed wings level."""
 
     name = "aircraft"
+    has_aircraft = True
     needs_models = True
     default_placement = "feedback"
     plot_panels = (("elevator_deg", "elevator (+ TE down)", "elevator, deg"),
@@ -134,6 +145,26 @@ class AircraftKind:
         if missing:
             raise PitchlabError(f"{sc.path}: {sc.case} sets {missing[0]!r}, which aircraft {sc.aircraft!r} "
                                 "does not have")
+
+    def artefact_folder(self, scenario=None, root=None) -> str:
+        """``aircraft/PROFILE``, below ``artefacts/``: an artefact is tuned on one aircraft
+        (the scenario's; default c172x)."""
+        from ..paths import AIRCRAFT_NAME
+        from .profiles import canonical_name
+
+        return f"aircraft/{AIRCRAFT_NAME if scenario is None else canonical_name(scenario.aircraft, root)}"
+
+    def on_aircraft(self, scenario, aircraft: str, root=None):
+        """``scenario`` flown on the profile ``aircraft`` as a case of its own, ``CASE@PROFILE``
+        (a campaign's ``--aircraft``)."""
+        from ..scenarios import with_aircraft
+
+        sc = with_aircraft(scenario, aircraft, root)
+        return replace(sc, case=f"{scenario.case}@{sc.aircraft}")
+
+    def artefact_tags(self, scenario) -> dict:
+        """An artefact records the aircraft profile it was made on."""
+        return {"aircraft": scenario.aircraft}
 
     def model_digest(self, scenario, root=None) -> str:
         """SHA-256 of what the aircraft flies: its profile folder and, for a stock model, the

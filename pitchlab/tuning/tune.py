@@ -25,6 +25,7 @@ from .. import __version__
 from ..api import drive_output_limit_v, resolve_settings, untuned_spec
 from ..artefacts import FORMAT, load_artefact
 from ..controllers import builtin_kinds, controller_kind
+from ..plants import plant_kind
 from ..errors import PitchlabError
 from ..optimisers import MIN_POPULATION, OPTIMISERS
 from ..optimisers.executor import make_executor
@@ -74,7 +75,7 @@ def base_spec(scenario: Scenario, settings, base, root=None):
     (ANFIS: its training), else its design on the plant."""
     kind = controller_kind(base)
     if kind.needs_artefact:
-        return load_artefact(kind.artefact_path(settings.plant, root), controller=kind.name, plant=settings.plant,
+        return load_artefact(kind.artefact_path(settings.plant, root, scenario), controller=kind.name, plant=settings.plant,
                              kind=kind).spec
     return untuned_spec(scenario, settings, kind, root)[0]
 
@@ -146,6 +147,7 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
     name = f"{kind.name}-{optimiser}"
     artefact = {
         "format": FORMAT, "controller": name, "base_controller": kind.name, "plant": settings.plant,
+        **plant_kind(settings.plant).artefact_tags(sc),
         "scenario": sc.name, "optimiser": optimiser, "objective": objective, "seed": seed,
         "optimiser_settings": result.settings, "bounds": list(kind.bounds),
         "training_seeds": list(TRAINING_SEEDS), "heldout_seeds": list(HELDOUT_SEEDS),
