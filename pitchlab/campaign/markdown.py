@@ -56,8 +56,10 @@ def claims_table(claims: pd.DataFrame, plant: str, case: str) -> str:
     return "\n".join(lines)
 
 
-def results_markdown(summary: pd.DataFrame, claims: pd.DataFrame, metric_set: str, command: str = "") -> str:
-    """The whole page: per plant and case, the controllers' table and the claims' verdicts."""
+def results_markdown(summary: pd.DataFrame, claims: pd.DataFrame, metric_set: str, command: str = "",
+                     across: str = "") -> str:
+    """The whole page: per plant and case, the controllers' table and the claims' verdicts, then
+    the comparison across aircraft (``across``, :func:`.across.across_markdown`), if any."""
     out = [f"Metric set: `{metric_set}`. Mean +- half-width of the 95 % interval over seeds (faulted runs that "
            "ended ok), and the rank within the thesis's group in brackets (`=`: shared within the noise)."]
     if command:
@@ -69,4 +71,6 @@ def results_markdown(summary: pd.DataFrame, claims: pd.DataFrame, metric_set: st
         out.append(case_table(summary, plant, case, metric_set))
         if not claims.empty and ((claims["plant"] == plant) & (claims["case"] == case)).any():
             out.append(claims_table(claims, plant, case))
+    if across:
+        out.append(across.strip())
     return "\n\n".join(out) + "\n"

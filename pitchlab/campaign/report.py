@@ -194,9 +194,10 @@ p.caption{margin:0.2em 0}
 
 def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, claims: pd.DataFrame,
                   overlays: dict[tuple[str, str], bytes], descriptions: dict[str, str],
-                  metric_set: str = CLAIMS_METRIC_SET) -> str:
+                  metric_set: str = CLAIMS_METRIC_SET, across: str = "") -> str:
     """The whole report as one HTML document: headline tables and claims in ``metric_set``,
-    the same layouts in every other set after them."""
+    the comparison across aircraft (``across``, :func:`.across.across_html`; empty without
+    ``--aircraft``), and the same layouts in every other set after them."""
     headline = metric_set_named(metric_set).name
     others = [name for name in METRIC_SETS if name != headline]
     faulted = summary[summary["condition"] == "faulted"]
@@ -227,6 +228,8 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
                  f"<b>{html.escape(headline)}</b> (the thesis's figures are MATLAB's).</p>")
     parts.append(set_caption(headline))
     parts.append(claims_html(claims))
+    if across:
+        parts.append(across)
     keys = list(dict.fromkeys(case_key(c) for c in faulted["case"]))
     for key in keys:
         parts.append(f"<h2>{html.escape(key)}</h2><div class='plants'>")

@@ -30,6 +30,7 @@ from ..settings import PLANTS
 from ..sweeps import load_scenarios
 from ..metrics import metric_set_named
 from . import report as campaign_report
+from .across import across_html, across_markdown, claims_across_frame, ranking_frame
 from .claims import CLAIMS_METRIC_SET
 from .executors import make_executor
 from .markdown import results_markdown
@@ -41,6 +42,8 @@ THESIS_SCENARIOS = ("thesis_12p5deg_bench", "thesis_33deg_bench", "thesis_12p5de
 """``pitchlab compare`` with no scenario: the thesis's two cases on both plants."""
 METRICS_FILE, SUMMARY_FILE, CLAIMS_FILE, REPORT_FILE = "metrics.csv", "summary.csv", "claims.csv", "report.html"
 MARKDOWN_FILE = "results.md"
+ACROSS_RANKING_FILE, ACROSS_CLAIMS_FILE = "across_aircraft_ranking.csv", "across_aircraft_claims.csv"
+"""Written when the campaign compares aircraft (``--aircraft``)."""
 
 
 @dataclass
@@ -221,6 +224,13 @@ def _library_versions() -> dict:
     return out
 
 
+def aircraft_variants(cases, aircraft) -> dict[str, tuple[str, str]]:
+    """Case name -> (base case, aircraft profile) of the cases ``--aircraft`` made, in its order."""
+    if not aircraft:
+        return {}
+    return {sc.case: (sc.case.rsplit("@", 1)[0], sc.aircraft) for p, sc in cases if plant_kind(p).has_aircraft}
+
+
 def _reader(store: CampaignStore):
     def read(row):
         path = store.history_path(run_id(row.plant, row.case, row.controller, row.condition, row.seed_index))
@@ -240,7 +250,13 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
     store.write_text(METRICS_FILE, to_csv_text(metrics))
     store.write_text(SUMMARY_FILE, to_csv_text(summary))
     store.write_text(CLAIMS_FILE, to_csv_text(claims))
-    store.write_text(MARKDOWN_FILE, results_markdown(summary, claims, metric_set, request.get("command", "")))
+    variants = aircraft_variants(cases, request.get("aircraft"))
+    ranking, claims_across = ranking_frame(summary, variants, metric_set), claims_across_frame(claims, variants)
+    if variants:
+        store.write_text(ACROSS_RANKING_FILE, to_csv_text(ranking))
+        store.write_text(ACROSS_CLAIMS_FILE, to_csv_text(claims_across))
+    store.write_text(MARKDOWN_FILE, results_markdown(summary, claims, metric_set, request.get("command", ""),
+                                                     across_markdown(ranking, claims_across)))
     scenarios = {(p, sc.case): sc for p, sc in cases}
     overlays = {}
     for (plant, case), histories in campaign_report.first_seed_histories(metrics, _reader(store)).items():
@@ -249,7 +265,8 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
         store.write_bytes(f"plots/overlay_{plant}--{slug(case)}.png", png)
         overlays[(plant, case)] = png
     descriptions = {sc.case: sc.description for _, sc in cases}
-    page = campaign_report.campaign_html(request, metrics, summary, claims, overlays, descriptions, metric_set)
+    page = campaign_report.campaign_html(request, metrics, summary, claims, overlays, descriptions, metric_set,
+                                         across_html(ranking, claims_across, metric_set))
     path = store.write_text(REPORT_FILE, page)
     return CampaignResult(store.out, metrics, summary, claims, 0, 0, path, metric_set)
 
