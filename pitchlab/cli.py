@@ -434,6 +434,14 @@ def cmd_list(args) -> int:
     print("controllers: " + ", ".join(CONTROLLERS + entry_point_names())
           + " (or a user's: module:Class, file.py:Class)")
     print("plants:      " + ", ".join(PLANTS))
+    from .plants.profiles import available_profiles, load_profile
+
+    print("aircraft (--aircraft):")
+    for name in available_profiles():
+        try:
+            print(f"  {name:28s} {load_profile(name).description}")
+        except PitchlabError as exc:
+            print(f"  {name:28s} (does not load: {exc})")
     print("gyro presets: " + ", ".join(PRESETS))
     return 0
 
