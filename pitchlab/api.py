@@ -21,8 +21,7 @@ import numpy as np
 
 from . import jsbsim_properties as P
 from .artefacts import load_artefact
-from .controllers import ControllerKind, DesignContext, PIDGains, controller_kind
-from .errors import PitchlabError
+from .controllers import DesignContext, PIDGains, controller_kind
 from .metrics import run_metrics
 from .paths import portable_path
 from .plants import plant_kind

@@ -76,7 +76,6 @@ class BenchFigures:
 def bench_figures(bench: BenchParams, controller: str, case: str, spec=None) -> BenchFigures:
     """Fly ``controller`` (Table 4.1 gains for pi/pid, else ``spec``) on the bench case and measure
     its fault-free step window."""
-    from .api import drive_output_limit_v
     from .run import simulate
 
     scenario = load_scenario(CASES[case])
@@ -352,7 +351,6 @@ def rmse_rows(readings=("normalised", "normalised-drive", "factor", "zti"), seed
     controllers on both bench cases, the mean over ``seeds``, each seed the same noise at both
     amplitudes (``compare --noise shared``), for PI/PID and the fuzzy controllers under each
     reading; against Table 4.5's RMSE read as a percentage of the step."""
-    from .api import drive_output_limit_v
     from .metrics import run_metrics
     from .run import simulate
 

@@ -55,7 +55,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .pid import PIDGains, limit_with_conditional_integration
-from .kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
+from .kinds import GROUP_BASE, ControllerKind, _pid_text
 
 INPUT_MODES = {"e_ie": ("error_v", "error_integral_v_s"), "e_de": ("error_v", "error_rate_v_per_s"),
                "e_de_i": ("error_v", "error_rate_v_per_s")}
