@@ -28,6 +28,7 @@ BENCHMARKS = {
     "fuzzy_speed": {"fuzzy_speedup": (">=", 1000.0), "fuzzy_max_error": ("<=", 0.01)},
     "tune_speed": {"tune_parallel_speedup": (">=", 1.6)},
     "campaign_scaling": {"campaign_parallel_efficiency": (">=", 0.85)},
+    "campaign_time": {"campaign_time_s": ("<=", 15.0), "campaign_floor_ratio": None},
 }
 """Each script's ratio lines (``name: value``) and their targets (None: printed for information)."""
 COMPARE = {"<=": operator.le, ">=": operator.ge}
