@@ -1,3 +1,47 @@
-"""pitchlab: the thesis's aircraft pitch channel, flown on its servo bench and in a JSBSim aircraft."""
+"""pitchlab: the thesis's aircraft pitch channel, flown on its servo bench and in a JSBSim aircraft.
+
+The names a notebook needs are here, loaded on first use so that ``import pitchlab`` stays
+cheap (no numpy, pandas or JSBSim until one is touched)::
+
+    import pitchlab
+    flight = pitchlab.fly("thesis_12p5deg_bench", controller="pi")        # a pitchlab.Flight
+    result = pitchlab.compare(["thesis_12p5deg_bench"], controllers=["pi", "pid"], seeds=1,
+                              out="results/my-compare")                  # a pitchlab.CampaignResult
+
+``fly``, ``Flight`` and the rest of the flight API are :mod:`pitchlab.api`'s; ``compare`` and
+``CampaignResult`` :mod:`pitchlab.campaign`'s; ``RunResult`` :mod:`pitchlab.run`'s;
+``controller_kind`` :mod:`pitchlab.controllers`'s.
+"""
 
 __version__ = "0.1.0"
+
+_LAZY = {
+    "fly": "pitchlab.api",
+    "Flight": "pitchlab.api",
+    "resolve_settings": "pitchlab.api",
+    "RunResult": "pitchlab.run",
+    "compare": "pitchlab.campaign",
+    "CampaignResult": "pitchlab.campaign",
+    "controller_kind": "pitchlab.controllers",
+    "load_scenario": "pitchlab.scenarios",
+    "plot_flight": "pitchlab.report",
+    "PitchlabError": "pitchlab.errors",
+}
+"""Top-level name: the module it is loaded from on first use."""
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'pitchlab' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # once loaded, an ordinary attribute
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *_LAZY})

@@ -1,8 +1,13 @@
 """The Python API the CLI is a thin layer over: fly a scenario, get a time history and metrics.
 
->>> from pitchlab.api import fly
->>> flight = fly("thesis_12p5deg_bench", controller="pi")
+>>> import pitchlab                       # or: from pitchlab.api import fly
+>>> flight = pitchlab.fly("thesis_12p5deg_bench", controller="pi")
 >>> flight.metrics["overshoot_pct"], flight.run.history["theta_deg"].iloc[-1]
+>>> fig = pitchlab.plot_flight(flight)    # a matplotlib Figure; plot_flight(flight, "r.png") writes it
+
+``flight.metrics["rmse_fault_free_deg"]`` is the RMSE of the phase before the faults switch on
+(the summary's "before the faults"); ``compare``'s "fault-free" is another thing, a condition:
+the same flight with its fault switches removed.
 
 Gains: on the bench, Table 4.1's (the thesis's Ziegler-Nichols result on its servo). In the
 aircraft, an automated Ziegler-Nichols ultimate-gain search on the scenario's own trimmed
@@ -31,6 +36,10 @@ from .scenarios import Event, Scenario, SetAction, load_scenario, with_aircraft
 from .settings import RunSettings
 from .tuning.ziegler_nichols import UltimateGain, find_ultimate_gain
 from .units import DEG
+
+__all__ = ["fly", "Flight", "resolve_settings", "design_scenario_of", "designed_controller", "controller_gains",
+           "untuned_spec", "pid_gains", "plant_trim", "drive_output_limit_v", "aircraft_ultimate_gain",
+           "probe_scenario", "ZN_PROBE_STEP_DEG", "ZN_PROBE_DURATION_S", "ZN_PROBE_SKIP_S"]
 
 ZN_PROBE_STEP_DEG = 1.0
 """Attitude step of each Ziegler-Nichols trial, deg above trim: small, so the probe stays linear."""
@@ -183,7 +192,10 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | N
     that aircraft, at that aircraft's own equivalent of the scenario's condition (itself unless it names another, as a sweep
     point or a ``<pitchlab design=...>`` scenario does). ``gains`` (any
     controller specification) skips finding the controller; ``params_file`` flies an
-    artefact. ``progress`` is called with a stage name and a fraction done.
+    artefact. ``progress`` is called with a stage name and a fraction done: ``"flying"`` with
+    the fraction of the run flown, and, while an aircraft's Ziegler-Nichols search runs (its
+    length is not known in advance), ``"Ziegler-Nichols trial N, Kc X"`` with 0.0 (the CLI shows
+    the trial count and the time spent, :mod:`pitchlab.progress`).
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
     if aircraft is not None:

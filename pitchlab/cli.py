@@ -79,7 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
     from .report import SUMMARY_METRIC_SET
     from .settings import PLACEMENTS, PLANTS
 
+    from . import __version__
+
     parser = _Parser(prog="pitchlab", description="Aircraft pitch-autopilot testbed (the thesis's channel in JSBSim).")
+    parser.add_argument("--version", action="version", version=f"pitchlab {__version__}",
+                        help="print pitchlab's version and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     fly = sub.add_parser("fly", help="fly a scenario and write its time history, metrics and plot")
     fly.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
@@ -111,12 +115,16 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--controller", required=True, metavar="NAME|module:Class|file.py:Class",
                       help=f"a tunable controller: {', '.join(BOUNDS)}, or a user's with to_vector, from_vector "
                            "and bounds")
-    tune.add_argument("--optimiser", required=True, choices=tuple(OPTIMISERS))
-    tune.add_argument("--scenario", required=True, help="bundled scenario name or path")
-    tune.add_argument("--plant", choices=PLANTS)
+    tune.add_argument("--optimiser", required=True, choices=tuple(OPTIMISERS),
+                      help="the optimiser: pso (particle swarm), fpa (flower pollination) or ga (genetic)")
+    tune.add_argument("--scenario", required=True, help="bundled scenario name or path to tune on")
+    tune.add_argument("--plant", choices=PLANTS,
+                      help="aircraft (JSBSim) or bench (the thesis's servo loop) (default: the scenario's)")
     tune.add_argument("--aircraft", help="tune on this aircraft profile, at its own equivalent of the scenario's "
                                           "condition (default: the scenario's)")
-    tune.add_argument("--objective", choices=OBJECTIVES, default="flight")
+    tune.add_argument("--objective", choices=OBJECTIVES, default="flight",
+                      help="flight: the cost of flights on the training seeds (default); fit (anfis only): the RMSE "
+                           "of a fit to a fuzzy-PID teacher's flight (the thesis appendix's)")
     tune.add_argument("--workers", type=_seed, default=1, help="worker processes (default 1: serial)")
     tune.add_argument("--seed", type=_seed, default=1, help="optimiser seed (default 1)")
     tune.add_argument("--population", type=_seed, help="swarm/flowers/individuals (default: the thesis appendix's)")
@@ -124,17 +132,20 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--out", type=Path, help="output folder (default results/tune-CONTROLLER-OPTIMISER-PLANT)")
     tune.add_argument("--fuzzy-reading", choices=tuple(READINGS),
                       help="how the fuzzy controllers read their rule tables (default: the scenario's, else normalised)")
-    tune.add_argument("--force", action="store_true")
+    tune.add_argument("--force", action="store_true", help="overwrite results already in the output folder")
 
     train = sub.add_parser("train-anfis", help="train the ANFIS on a fuzzy-PID teacher's flight (anfis12_5)")
-    train.add_argument("--scenario", default="thesis_12p5deg_aircraft")
-    train.add_argument("--plant", choices=PLANTS)
+    train.add_argument("--scenario", default="thesis_12p5deg_aircraft",
+                       help="bundled scenario name or path the teacher flies (default thesis_12p5deg_aircraft)")
+    train.add_argument("--plant", choices=PLANTS,
+                       help="aircraft (JSBSim) or bench (the thesis's servo loop) (default: the scenario's)")
     train.add_argument("--aircraft", help="train on this aircraft profile's flight (default: the scenario's)")
-    train.add_argument("--seed", type=_seed, default=1)
+    train.add_argument("--seed", type=_seed, default=1,
+                       help="seed of the teacher's flight, the 90/10 split and the training (default 1)")
     train.add_argument("--fuzzy-reading", choices=tuple(READINGS),
                        help="the fuzzy-PID teacher's reading of its rule tables (default: the scenario's, else normalised)")
     train.add_argument("--out", type=Path, help="output folder (default results/train-anfis-PLANT)")
-    train.add_argument("--force", action="store_true")
+    train.add_argument("--force", action="store_true", help="overwrite results already in the output folder")
     compare = sub.add_parser("compare", help="compare controllers over scenarios, sweeps and seeds: tables and an HTML report")
     compare.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                          help="scenario or sweep names or files (default: the thesis's two cases on both plants)")
@@ -167,31 +178,37 @@ def build_parser() -> argparse.ArgumentParser:
     characterise = gyro_sub.add_parser("characterise", help="the thesis's Chapter 3 study of the gyroscope")
     characterise.add_argument("--design", type=Path, help="design JSON (GyroDesign fields, SI); default the shipped design")
     characterise.add_argument("--out", type=Path, default=Path("results") / "gyro", help="output folder (default results/gyro)")
-    characterise.add_argument("--force", action="store_true")
+    characterise.add_argument("--force", action="store_true", help="overwrite results already in the output folder")
     sub.add_parser("list", help="name the scenarios, controllers, plants and gyro presets")
     return parser
 
 
-def _progress(stream):
-    interactive = stream.isatty()
-    state = {"stage": None}
+ZN_STAGE = "Ziegler-Nichols search"
+
+
+def _stage_progress(progress):
+    """A ``progress(stage, fraction)`` callback (:func:`pitchlab.api.fly`, the gyro study) shown
+    on ``progress`` (a :class:`pitchlab.progress.ProgressLine`). The Ziegler-Nichols search,
+    whose length is not known in advance, is shown as its trial count and the time spent, with
+    no percentage."""
 
     def report(stage: str, fraction: float) -> None:
-        if interactive:
-            stream.write(f"\r{stage:<48s} {fraction * 100:5.1f} %")
-            stream.flush()
-        elif stage != state["stage"] and not stage.startswith("Ziegler"):
-            stream.write(f"{stage} ...\n")
-        elif stage.startswith("Ziegler") and state["stage"] is None:
-            stream.write("Ziegler-Nichols ultimate-gain search ...\n")
-        state["stage"] = stage
+        if stage.startswith("Ziegler-Nichols trial "):  # "Ziegler-Nichols trial N, Kc X"
+            head, _, detail = stage.partition(", ")
+            try:
+                trial = int(head.split()[-1])
+            except ValueError:
+                trial = 0
+            progress.count(ZN_STAGE, trial, None, unit="trial", detail=detail)
+        else:
+            progress.fraction(stage, fraction)
 
-    def done() -> None:
-        if interactive and state["stage"] is not None:
-            stream.write("\r" + " " * 60 + "\r")
-            stream.flush()
+    return report
 
-    return report, done
+
+def _zn_progress(progress):
+    """A ``progress(trial, kc)`` callback of the Ziegler-Nichols search shown on ``progress``."""
+    return lambda trial, kc: progress.count(ZN_STAGE, trial, None, unit="trial", detail=f"Kc {kc:.3g}")
 
 
 def cmd_fly(args) -> int:
@@ -215,13 +232,15 @@ def cmd_fly(args) -> int:
 
         params = load_artefact(args.params, controller=kind.name, kind=kind).path
     api.design_scenario_of(scenario)  # a design scenario that cannot load is refused now
-    report, done = _progress(sys.stderr)
+    from .progress import ProgressLine
+
     with OutputFolder(out, args.force, RESULT_FILES) as folder:
-        flight = api.fly(scenario, plant=settings.plant, controller=settings.controller,
-                         gyro_preset=settings.gyro_preset, gyro_placement=settings.gyro_placement,
-                         seed=settings.seed, controller_rate_hz=settings.controller_rate_hz,
-                         fuzzy_reading=settings.fuzzy_reading, progress=report, params_file=params)
-        done()
+        with ProgressLine(sys.stderr) as progress:
+            flight = api.fly(scenario, plant=settings.plant, controller=settings.controller,
+                             gyro_preset=settings.gyro_preset, gyro_placement=settings.gyro_placement,
+                             seed=settings.seed, controller_rate_hz=settings.controller_rate_hz,
+                             fuzzy_reading=settings.fuzzy_reading, progress=_stage_progress(progress),
+                             params_file=params)
         metric_sets = flight_metric_sets(flight)
         paths = folder.commit(lambda stage: write_flight_files(flight, stage, metric_sets))
     print(summary_text(flight, args.metric_set, metric_sets))
@@ -273,20 +292,26 @@ def cmd_tune(args, argv=None) -> int:
     files = convergence_files(name)
     check_output_dir(out, args.force, files)  # every check before anything is made
 
-    def progress(iteration, best_cost):
-        sys.stderr.write(f"\r{name} on the {plant}: iteration {iteration}, best cost {best_cost:.5g}   ")
-        sys.stderr.flush()
+    from .progress import ProgressLine
+
+    total = args.iterations or _default_iterations(args.optimiser)
+    stage = f"{name} on the {plant}"
 
     def write(stage):
         write_convergence(stage, name, outcome)
         write_json(stage / files[0], outcome.artefact)
 
     with OutputFolder(out, args.force, files) as folder:
-        outcome = tune(args.controller, args.optimiser, scenario, plant=plant, objective=args.objective,
-                       workers=args.workers, seed=args.seed, population=args.population,
-                       iterations=args.iterations, progress=progress, command=_command_line(argv),
-                       fuzzy_reading=args.fuzzy_reading)
-        sys.stderr.write("\n")
+        with ProgressLine(sys.stderr) as line:
+            line.start(stage, f"{stage}: designing the untuned controller, then {total} iterations")
+
+            def progress(iteration, best_cost):
+                line.count(stage, iteration, total, unit="iteration", detail=f"best cost {best_cost:.5g}")
+
+            outcome = tune(args.controller, args.optimiser, scenario, plant=plant, objective=args.objective,
+                           workers=args.workers, seed=args.seed, population=args.population,
+                           iterations=args.iterations, progress=progress, command=_command_line(argv),
+                           fuzzy_reading=args.fuzzy_reading)
         folder.commit(write)
     cost = outcome.artefact["flight_cost"]
     print(f"{name} on the {plant} ({scenario.name}, {args.objective} objective, {outcome.result.n_evaluations} evaluations)")
@@ -296,6 +321,16 @@ def cmd_tune(args, argv=None) -> int:
           f"untuned {cost['untuned_heldout']:.5g} -> tuned {cost['tuned_heldout']:.5g}")
     print(f"  wrote         {', '.join(str(out / f) for f in files)}")
     return 0
+
+
+def _default_iterations(optimiser: str) -> int | None:
+    """The iterations ``optimiser`` runs when ``--iterations`` is not given (its default)."""
+    import inspect
+
+    from .optimisers import OPTIMISERS
+
+    default = inspect.signature(OPTIMISERS[optimiser]).parameters.get("iterations")
+    return default.default if default is not None and isinstance(default.default, int) else None
 
 
 def cmd_train_anfis(args, argv=None) -> int:
@@ -312,8 +347,11 @@ def cmd_train_anfis(args, argv=None) -> int:
     out = args.out or Path("results") / f"train-anfis-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
     files = ("anfis.json", "anfis_training_data.csv")
     check_output_dir(out, args.force, files)  # every check before anything is made
+    from .progress import ProgressLine
+
     with OutputFolder(out, args.force, files) as folder:
-        artefact, data = _train_anfis(args, argv, scenario, settings)
+        with ProgressLine(sys.stderr) as progress:
+            artefact, data = _train_anfis(args, argv, scenario, settings, progress)
 
         def write(stage):
             write_training_data(stage / "anfis_training_data.csv", data)
@@ -326,15 +364,30 @@ def cmd_train_anfis(args, argv=None) -> int:
     return 0
 
 
-def _train_anfis(args, argv, scenario, settings):
-    """(the ANFIS artefact, the teacher's training data) of ``train-anfis``."""
+TRAIN_STEPS = ("designing the teacher", "flying the teacher", "training the ANFIS")
+"""The steps of ``train-anfis``, shown as step n of 3 and the time spent (they are too unequal
+for an ETA)."""
+
+
+def _train_anfis(args, argv, scenario, settings, progress=None):
+    """(the ANFIS artefact, the teacher's training data) of ``train-anfis``; ``progress`` a
+    :class:`pitchlab.progress.ProgressLine` or None."""
     from . import api
     from .artefacts import FORMAT
     from .plants import plant_kind
     from .tuning.training import EPOCHS, TEACHER, teacher_data, train_controller
 
-    teacher = api.untuned_spec(scenario, settings, TEACHER)[0]
+    def step(n):
+        if progress is not None:
+            detail = TRAIN_STEPS[n - 1] + (f" ({EPOCHS} epochs)" if n == 3 else f" ({TEACHER})")
+            progress.count("train-anfis", n, len(TRAIN_STEPS), unit="step", detail=detail, eta=False)
+
+    step(1)
+    teacher = api.untuned_spec(scenario, settings, TEACHER,
+                               progress=None if progress is None else _zn_progress(progress))[0]
+    step(2)
     data = teacher_data(scenario, settings, teacher, seed=args.seed)
+    step(3)
     spec = train_controller(data, teacher.gains_at_rest(), seed=args.seed)
     import numpy as np
 
@@ -355,10 +408,12 @@ def _train_anfis(args, argv, scenario, settings):
 def cmd_gyro(args) -> int:
     from .mems.characterise import run_characterisation
 
-    report, done = _progress(sys.stderr)
-    summary = run_characterisation(str(args.design) if args.design else None, args.out, force=args.force,
-                                   progress=report)
-    done()
+    from .progress import ProgressLine
+
+    with ProgressLine(sys.stderr) as progress:
+        summary = run_characterisation(str(args.design) if args.design else None, args.out, force=args.force,
+                                       progress=lambda stage, f: progress.fraction("gyro characterise", f,
+                                                                                   detail=stage))
     print(summary.to_string(index=False))
     print(f"  wrote         {args.out}")
     return 0
@@ -371,39 +426,39 @@ def cmd_compare(args, argv=None) -> int:
     controllers = parse_controllers(args.controllers)
     if args.workers is not None and args.workers < 1:
         raise PitchlabError(f"--workers {args.workers}: must be at least 1")
-    import time
-
-    interactive = sys.stderr.isatty()
-    last = {"t": -math.inf}
-
-    def progress(line: str) -> None:
-        counting = line.startswith("campaign: ") and "/" in line.split()[1]
-        if interactive and counting:
-            sys.stderr.write("\r" + line.ljust(70))
-            sys.stderr.flush()
-            return
-        if counting:  # a log, not a terminal: a line every 10 s, and the last
-            done, total = line.split()[1].split("/")
-            if time.monotonic() - last["t"] < 10.0 and done != total:
-                return
-            last["t"] = time.monotonic()
-        sys.stderr.write(line + "\n")
+    from .progress import ProgressLine
 
     command = "pitchlab " + " ".join(sys.argv[1:] if argv is None else argv)
-    result = compare(args.scenarios or THESIS_SCENARIOS, controllers=controllers, plant=args.plant,
-                     seeds=args.seeds, seed=args.seed, executor=args.executor, workers=args.workers,
-                     scheduler=args.scheduler, scheduler_security=args.scheduler_security,
-                     out=args.out, gyro_preset=args.gyro_preset,
-                     noise=args.noise, fuzzy_reading=args.fuzzy_reading, metric_set=args.metric_set,
-                     progress=progress, command=command, aircraft=_aircraft_list(args.aircraft))
-    if interactive:
-        sys.stderr.write("\n")
+    with ProgressLine(sys.stderr) as line:
+        result = compare(args.scenarios or THESIS_SCENARIOS, controllers=controllers, plant=args.plant,
+                         seeds=args.seeds, seed=args.seed, executor=args.executor, workers=args.workers,
+                         scheduler=args.scheduler, scheduler_security=args.scheduler_security,
+                         out=args.out, gyro_preset=args.gyro_preset,
+                         noise=args.noise, fuzzy_reading=args.fuzzy_reading, metric_set=args.metric_set,
+                         progress=_campaign_progress(line), command=command,
+                         aircraft=_aircraft_list(args.aircraft))
     m = result.runs
     bad = int((m["status"] != "ok").sum()) if len(m) else 0
     print(f"{len(m)} runs ({result.flown} flown now, {result.skipped} already finished), {bad} not ok")
     for name in ("metrics.csv", "summary.csv", "claims.csv", "results.md", "report.html"):
         print(f"  {result.out / name}")
     return 0
+
+
+def _campaign_progress(line):
+    """:func:`pitchlab.campaign.compare`'s progress lines on ``line`` (a ProgressLine): its
+    counting lines (``campaign: d/t runs, ..., ETA m:ss``) as the campaign's progress, the
+    others kept as they are."""
+
+    def progress(text: str) -> None:
+        words = text.split()
+        if text.startswith("campaign: ") and len(words) > 1 and "/" in words[1]:
+            done, _, total = words[1].partition("/")
+            line.show("campaign", text, last=done == total)
+        else:
+            line.note(text)
+
+    return progress
 
 
 def cmd_list(args) -> int:
@@ -431,8 +486,9 @@ def cmd_list(args) -> int:
             print(f"  {name:28s} (does not load: {exc})")
     from .controllers.loading import entry_point_names
 
-    print("controllers: " + ", ".join(CONTROLLERS + entry_point_names())
-          + " (or a user's: module:Class, file.py:Class)")
+    print("controllers (or a user's: module:Class, file.py:Class):")
+    for name in CONTROLLERS + entry_point_names():
+        print(f"  {name:28s} {_artefact_note(name)}".rstrip())
     print("plants:      " + ", ".join(PLANTS))
     from .plants.profiles import available_profiles, load_profile
 
@@ -444,6 +500,33 @@ def cmd_list(args) -> int:
             print(f"  {name:28s} (does not load: {exc})")
     print("gyro presets: " + ", ".join(PRESETS))
     return 0
+
+
+def _artefact_note(name: str) -> str:
+    """For ``pitchlab list``: whether controller ``name`` flies from an artefact, and whether one
+    is shipped for the bench and for the default aircraft."""
+    from .controllers import controller_kind
+    from .settings import PLANTS
+
+    try:
+        kind = controller_kind(name)
+    except PitchlabError as exc:
+        return f"(does not load: {exc})"
+    if not kind.needs_artefact:
+        return ""
+    shipped, missing = [], []
+    for plant in PLANTS:
+        try:
+            (shipped if kind.artefact_path(plant, None, None).is_file() else missing).append(plant)
+        except (PitchlabError, OSError):
+            missing.append(plant)
+    label = {"aircraft": "default aircraft"}
+    shipped, missing = [label.get(p, p) for p in shipped], [label.get(p, p) for p in missing]
+    if not missing:
+        return f"(needs an artefact: shipped for the {' and the '.join(shipped)})"
+    if not shipped:
+        return "(needs an artefact: none shipped)"
+    return f"(needs an artefact: shipped for the {' and the '.join(shipped)}, none for the {' and the '.join(missing)})"
 
 
 def _terminated(signum, frame) -> None:

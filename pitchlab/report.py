@@ -78,17 +78,44 @@ def fault_onsets(history) -> list[tuple[str, float]]:
     return onsets
 
 
-def plot_flight(path: Path, flight) -> None:
-    """Command and response, true and measured rate, elevator (or servo), airspeed and angle of
-    attack (or servo voltage and current on the bench), fault onsets marked."""
-    import matplotlib
+PLOT_DPI = 110
+"""Resolution of response.png, dots per inch."""
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def plot_flight(flight, path: Path | str | None = None):
+    """The flight's figure: command and response, true and measured rate, elevator (or servo),
+    airspeed and angle of attack (or servo voltage and current on the bench), fault onsets
+    marked. Returns the :class:`matplotlib.figure.Figure`; writes it as a PNG only when given
+    ``path`` (atomically, as response.png is written).
+
+    The figure is made without pyplot, so the notebook's backend is left as it is and nothing
+    needs closing: a notebook shows the returned figure, ``fig.savefig(...)`` writes it elsewhere.
+    ``plot_flight(path, flight)``, the order of earlier versions, is still read.
+    """
+    if isinstance(flight, (str, os.PathLike)) and not isinstance(path, (str, os.PathLike, type(None))):
+        flight, path = path, flight  # the earlier (path, flight) order
+    fig = flight_figure(flight)
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def save_figure(fig, path: Path | str, dpi: int = PLOT_DPI) -> Path:
+    """Write ``fig`` as a PNG at ``path`` atomically, with no timestamp or software tag (the same
+    figure gives the same bytes); return the path."""
+    path = Path(path)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None}))
+    return path
+
+
+def flight_figure(flight):
+    """:func:`plot_flight`'s figure, not written anywhere."""
+    from matplotlib.figure import Figure
 
     h = flight.run.history
     t = h.index.to_numpy()
-    fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+    fig = Figure(figsize=(9, 11))
+    axes = fig.subplots(5, 1, sharex=True)
     ax = axes[0]
     ax.plot(t, h["theta_cmd_deg"], "k--", lw=1, label="command")
     ax.plot(t, h["theta_deg"], lw=1.5, label="true")
@@ -127,8 +154,7 @@ def plot_flight(path: Path, flight) -> None:
     fig.suptitle(f"{flight.scenario.name}: {flight.run.meta.get('controller', s.controller)} on the {s.plant}, gyro {s.gyro_preset} "
                  f"({s.placement}), seed {s.seed} - {status}", fontsize=10)
     fig.tight_layout()
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None}))
-    plt.close(fig)
+    return fig
 
 
 def flight_metric_sets(flight) -> dict[str, dict]:
@@ -156,7 +182,7 @@ def write_flight_files(flight, folder: Path, metric_sets: dict[str, dict] | None
     folder = Path(folder)
     write_history(folder / HISTORY_FILE, flight.run.history)
     write_json(folder / METRICS_FILE, flight_summary(flight, metric_sets))
-    plot_flight(folder / PLOT_FILE, flight)
+    plot_flight(flight, folder / PLOT_FILE)
 
 
 def write_flight(flight, out: Path, force: bool = False, metric_sets: dict[str, dict] | None = None) -> dict[str, Path]:
@@ -225,7 +251,7 @@ def summary_text(flight, metric_set: str = SUMMARY_METRIC_SET, metric_sets: dict
         if whole:
             lines.append(f"  whole run     {name}, a scope's view: {' '.join(whole)}")
     lines.append(f"  RMSE          {_fmt(m.get('rmse_deg'), '.3f', ' deg')}"
-                 f" (fault-free {_fmt(m.get('rmse_fault_free_deg'), '.3f')}, temperature {_fmt(m.get('rmse_temperature_deg'), '.3f')},"
+                 f" (before the faults {_fmt(m.get('rmse_fault_free_deg'), '.3f')}, temperature {_fmt(m.get('rmse_temperature_deg'), '.3f')},"
                  f" +noise {_fmt(m.get('rmse_noise_deg'), '.3f')} = {_fmt(m.get('rmse_noise_pct'), '.2f', ' %')} of the step)")
     lines.append(f"  final 10 %    max |error| {_fmt(m.get('final_10pct_max_error_deg'), '.3f', ' deg')}")
     for ex in run.excursions:
