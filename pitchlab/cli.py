@@ -13,6 +13,10 @@
                      [--metric-set matlab|python-control] [--executor local|dask]
                      [--scheduler ADDRESS] [--scheduler-security FILE] [--workers N] [--out DIR]
     pitchlab list
+    pitchlab --version | pitchlab COMMAND --help
+
+Progress goes to stderr by one convention (:mod:`pitchlab.progress`): a line rewritten in place
+on a terminal, plain lines in a log (at most one every 10 s, and the last); results to stdout.
 
 Exit status: 0 done; 1 a flight that ends in trouble (its history is written up to the
 trouble); 2 bad input or a failed precondition (one line on stderr, nothing written: every

@@ -112,8 +112,12 @@ class ProgressLine:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:  # an error or Ctrl-C: its one line follows at once, the held-back state is dropped
+            self._pending = None
+            self.close()
         return False
 
     def _end_stage(self) -> None:
