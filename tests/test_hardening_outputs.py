@@ -387,7 +387,7 @@ def test_ctrl_c_in_tune_with_workers_is_one_line(tmp_path):
                           "--iterations", "200", "--out", "t"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, start_new_session=True, cwd=tmp_path)
     seen = ""
-    while "iteration 2," not in seen:  # the pool is up and evaluating
+    while not re.search(r"iteration \d+ of \d+", seen):  # the pool is up and evaluating
         char = p.stderr.read(1)
         assert char, seen
         seen += char
