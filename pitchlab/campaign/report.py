@@ -16,16 +16,17 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import math
 import re
 
+import numpy as np
 import pandas as pd
 
 from .. import jsbsim_properties as props
 from ..metrics import METRIC_SETS, metric_set_named
+from . import figures
 from .claims import CLAIMS_METRIC_SET, FAILS, HOLDS, WITHIN_NOISE, check_claims
-from .tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, group_of, rank_label, runs_of
+from .tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, mean_interval, rank_label, runs_of
 
 METRIC_HEADINGS = {"rise_time_s": "rise time, ms", "overshoot_pct": "overshoot, %",
                    "settling_time_s": "settling time, s", "slew_rate_dps": "slew rate, deg/s",
@@ -52,52 +53,33 @@ def fault_onsets(scenario) -> list[tuple[str, float]]:
     return out
 
 
-def overlay_png(histories: dict[str, pd.DataFrame], scenario, title: str) -> bytes:
-    """Every controller's attitude on one case (one panel per group), command dashed, fault onsets marked."""
-    import matplotlib
+def value_text(mean: float, low: float, high: float, scale: float = 1.0, fmt: str = ".4g") -> str:
+    """``mean`` and, only when it has width at this precision, its interval ``[low, high]``
+    (no unit: the column's heading has it)."""
+    if not math.isfinite(mean):
+        return "-"
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    def fmt_(x):
+        text = format(x * scale, fmt)
+        return text[1:] if re.fullmatch(r"-0\.?0*", text) else text  # no "-0.0000"
 
-    groups = [g for g in list(GROUPS) + ["other"] if any(group_of(c) == g for c in histories)]
-    fig, axes = plt.subplots(len(groups), 1, figsize=(9, 3.6 * len(groups)), sharex=True, squeeze=False)
-    for ax, g in zip(axes[:, 0], groups):
-        command_drawn = False
-        for c, h in histories.items():
-            if group_of(c) != g:
-                continue
-            if not command_drawn:
-                ax.plot(h.index, h["theta_cmd_deg"], "k--", lw=1, label="command")
-                command_drawn = True
-            ax.plot(h.index, h["theta_deg"], lw=1.2, label=c)
-        for label, time in fault_onsets(scenario):
-            ax.axvline(time, color="tab:red" if "noise" in label else "tab:orange", ls=":", lw=1.2)
-            ax.annotate(label, (time, 0.02), xycoords=("data", "axes fraction"), fontsize=8, rotation=90,
-                        va="bottom", ha="right")
-        ax.set_ylabel("pitch attitude, deg")
-        ax.set_title(GROUP_TITLES[g].split(": ")[-1], fontsize=9)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8, ncol=2)
-    axes[-1, 0].set_xlabel("time, s")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=100, format="png", metadata={"Software": None})
-    plt.close(fig)
-    return buf.getvalue()
+    text = fmt_(mean)
+    if math.isfinite(low) and math.isfinite(high):
+        lo, hi = fmt_(low), fmt_(high)
+        if lo != hi:
+            text += f" <small>[{lo}, {hi}]</small>"
+    return text
 
 
 def _cell(row) -> str:
     scale = METRIC_SCALE.get(row["metric"], 1.0)
     if not math.isfinite(row["mean"]):
         return "<td>-</td>"
-    mean = row["mean"] * scale
-    text = f"{mean:.4g}"
-    if math.isfinite(row["ci95_low"]):
-        text += f" <small>[{row['ci95_low'] * scale:.4g}, {row['ci95_high'] * scale:.4g}]</small>"
+    text = value_text(row["mean"], row["ci95_low"], row["ci95_high"], scale)
     failed = int(row["n_runs"]) - int(row["n_ok"])
     note = f" <small class='fails'>{failed} not ok</small>" if failed else ""
-    return f"<td>{text} <b>{rank_label(int(row['rank']), bool(row['rank_shared']))}</b>{note}</td>"
+    best = " class='best'" if int(row["rank"]) == 1 else ""
+    return f"<td{best}>{text} <b>{rank_label(int(row['rank']), bool(row['rank_shared']))}</b>{note}</td>"
 
 
 def set_caption(metric_set: str) -> str:
@@ -123,23 +105,79 @@ def summary_html(summary: pd.DataFrame, group: str, note: str = "") -> str:
     return f"<h4>{GROUP_TITLES[group]}{html.escape(note)}</h4><table>{''.join(rows)}</table>"
 
 
-def fault_cost_html(summary: pd.DataFrame, plant: str, case: str) -> str:
-    """RMSE with the faults against the fault-free baseline of the same seeds (``summary``: one
-    metric set's rows; the RMSE is the same in every set)."""
-    s = summary[(summary["plant"] == plant) & (summary["case"] == case) & (summary["metric"] == "rmse_deg")]
-    if s.empty:
+PHASES = (("temperature", "temperature-fault phase"), ("noise", "noise phase (with the temperature fault)"))
+"""The fault phases of :func:`pitchlab.metrics.run_metrics` (``rmse_PHASE_deg``) and what acts in each."""
+COST_COLUMNS = ["plant", "case", "controller", "seed_index", "phase", "start_s", "end_s", "faulted_deg",
+                "fault_free_deg"]
+
+
+def phase_costs(runs: dict[tuple[str, str], dict[int, pd.DataFrame]], rows: pd.DataFrame) -> pd.DataFrame:
+    """The error of each faulted run in each fault phase against its fault-free twin's (same
+    controller and seed) over the same times: one row per controller, seed and phase.
+
+    ``runs``: (controller, condition) -> histories by seed index, of one plant and case; ``rows``:
+    that case's runs (:func:`.tables.runs_of`). ``faulted_deg`` is the run's own
+    ``rmse_PHASE_deg``; ``fault_free_deg`` the RMSE of the fault-free run on the times where the
+    faulted run was in that phase (after the step); ``start_s``/``end_s`` the phase's span."""
+    out = []
+    ok = rows[(rows["condition"] == "faulted") & (rows["status"] == "ok")]
+    free_ok = rows[(rows["condition"] == "fault-free") & (rows["status"] == "ok")]
+    free_seeds = set(zip(free_ok["controller"], free_ok["seed_index"]))
+    for r in ok.itertuples():
+        faulted = runs.get((r.controller, "faulted"), {}).get(r.seed_index)
+        free = runs.get((r.controller, "fault-free"), {}).get(r.seed_index)
+        if faulted is None or free is None or (r.controller, r.seed_index) not in free_seeds:
+            continue
+        after = faulted.index >= r.step_time_s if math.isfinite(r.step_time_s) else faulted.index >= faulted.index[0]
+        masks = {"temperature": (faulted["fault_temperature"] == 1) & (faulted["fault_noise"] == 0),
+                 "noise": faulted["fault_noise"] == 1}
+        for phase, _ in PHASES:
+            times = faulted.index[after & masks[phase].to_numpy()]
+            if len(times) == 0:
+                continue
+            twin = free[free.index.isin(times)]
+            err = (twin["theta_deg"] - twin["theta_cmd_deg"]).to_numpy(dtype=float)
+            out.append({"plant": r.plant, "case": r.case, "controller": r.controller, "seed_index": r.seed_index,
+                        "phase": phase, "start_s": float(times[0]), "end_s": float(times[-1]),
+                        "faulted_deg": float(getattr(r, f"rmse_{phase}_deg")),
+                        "fault_free_deg": float(np.sqrt(np.mean(err ** 2))) if err.size else math.nan})
+    return pd.DataFrame(out, columns=COST_COLUMNS)
+
+
+def fault_cost_html(costs: pd.DataFrame | None, summary: pd.DataFrame, plant: str, case: str) -> str:
+    """What the faults cost, in the phase where each acts (:func:`phase_costs`): the faulted
+    runs' RMSE over the phase, the fault-free runs' over the same times, and their paired
+    difference, mean [95 % interval] over the seeds; and the noise phase's RMSE in % of the step
+    (``summary``: one metric set's rows; these are the same in every set)."""
+    if costs is None or costs.empty:
         return ""
-    rows = ["<tr><th>controller</th><th>RMSE faulted, deg</th><th>RMSE fault-free, deg</th>"
-            "<th>final 10 % max error, faulted, deg</th><th>RMSE with noise on, % of the step</th></tr>"]
-    for c in dict.fromkeys(s["controller"]):
-        def value(condition, metric="rmse_deg"):
-            r = summary[(summary["plant"] == plant) & (summary["case"] == case) & (summary["controller"] == c)
-                        & (summary["condition"] == condition) & (summary["metric"] == metric)]
-            return f"{r['mean'].iloc[0]:.4g}" if len(r) and math.isfinite(r["mean"].iloc[0]) else "-"
-        rows.append(f"<tr><th>{html.escape(c)}</th><td>{value('faulted')}</td><td>{value('fault-free')}</td>"
-                    f"<td>{value('faulted', 'final_10pct_max_error_deg')}</td>"
-                    f"<td>{value('faulted', 'rmse_noise_pct')}</td></tr>")
-    return f"<h4>What the faults cost</h4><table>{''.join(rows)}</table>"
+    mine = costs[(costs["plant"] == plant) & (costs["case"] == case)]
+    if mine.empty:
+        return ""
+    phases = [(p, words) for p, words in PHASES if (mine["phase"] == p).any()]
+    spans = []
+    for p, words in phases:
+        part = mine[mine["phase"] == p]
+        spans.append(f"{words}: {part['start_s'].min():.3g} to {part['end_s'].max():.3g} s")
+    head1 = "<tr><th rowspan='2'>controller</th>" + "".join(
+        f"<th colspan='3'>{html.escape(words)}: RMSE, deg</th>" for _, words in phases) + \
+        "<th rowspan='2'>noise phase RMSE faulted, % of the step</th></tr>"
+    head2 = "<tr>" + "<th>faulted</th><th>fault-free</th><th>cost</th>" * len(phases) + "</tr>"
+    rows = [head1, head2]
+    for c in dict.fromkeys(mine["controller"]):
+        cells = []
+        for p, _ in phases:
+            part = mine[(mine["controller"] == c) & (mine["phase"] == p)]
+            for values in (part["faulted_deg"], part["fault_free_deg"], part["faulted_deg"] - part["fault_free_deg"]):
+                n, mean, low, high = mean_interval(values.to_numpy(dtype=float))
+                cells.append(f"<td>{value_text(mean, low, high, fmt='.4f')}</td>")
+        r = summary[(summary["plant"] == plant) & (summary["case"] == case) & (summary["controller"] == c)
+                    & (summary["condition"] == "faulted") & (summary["metric"] == "rmse_noise_pct")]
+        pct = value_text(r["mean"].iloc[0], r["ci95_low"].iloc[0], r["ci95_high"].iloc[0]) if len(r) else "-"
+        rows.append(f"<tr><th>{html.escape(c)}</th>{''.join(cells)}<td>{pct}</td></tr>")
+    return (f"<h4>What the faults cost</h4><p class='caption'><small>Each fault phase of the faulted runs "
+            f"({html.escape('; '.join(spans))}) against the fault-free runs of the same seeds over the same "
+            "times; cost = faulted - fault-free, paired by seed.</small></p><table>" + "".join(rows) + "</table>")
 
 
 def claims_frame(summary: pd.DataFrame, metric_set: str = CLAIMS_METRIC_SET) -> pd.DataFrame:
@@ -177,27 +215,92 @@ def claims_html(claims: pd.DataFrame) -> str:
     return "<table class='claims'>" + "".join(rows) + "</table>"
 
 
+GROUP_SHORT = {"base": "the base controllers", "optimised": "the optimised variants", "other": "the other controllers"}
+
+
+def _names(controllers) -> str:
+    return " = ".join(f"<b>{html.escape(c)}</b>" for c in controllers)
+
+
+def best_by_metric(part: pd.DataFrame, group: str) -> dict[str, list[str]]:
+    """Metric -> the controllers of ``group`` ranked 1 on it (more than one: shared within the
+    noise), leader first; ``part``: one plant, case, condition and metric set."""
+    rows = part[(part["group"] == group) & (part["rank"] == 1) & np.isfinite(part["mean"].astype(float))]
+    return {m: list(rows[rows["metric"] == m].sort_values("position")["controller"]) for m in SUMMARY_METRICS}
+
+
+def overall_order(part: pd.DataFrame, group: str) -> list[tuple[str, float]]:
+    """(controller, mean rank over the five metrics) of ``group``, best first (name breaks ties)."""
+    rows = part[(part["group"] == group) & part["metric"].isin(SUMMARY_METRICS)]
+    mean_rank = rows.groupby("controller")["rank"].mean()
+    return sorted(((c, float(v)) for c, v in mean_rank.items()), key=lambda cv: (cv[1], cv[0]))
+
+
+def answer_sentences(part: pd.DataFrame) -> list[str]:
+    """Per thesis group of one plant and case (``part``: its faulted rows in one metric set):
+    the best controller per metric in one sentence, and overall in one more (HTML)."""
+    out = []
+    for g in [g for g in list(GROUPS) + ["other"] if (part["group"] == g).any()]:
+        best = best_by_metric(part, g)
+        words = []
+        for m in SUMMARY_METRICS:
+            name, unit = METRIC_HEADINGS[m].split(", ")
+            leaders = best[m]
+            if not leaders:
+                words.append(f"{name}: no value")
+                continue
+            r = part[(part["group"] == g) & (part["metric"] == m) & (part["controller"] == leaders[0])].iloc[0]
+            value = format(r["mean"] * METRIC_SCALE.get(m, 1.0), ".4g")
+            shared = " (within the noise)" if len(leaders) > 1 else ""
+            words.append(f"{name} {_names(leaders)}{shared}, {value} {html.escape(unit)}")
+        out.append(f"Best of {GROUP_SHORT[g]} per metric: " + "; ".join(words) + ".")
+        order = overall_order(part, g)
+        if order:
+            top = [c for c, v in order if v == order[0][1]]
+            rest = [f"{html.escape(c)} {v:.2g}" for c, v in order if v != order[0][1]]
+            verb = "leads" if len(top) == 1 else "lead together"
+            then = f", then {', '.join(rest)}" if rest else ""
+            out.append(f"Overall, {_names(top)} {verb} {GROUP_SHORT[g]} (mean rank {order[0][1]:.2g} over the five "
+                       f"metrics){then}.")
+    return out
+
+
+def answers_html(part: pd.DataFrame) -> str:
+    return "".join(f"<p>{s}</p>" for s in answer_sentences(part))
+
+
 _STYLE = """
-body{font-family:system-ui,sans-serif;margin:1.5em;color:#222;max-width:110em}
+*{box-sizing:border-box}
+body{font-family:system-ui,sans-serif;margin:1.5em auto;padding:0 1em;color:#222;max-width:1360px}
+h1,h2,h3,h4,p,li{overflow-wrap:anywhere}
+.scroll{overflow-x:auto;max-width:100%}
 table{border-collapse:collapse;margin:0.4em 0 1em 0;font-size:0.85em}
 td,th{border:1px solid #ccc;padding:0.25em 0.5em;text-align:right;vertical-align:top}
 th{background:#f3f3f3;text-align:left}
 small{color:#666}
 .plants{display:flex;gap:2em;flex-wrap:wrap}
-.plant{flex:1 1 40em;min-width:30em}
-img{max-width:100%}
+.plant{flex:1 1 36em;min-width:0}
+img{max-width:100%;height:auto}
+td.best{background:#dceafa;font-weight:600}
+.answers p{margin:0.3em 0}
 .holds{background:#e3f4e3}.noise{background:#fdf6d8}.fails{background:#f8e0e0;color:#933}
 table.claims td{text-align:left;max-width:22em}
+table.claims th:first-child{min-width:16em}
 p.caption{margin:0.2em 0}
 """
 
 
 def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, claims: pd.DataFrame,
                   overlays: dict[tuple[str, str], bytes], descriptions: dict[str, str],
-                  metric_set: str = CLAIMS_METRIC_SET, across: str = "") -> str:
-    """The whole report as one HTML document: headline tables and claims in ``metric_set``,
+                  metric_set: str = CLAIMS_METRIC_SET, across: str = "",
+                  sweeps: dict[tuple[str, str, str, str], bytes] | None = None,
+                  fault_costs: pd.DataFrame | None = None) -> str:
+    """The whole report as one HTML document: the answers first (the best controller per
+    metric and overall, per plant and case), headline tables and claims in ``metric_set``,
     the comparison across aircraft (``across``, :func:`.across.across_html`; empty without
-    ``--aircraft``), and the same layouts in every other set after them."""
+    ``--aircraft``), a figure per sweep (``sweeps``: (plant, stem, parameter, suffix) -> PNG,
+    :func:`.figures.sweeps_of`), then per case the tables, the faults' cost (``fault_costs``,
+    :func:`phase_costs`) and the overlay, and the same layouts in every other set after them."""
     headline = metric_set_named(metric_set).name
     others = [name for name in METRIC_SETS if name != headline]
     faulted = summary[summary["condition"] == "faulted"]
@@ -214,6 +317,15 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
                  f"{headline}, then every other set ({', '.join(others) or 'none'}). Cells: mean [95 % "
                  "interval over seeds], rank within the group (= : not distinguishable from the one above "
                  "within the noise, paired t-test at 5 %).") + "</p>"]
+    head = faulted[faulted[SET_COLUMN] == headline]
+    if len(head):
+        parts.append("<h2>Answers</h2><div class='answers'><p><small>Faulted runs, metric set "
+                     f"<b>{html.escape(headline)}</b>, lower is better for every metric; a rank is shared "
+                     "(=) within the noise. Rank 1 is <span class='best'>highlighted</span> in the tables."
+                     "</small></p>")
+        for (plant, case), part in head.groupby(["plant", "case"], sort=False):
+            parts.append(f"<h3>{html.escape(case)} ({html.escape(plant)})</h3>" + answers_html(part))
+        parts.append("</div>")
     bad = metrics[metrics["status"] != "ok"] if n else metrics
     if len(bad):
         rows = "".join(f"<tr><td>{html.escape(r.plant)}</td><td>{html.escape(r.case)}</td><td>{html.escape(r.controller)}"
@@ -230,6 +342,15 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
     parts.append(claims_html(claims))
     if across:
         parts.append(across)
+    if sweeps:
+        parts.append("<h2>Sweeps</h2><p>Each metric against the swept parameter: one line per controller, "
+                     "the band its 95 % interval over the seeds (faulted runs, metric set "
+                     f"<b>{html.escape(headline)}</b>). Each point is also a case of its own below.</p>")
+        for (plant, stem, parameter, suffix), png in sweeps.items():
+            data = base64.b64encode(png).decode()
+            name = f"{stem}{suffix} over {parameter} ({plant})"
+            parts.append(f"<h3>{html.escape(name)}</h3><img alt='sweep {html.escape(name, quote=True)}' "
+                         f"src='data:image/png;base64,{data}'>")
     keys = list(dict.fromkeys(case_key(c) for c in faulted["case"]))
     for key in keys:
         parts.append(f"<h2>{html.escape(key)}</h2><div class='plants'>")
@@ -240,10 +361,11 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
             if case in descriptions:
                 parts.append(f"<p><small>{html.escape(descriptions[case])}</small></p>")
             mine = part[part[SET_COLUMN] == headline]
+            parts.append(answers_html(mine))
             parts.append(set_caption(headline))
             for group in list(GROUPS) + ["other"]:
                 parts.append(summary_html(mine, group, f" ({headline})"))
-            parts.append(fault_cost_html(summary[summary[SET_COLUMN] == headline], plant, case))
+            parts.append(fault_cost_html(fault_costs, summary[summary[SET_COLUMN] == headline], plant, case))
             png = overlays.get((plant, case))
             if png is not None:
                 data = base64.b64encode(png).decode()
@@ -260,18 +382,55 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
         parts.append("</div>")
     parts.append(f"<p><small>pitchlab {html.escape(str(request.get('pitchlab_version', '')))}; "
                  f"command: {html.escape(request.get('command', ''))}</small></p></body></html>\n")
-    return "\n".join(p for p in parts if p)
+    page = "\n".join(p for p in parts if p)
+    return re.sub(r"(<table\b.*?</table>)", r"<div class='scroll'>\1</div>", page, flags=re.S)
 
 
-def first_seed_histories(metrics: pd.DataFrame, read) -> dict[tuple[str, str], dict[str, pd.DataFrame]]:
-    """Faulted histories of the first seed, by (plant, case) then controller; ``read(row)`` loads one."""
-    out: dict = {}
+def case_runs(metrics: pd.DataFrame, read):
+    """(plant, case, its runs, histories) of each case in turn: the histories of every seed of
+    both conditions (runs that ended ok), as (controller, condition) -> seed index -> history;
+    ``read(row)`` loads one (None when it has none)."""
     if metrics.empty:
-        return out
-    metrics = runs_of(metrics)
-    rows = metrics[(metrics["condition"] == "faulted") & (metrics["seed_index"] == metrics["seed_index"].min())]
-    for r in rows.itertuples():
-        h = read(r)
-        if h is not None and len(h):
-            out.setdefault((r.plant, r.case), {})[r.controller] = h
+        return
+    rows = runs_of(metrics)
+    for (plant, case), part in rows.groupby(["plant", "case"], sort=False):
+        runs: dict = {}
+        for r in part[part["status"] == "ok"].itertuples():
+            h = read(r)
+            if h is not None and len(h):
+                runs.setdefault((r.controller, r.condition), {})[r.seed_index] = h
+        yield plant, case, part, runs
+
+
+def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenarios: dict,
+                     metric_set: str = CLAIMS_METRIC_SET) -> figures.CampaignFigures:
+    """Every figure of a campaign, PNG in ``plots/`` and SVG in ``svg/`` (:mod:`.figures`): an
+    overlay per plant and case, a figure per sweep; and the faults' cost per phase
+    (:func:`phase_costs`). ``scenarios``: (plant, case) -> scenario; ``read`` as :func:`case_runs`."""
+    from .plan import slug
+
+    out = figures.CampaignFigures()
+    styles = figures.controller_styles(runs_of(metrics)["controller"]) if len(metrics) else {}
+    costs = []
+    for plant, case, rows, runs in case_runs(metrics, read):
+        costs.append(phase_costs(runs, rows))
+        if not runs:
+            continue
+        title = f"{case} on the {plant}: every controller, with its faults and without"
+        png, svg = figures.overlay_figure(runs, fault_onsets(scenarios[(plant, case)]), title, styles)
+        name = f"overlay_{plant}--{slug(case)}"
+        out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
+        out.overlays[(plant, case)] = png
+    out.fault_costs = pd.concat(costs, ignore_index=True) if costs else pd.DataFrame(columns=COST_COLUMNS)
+    headline = metric_set_named(metric_set).name
+    for key, cases in figures.sweeps_of(summary).items():
+        plant, stem, parameter, suffix = key
+        frame = figures.sweep_frame(summary, plant, cases, headline)
+        if frame.empty:
+            continue
+        png, svg = figures.sweep_figure(frame, parameter, f"{stem}{suffix} on the {plant}: each metric over "
+                                        f"{parameter}", styles)
+        name = f"sweep_{plant}--{slug(stem + suffix)}"
+        out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
+        out.sweeps[key] = png
     return out

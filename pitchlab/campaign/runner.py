@@ -34,7 +34,7 @@ from .across import across_html, across_markdown, claims_across_frame, ranking_f
 from .claims import CLAIMS_METRIC_SET
 from .executors import make_executor
 from .markdown import results_markdown
-from .plan import ALL_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id, slug, tree_digest
+from .plan import ALL_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id, tree_digest
 from .store import CampaignStore
 from .tables import metrics_table, runs_of, summary_table, to_csv_text
 
@@ -258,15 +258,13 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
     store.write_text(MARKDOWN_FILE, results_markdown(summary, claims, metric_set, request.get("command", ""),
                                                      across_markdown(ranking, claims_across)))
     scenarios = {(p, sc.case): sc for p, sc in cases}
-    overlays = {}
-    for (plant, case), histories in campaign_report.first_seed_histories(metrics, _reader(store)).items():
-        title = f"{case} on the {plant}: every controller, first seed, with faults"
-        png = campaign_report.overlay_png(histories, scenarios[(plant, case)], title)
-        store.write_bytes(f"plots/overlay_{plant}--{slug(case)}.png", png)
-        overlays[(plant, case)] = png
+    figs = campaign_report.campaign_figures(metrics, summary, _reader(store), scenarios, metric_set)
+    for name, data in figs.files.items():
+        store.write_bytes(name, data)
     descriptions = {sc.case: sc.description for _, sc in cases}
-    page = campaign_report.campaign_html(request, metrics, summary, claims, overlays, descriptions, metric_set,
-                                         across_html(ranking, claims_across, metric_set))
+    page = campaign_report.campaign_html(request, metrics, summary, claims, figs.overlays, descriptions, metric_set,
+                                         across_html(ranking, claims_across, metric_set), figs.sweeps,
+                                         figs.fault_costs)
     path = store.write_text(REPORT_FILE, page)
     return CampaignResult(store.out, metrics, summary, claims, 0, 0, path, metric_set)
 

@@ -1,0 +1,239 @@
+"""A campaign's figures: the overlays of every controller's attitude and the sweeps' metric curves.
+
+Every figure is made twice from one matplotlib figure: a PNG at print resolution
+(:data:`DPI`) and an SVG, both byte-reproducible (no software, creator or date in their
+metadata, a fixed ``svg.hashsalt``), so the same campaign gives the same files.
+
+- :func:`overlay_figure`: one case on one plant; a row per thesis group, the faulted runs on
+  the left and the fault-free runs beside them; each controller's mean attitude over the seeds
+  with its band (min to max over the seeds), a colour, line style and marker of its own
+  (:func:`controller_styles`), the command dashed, the fault onsets marked.
+- :func:`sweep_figure`: one sweep (cases ``SWEEP[param=value]``, :func:`pitchlab.sweeps.load_sweep`)
+  on one plant; a panel per metric against the swept parameter, one line per controller with
+  its 95 % interval over the seeds as a band (faulted runs, one metric set).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from .tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, group_of
+
+DPI = 300
+"""Resolution of the PNG figures (print)."""
+SWEEP_METRICS = (*SUMMARY_METRICS, "rmse_noise_deg")
+"""A sweep figure's panels: the thesis's five metrics, then the error once the noise is on."""
+METRIC_LABELS = {"rise_time_s": ("rise time", "ms", 1000.0), "overshoot_pct": ("overshoot", "%", 1.0),
+                 "settling_time_s": ("settling time", "s", 1.0), "slew_rate_dps": ("slew rate", "deg/s", 1.0),
+                 "rmse_deg": ("RMSE", "deg", 1.0), "rmse_noise_deg": ("RMSE with the noise on", "deg", 1.0)}
+"""(words, unit, scale from SI) of each plotted metric."""
+GROUP_WORDS = {"base": "the five base controllers (Table 4.5)", "optimised": "the six optimised variants "
+               "(Tables 5.1/5.2)", "other": "other controllers"}
+_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
+            "tab:olive", "tab:cyan", "tab:gray", "navy", "darkgoldenrod")
+_LINESTYLES = ("-", (0, (6, 2)), "-.", (0, (1, 1.5)), (0, (4, 1.5, 1, 1.5, 1, 1.5)), (0, (8, 2, 2, 2)))
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*", "h", "p")
+_SWEEP_CASE = re.compile(r"^(?P<stem>.+)\[(?P<parameter>[^=\]]+)=(?P<label>[^\]]+)\](?P<suffix>@.+)?$")
+
+
+@dataclass(frozen=True)
+class Style:
+    colour: str
+    linestyle: object
+    marker: str
+
+
+def controller_styles(controllers) -> dict[str, Style]:
+    """A colour, line style and marker per controller, in the order given: controllers that
+    overlap stay apart in print and in grey."""
+    return {c: Style(_COLOURS[i % len(_COLOURS)], _LINESTYLES[i % len(_LINESTYLES)], _MARKERS[i % len(_MARKERS)])
+            for i, c in enumerate(dict.fromkeys(controllers))}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def render(fig) -> tuple[bytes, bytes]:
+    """(PNG at :data:`DPI`, SVG) of ``fig``, both without metadata that changes between runs; closes it."""
+    plt = _pyplot()
+    png, svg = io.BytesIO(), io.BytesIO()
+    with plt.rc_context({"svg.hashsalt": "pitchlab", "svg.fonttype": "path"}):
+        fig.savefig(png, dpi=DPI, format="png", metadata={"Software": None})
+        fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
+    plt.close(fig)
+    return png.getvalue(), svg.getvalue()
+
+
+def seed_band(histories: dict[int, pd.DataFrame], column: str = "theta_deg") -> pd.DataFrame:
+    """``column`` over the seeds of one controller and condition: ``mean``, ``low`` (min), ``high``
+    (max) and ``n`` (seeds with a value) at each time, on the union of the seeds' times."""
+    frame = pd.concat({k: h[column] for k, h in sorted(histories.items())}, axis=1)
+    return pd.DataFrame({"mean": frame.mean(axis=1), "low": frame.min(axis=1), "high": frame.max(axis=1),
+                         "n": frame.notna().sum(axis=1)})
+
+
+def overlay_figure(runs: dict[tuple[str, str], dict[int, pd.DataFrame]], onsets: list[tuple[str, float]],
+                   title: str, styles: dict[str, Style] | None = None) -> tuple[bytes, bytes]:
+    """(PNG, SVG) of one case: ``runs`` maps (controller, condition) to its histories by seed
+    index; ``onsets`` the faults' (label, time) (:func:`.report.fault_onsets`)."""
+    plt = _pyplot()
+    controllers = list(dict.fromkeys(c for c, _ in runs))
+    styles = styles or controller_styles(controllers)
+    conditions = [k for k in ("faulted", "fault-free") if any(cond == k for _, cond in runs)]
+    groups = [g for g in list(GROUPS) + ["other"] if any(group_of(c) == g for c in controllers)]
+    n_seeds = max((len(v) for v in runs.values()), default=0)
+    fig, axes = plt.subplots(len(groups), len(conditions), figsize=(6.2 * len(conditions), 3.6 * len(groups)),
+                             sharex=True, sharey="row", squeeze=False)
+    for row, g in enumerate(groups):
+        mine = [c for c in controllers if group_of(c) == g]
+        for col, condition in enumerate(conditions):
+            ax = axes[row, col]
+            command_drawn = False
+            for i, c in enumerate(mine):
+                seeds = runs.get((c, condition))
+                if not seeds:
+                    continue
+                band = seed_band(seeds)
+                if not command_drawn:
+                    cmd = next(iter(seeds.values()))["theta_cmd_deg"]
+                    ax.plot(cmd.index, cmd.to_numpy(), color="k", ls="--", lw=0.9, label="command")
+                    command_drawn = True
+                st = styles[c]
+                t = band.index.to_numpy(dtype=float)
+                if (band["high"] - band["low"]).max() > 0:
+                    ax.fill_between(t, band["low"].to_numpy(), band["high"].to_numpy(), color=st.colour, alpha=0.18,
+                                    lw=0)
+                every = max(1, len(t) // 10)
+                ax.plot(t, band["mean"].to_numpy(), color=st.colour, ls=st.linestyle, lw=1.2, marker=st.marker,
+                        ms=4, markevery=(min(i * every // max(len(mine), 1), len(t) - 1), every),
+                        label=f"{c} (n={len(seeds)})")
+            if condition == "faulted":
+                for label, time in onsets:
+                    ax.axvline(time, color="tab:red" if "noise" in label else "tab:orange", ls=":", lw=1.2)
+                    ax.annotate(label, (time, 0.02), xycoords=("data", "axes fraction"), fontsize=7, rotation=90,
+                                va="bottom", ha="right")
+            ax.set_title(f"{GROUP_WORDS[g]}, {condition}", fontsize=9)
+            ax.grid(True, alpha=0.3)
+            if col == 0:
+                ax.set_ylabel("pitch attitude, deg")
+            ax.legend(loc="best", fontsize=7, ncol=2)
+    for ax in axes[-1]:
+        ax.set_xlabel("time, s")
+    band_words = "mean over the seeds, band: min to max" if n_seeds > 1 else "one seed"
+    fig.suptitle(f"{title}\n({band_words})", fontsize=10)
+    fig.tight_layout()
+    return render(fig)
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    stem: str
+    parameter: str
+    label: str
+    suffix: str = ""
+
+    @property
+    def value(self) -> float:
+        try:
+            return float(self.label)
+        except ValueError:
+            return math.nan
+
+
+def sweep_point(case: str) -> SweepPoint | None:
+    """The sweep, parameter and value of a sweep case ``STEM[PARAM=VALUE]`` (``@AIRCRAFT`` kept
+    as ``suffix``), or None for any other case."""
+    m = _SWEEP_CASE.match(case)
+    if m is None:
+        return None
+    return SweepPoint(m["stem"], m["parameter"], m["label"], m["suffix"] or "")
+
+
+def sweeps_of(summary: pd.DataFrame) -> dict[tuple[str, str, str, str], list[str]]:
+    """(plant, stem, parameter, suffix) -> its cases in order of the swept value, for every
+    sweep with at least two points."""
+    out: dict = {}
+    for plant, case in dict.fromkeys(zip(summary["plant"], summary["case"])):
+        p = sweep_point(case)
+        if p is not None:
+            out.setdefault((plant, p.stem, p.parameter, p.suffix), []).append(case)
+    return {k: sorted(v, key=lambda c: sweep_point(c).value) for k, v in out.items() if len(v) >= 2}
+
+
+def sweep_frame(summary: pd.DataFrame, plant: str, cases: list[str], metric_set: str,
+                metrics=SWEEP_METRICS) -> pd.DataFrame:
+    """The faulted rows of one sweep in ``metric_set``, with the swept ``value`` (SI, as the sweep file gives it)."""
+    part = summary[(summary["plant"] == plant) & summary["case"].isin(cases) & (summary["condition"] == "faulted")
+                   & (summary[SET_COLUMN] == metric_set) & summary["metric"].isin(metrics)]
+    return part.assign(value=[sweep_point(c).value for c in part["case"]])
+
+
+def sweep_figure(frame: pd.DataFrame, parameter: str, title: str, styles: dict[str, Style] | None = None,
+                 metrics=SWEEP_METRICS) -> tuple[bytes, bytes]:
+    """(PNG, SVG): each metric of ``frame`` (:func:`sweep_frame`) against the swept value, a line
+    per controller with its 95 % interval as a band."""
+    plt = _pyplot()
+    controllers = list(dict.fromkeys(frame["controller"]))
+    styles = styles or controller_styles(controllers)
+    ncols = 3
+    nrows = math.ceil(len(metrics) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.3 * ncols, 3.2 * nrows), sharex=True, squeeze=False)
+    for ax, metric in zip(axes.flat, metrics):
+        words, unit, scale = METRIC_LABELS.get(metric, (metric, "", 1.0))
+        for c in controllers:
+            r = frame[(frame["controller"] == c) & (frame["metric"] == metric)].sort_values("value")
+            if r.empty:
+                continue
+            st = styles[c]
+            x = r["value"].to_numpy(dtype=float)
+            low, high = (r["ci95_low"].to_numpy(dtype=float) * scale, r["ci95_high"].to_numpy(dtype=float) * scale)
+            if np.any(np.isfinite(low) & (high > low)):
+                ax.fill_between(x, low, high, color=st.colour, alpha=0.18, lw=0)
+            ax.plot(x, r["mean"].to_numpy(dtype=float) * scale, color=st.colour, ls=st.linestyle, marker=st.marker,
+                    ms=4, lw=1.2, label=c)
+        _flat_axis(ax)
+        ax.set_title(words, fontsize=9)
+        ax.set_ylabel(f"{words}, {unit}" if unit else words, fontsize=8)
+        ax.grid(True, alpha=0.3)
+    for ax in axes.flat[len(metrics):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel(parameter)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=8, frameon=False)
+    fig.suptitle(f"{title}\n(faulted runs, mean over the seeds, band: 95 % interval)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    return render(fig)
+
+
+def _flat_axis(ax) -> None:
+    """Plain tick labels (no offset), and a readable span when every value is (nearly) the same."""
+    ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+    low, high = ax.get_ylim()
+    middle = 0.5 * (low + high)
+    if high - low < 1e-6 * max(1.0, abs(middle)):
+        half = max(0.05 * abs(middle), 1e-3)
+        ax.set_ylim(middle - half, middle + half)
+
+
+@dataclass
+class CampaignFigures:
+    """What :func:`campaign_figures` made: ``files`` (name in the campaign folder -> bytes),
+    the PNGs the report embeds, and the fault-cost rows (:func:`.report.phase_costs`)."""
+
+    files: dict[str, bytes] = field(default_factory=dict)
+    overlays: dict[tuple[str, str], bytes] = field(default_factory=dict)
+    sweeps: dict[tuple[str, str, str, str], bytes] = field(default_factory=dict)
+    fault_costs: pd.DataFrame | None = None
