@@ -14,7 +14,7 @@ import pytest
 
 from pitchlab.campaign import compare
 from pitchlab.campaign import report as campaign_report
-from pitchlab.campaign.figures import DPI, seed_band, sweep_point, sweeps_of
+from pitchlab.campaign.figures import DPI, seed_band, sweep_point, sweeps_of, thin
 from pitchlab.campaign.runner import _reader
 from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.tables import SUMMARY_METRICS, runs_of
@@ -107,15 +107,26 @@ def test_the_overlay_band_spans_every_seed(campaign):
     theta = np.column_stack([h["theta_deg"].to_numpy() for h in histories.values()])
     assert np.allclose(band["low"], theta.min(axis=1)) and np.allclose(band["high"], theta.max(axis=1))
     assert (band["high"] - band["low"]).max() > 0  # the seeds' noise differs once it is on
+    drawn = thin(band, 100)  # what the figure draws: fewer points, the same envelope
+    assert len(drawn) == 100 and drawn["low"].min() == band["low"].min() and drawn["high"].max() == band["high"].max()
+    assert drawn.index[0] == band.index[0] and drawn["mean"].mean() == pytest.approx(band["mean"].mean(), abs=0.05)
     for name in ("overlay_bench--short_bench", "overlay_bench--short_noise_noise_scale=1"):
         assert _png_dpi((out / "plots" / f"{name}.png").read_bytes()) == pytest.approx(DPI, abs=0.1)
         assert (out / "svg" / f"{name}.svg").stat().st_size > 0
 
 
-def test_the_fault_cost_is_measured_in_the_phase_where_the_fault_acts(campaign):
+@pytest.fixture(scope="module")
+def figs(campaign):
+    """The campaign's figures made again from its tables and histories (through the runner's reader)."""
+    out, result = campaign["out"], campaign["result"]
+    scenarios = {("bench", sc.case): sc for path in (out.parent / "short_bench.xml", campaign["sweep"])
+                 for sc in load_scenarios(str(path))}
+    return campaign_report.campaign_figures(result.metrics, result.summary, _reader(CampaignStore(out, {})), scenarios)
+
+
+def test_the_fault_cost_is_measured_in_the_phase_where_the_fault_acts(campaign, figs):
     out, runs = campaign["out"], runs_of(campaign["result"].metrics)
     read = _reader(CampaignStore(out, {}))
-    figs = _figures(campaign)
     costs = figs.fault_costs
     assert set(costs["phase"]) == {"temperature", "noise"}
     for r in costs.itertuples():
@@ -135,20 +146,11 @@ def test_the_fault_cost_is_measured_in_the_phase_where_the_fault_acts(campaign):
     assert "temperature-fault phase: RMSE, deg" in campaign["page"]
 
 
-def test_the_figures_are_byte_reproducible(campaign):
+def test_the_figures_are_byte_reproducible(campaign, figs):
     out = campaign["out"]
-    figs = _figures(campaign)
     assert figs.files and all((out / name).read_bytes() == data for name, data in figs.files.items())
     svg = next(data for name, data in figs.files.items() if name.endswith(".svg"))
     assert b"<dc:date>" not in svg and b"Matplotlib v" not in svg
-
-
-def _figures(campaign):
-    """The campaign's figures made again from its tables and histories (through the runner's reader)."""
-    out, result = campaign["out"], campaign["result"]
-    scenarios = {("bench", sc.case): sc for path in (out.parent / "short_bench.xml", campaign["sweep"])
-                 for sc in load_scenarios(str(path))}
-    return campaign_report.campaign_figures(result.metrics, result.summary, _reader(CampaignStore(out, {})), scenarios)
 
 
 def _png_dpi(data: bytes) -> float:

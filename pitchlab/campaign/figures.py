@@ -4,10 +4,11 @@ Every figure is made twice from one matplotlib figure: a PNG at print resolution
 (:data:`DPI`) and an SVG, both byte-reproducible (no software, creator or date in their
 metadata, a fixed ``svg.hashsalt``), so the same campaign gives the same files.
 
-- :func:`overlay_figure`: one case on one plant; a row per thesis group, the faulted runs on
-  the left and the fault-free runs beside them; each controller's mean attitude over the seeds
-  with its band (min to max over the seeds), a colour, line style and marker of its own
-  (:func:`controller_styles`), the command dashed, the fault onsets marked.
+- :func:`overlay_figure`: one case on one plant; per thesis group the attitude and, below it,
+  the tracking error; the faulted runs on the left and the fault-free runs beside them; each
+  controller's mean over the seeds with its band (min to max over the seeds), a colour, line
+  style and marker of its own (:func:`controller_styles`), the command dashed, the fault
+  onsets marked.
 - :func:`sweep_figure`: one sweep (cases ``SWEEP[param=value]``, :func:`pitchlab.sweeps.load_sweep`)
   on one plant; a panel per metric against the swept parameter, one line per controller with
   its 95 % interval over the seeds as a band (faulted runs, one metric set).
@@ -84,55 +85,92 @@ def seed_band(histories: dict[int, pd.DataFrame], column: str = "theta_deg") -> 
                          "n": frame.notna().sum(axis=1)})
 
 
+PLOT_POINTS = 1200
+"""Most points drawn per line: about a pixel each across a panel at :data:`DPI`."""
+
+
+def thin(band: pd.DataFrame, points: int = PLOT_POINTS) -> pd.DataFrame:
+    """``band`` (:func:`seed_band`) in at most ``points`` blocks of consecutive times: each
+    block's first time, the mean of its means, its lowest low and highest high (the envelope
+    is kept, so no noise peak is lost)."""
+    if len(band) <= points:
+        return band
+    block = np.arange(len(band)) * points // len(band)
+    grouped = band.assign(block=block, t=band.index.to_numpy()).groupby("block")
+    out = pd.DataFrame({"t": grouped["t"].first(), "mean": grouped["mean"].mean(), "low": grouped["low"].min(),
+                        "high": grouped["high"].max(), "n": grouped["n"].min()})
+    return out.set_index("t")
+
+
 def overlay_figure(runs: dict[tuple[str, str], dict[int, pd.DataFrame]], onsets: list[tuple[str, float]],
                    title: str, styles: dict[str, Style] | None = None) -> tuple[bytes, bytes]:
     """(PNG, SVG) of one case: ``runs`` maps (controller, condition) to its histories by seed
-    index; ``onsets`` the faults' (label, time) (:func:`.report.fault_onsets`)."""
+    index; ``onsets`` the faults' (label, time) (:func:`.report.fault_onsets`).
+
+    Per thesis group two rows: the attitude, and the tracking error (attitude - command) on a
+    scale set by the error once the step is over (after the first fault onset, or the run's
+    second half), where the faults and the seeds' noise show."""
     plt = _pyplot()
     controllers = list(dict.fromkeys(c for c, _ in runs))
     styles = styles or controller_styles(controllers)
     conditions = [k for k in ("faulted", "fault-free") if any(cond == k for _, cond in runs)]
     groups = [g for g in list(GROUPS) + ["other"] if any(group_of(c) == g for c in controllers)]
     n_seeds = max((len(v) for v in runs.values()), default=0)
-    fig, axes = plt.subplots(len(groups), len(conditions), figsize=(6.2 * len(conditions), 3.6 * len(groups)),
-                             sharex=True, sharey="row", squeeze=False)
-    for row, g in enumerate(groups):
+    fig, axes = plt.subplots(2 * len(groups), len(conditions), figsize=(6.2 * len(conditions), 5.6 * len(groups)),
+                             sharex=True, sharey="row", squeeze=False,
+                             gridspec_kw={"height_ratios": [1.6, 1.0] * len(groups)})
+    for gi, g in enumerate(groups):
         mine = [c for c in controllers if group_of(c) == g]
+        late_error = 0.0
         for col, condition in enumerate(conditions):
-            ax = axes[row, col]
+            ax, ax_err = axes[2 * gi, col], axes[2 * gi + 1, col]
             command_drawn = False
             for i, c in enumerate(mine):
                 seeds = runs.get((c, condition))
                 if not seeds:
                     continue
-                band = seed_band(seeds)
+                h0 = next(iter(seeds.values()))
+                band = thin(seed_band(seeds))
+                error = thin(seed_band({k: h.assign(error_deg=h["theta_deg"] - h["theta_cmd_deg"])
+                                        for k, h in seeds.items()}, "error_deg"))
+                t = band.index.to_numpy(dtype=float)
+                late = t >= (min(t_ for _, t_ in onsets) if onsets else t[0] + 0.5 * (t[-1] - t[0]))
+                if late.any():
+                    late_error = max(late_error, float(np.nanmax(np.abs(error[["low", "high"]].to_numpy()[late]))))
                 if not command_drawn:
-                    cmd = next(iter(seeds.values()))["theta_cmd_deg"]
+                    cmd = h0["theta_cmd_deg"].iloc[::max(1, len(h0) // PLOT_POINTS)]
                     ax.plot(cmd.index, cmd.to_numpy(), color="k", ls="--", lw=0.9, label="command")
+                    ax_err.axhline(0.0, color="k", ls="--", lw=0.9)
                     command_drawn = True
                 st = styles[c]
-                t = band.index.to_numpy(dtype=float)
-                if (band["high"] - band["low"]).max() > 0:
-                    ax.fill_between(t, band["low"].to_numpy(), band["high"].to_numpy(), color=st.colour, alpha=0.18,
-                                    lw=0)
                 every = max(1, len(t) // 10)
-                ax.plot(t, band["mean"].to_numpy(), color=st.colour, ls=st.linestyle, lw=1.2, marker=st.marker,
-                        ms=4, markevery=(min(i * every // max(len(mine), 1), len(t) - 1), every),
-                        label=f"{c} (n={len(seeds)})")
+                marks = (min(i * every // max(len(mine), 1), len(t) - 1), every)
+                for axis, b in ((ax, band), (ax_err, error)):
+                    if (b["high"] - b["low"]).max() > 0:
+                        axis.fill_between(t, b["low"].to_numpy(), b["high"].to_numpy(), color=st.colour, alpha=0.18,
+                                          lw=0)
+                    axis.plot(t, b["mean"].to_numpy(), color=st.colour, ls=st.linestyle, lw=1.2, marker=st.marker,
+                              ms=4, markevery=marks, label=f"{c} (n={len(seeds)})")
+            for axis in (ax, ax_err):
+                if condition == "faulted":
+                    for label, time in onsets:
+                        axis.axvline(time, color="tab:red" if "noise" in label else "tab:orange", ls=":", lw=1.2)
+                axis.grid(True, alpha=0.3)
             if condition == "faulted":
                 for label, time in onsets:
-                    ax.axvline(time, color="tab:red" if "noise" in label else "tab:orange", ls=":", lw=1.2)
                     ax.annotate(label, (time, 0.02), xycoords=("data", "axes fraction"), fontsize=7, rotation=90,
                                 va="bottom", ha="right")
             ax.set_title(f"{GROUP_WORDS[g]}, {condition}", fontsize=9)
-            ax.grid(True, alpha=0.3)
             if col == 0:
                 ax.set_ylabel("pitch attitude, deg")
+                ax_err.set_ylabel("attitude - command, deg")
             ax.legend(loc="best", fontsize=7, ncol=2)
+        if late_error > 0:
+            axes[2 * gi + 1, 0].set_ylim(-1.3 * late_error, 1.3 * late_error)
     for ax in axes[-1]:
         ax.set_xlabel("time, s")
     band_words = "mean over the seeds, band: min to max" if n_seeds > 1 else "one seed"
-    fig.suptitle(f"{title}\n({band_words})", fontsize=10)
+    fig.suptitle(f"{title}\n({band_words}; lower panels: the error, scaled to it after the step)", fontsize=10)
     fig.tight_layout()
     return render(fig)
 

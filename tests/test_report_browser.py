@@ -1,0 +1,70 @@
+"""report.html in a real browser (headless Chromium): it fits a 1400 px window and every figure loads."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from test_campaign_report import small_report_campaign
+
+WINDOW = (1400, 900)
+CHROMIUM = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+DRIVERS = ("chromedriver",)
+
+
+def _which(names) -> str | None:
+    for name in names:
+        found = shutil.which(name) or (f"/usr/bin/{name}" if Path(f"/usr/bin/{name}").is_file() else None)
+        if found:
+            return found
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """A headless Chromium driven by selenium, or a skip saying what is missing."""
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError as exc:
+        pytest.skip(f"selenium is not installed ({exc}); pip install -e '.[test]'")
+    binary, driver = _which(CHROMIUM), _which(DRIVERS)
+    if binary is None or driver is None:
+        pytest.skip(f"no browser to test in: chromium {binary or 'not found'}, chromedriver {driver or 'not found'} "
+                    "(apt-get install chromium chromium-driver)")
+    options = webdriver.ChromeOptions()
+    options.binary_location = binary
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                f"--window-size={WINDOW[0]},{WINDOW[1]}"):
+        options.add_argument(arg)
+    try:
+        b = webdriver.Chrome(options=options, service=Service(driver))
+    except Exception as exc:  # a browser that cannot start is a machine without one
+        pytest.skip(f"chromium would not start: {' '.join(str(exc).split())[:300]}")
+    b.set_window_size(*WINDOW)
+    yield b
+    b.quit()
+
+
+def test_the_report_fits_the_window_and_shows_every_figure(browser, tmp_path):
+    result, _ = small_report_campaign(tmp_path, seeds=2)
+    browser.get(result.report.resolve().as_uri())
+    state = browser.execute_script(
+        "return {scroll: document.documentElement.scrollWidth, inner: window.innerWidth,"
+        " images: Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth]),"
+        " wide: Array.from(document.querySelectorAll('body *')).filter("
+        "   e => e.getBoundingClientRect().right > window.innerWidth + 1 && !e.closest('.scroll')).length,"
+        " claim: (document.querySelector('table.claims tr:nth-child(2) th') || {}).offsetWidth || 0}")
+    assert state["inner"] == WINDOW[0] or state["inner"] > 1000, state["inner"]
+    assert state["scroll"] <= state["inner"], state
+    assert state["wide"] == 0
+    alts = [alt for alt, _, _ in state["images"]]
+    assert len(alts) == 4 and sum(a.startswith("sweep ") for a in alts) == 1  # 3 overlays (case, 2 sweep points), 1 sweep
+    assert all(complete and width > 0 for _, complete, width in state["images"]), state["images"]
+    assert state["claim"] >= 150  # the claim column does not wrap at a few characters
+    shot = tmp_path / "report.png"
+    assert browser.save_screenshot(str(shot))
+    data = shot.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
