@@ -65,7 +65,7 @@ def test_the_answers_name_the_controller_with_the_lowest_mean(campaign):
         ranks = s[(s["case"] == case) & (s["condition"] == "faulted") & (s["metric_set"] == "matlab")
                   & s["metric"].isin(SUMMARY_METRICS)].groupby("controller")["rank"].mean()
         best = sorted(c for c in ranks.index if ranks[c] == ranks.min())
-        assert re.search(r"Overall, " + " = ".join(f"<b>{c}</b>" for c in best), block)
+        assert re.search(r"Overall, " + " and ".join(f"<b>{c}</b>" for c in best) + " leads?", block)
 
 
 def test_rank_one_is_highlighted_and_only_rank_one(campaign):

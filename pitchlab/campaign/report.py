@@ -1,11 +1,17 @@
-"""A campaign's report: overlay plots of every controller, and one self-contained HTML file.
+"""A campaign's report: one self-contained HTML file that leads with the answers.
 
-The HTML embeds its plots as base64 PNG and its style inline, so it opens from disk in any
-browser, with no server and nothing beside it. For each case it sets the plants side by side
+The HTML embeds its figures (:mod:`.figures`) as base64 PNG and its style inline, so it opens
+from disk in any browser, with no server and nothing beside it, and fits a 1400 px window
+(wide tables scroll in their own box). It opens with the answers: for each plant and case the
+best controller per metric of each thesis group, and the best overall (lowest mean rank over
+the five metrics), one sentence each (:func:`answer_sentences`). Then the thesis's claims
+(:mod:`.claims`) with a verdict per plant and case, the comparison across aircraft, one figure
+per sweep (each metric against the swept parameter), and for each case the plants side by side
 (the thesis's bench world and full dynamics), each with the Table 4.5 layout (the five base
-controllers) and the Tables 5.1/5.2 layout (the six variants): mean [95 % interval] over seeds
-and the rank, ``=`` where it is shared within the noise (:mod:`.tables`). The thesis's
-claims (:mod:`.claims`) get a verdict per plant and case.
+controllers) and the Tables 5.1/5.2 layout (the six variants): mean over the seeds, its 95 %
+interval only when it has width, and the rank (``=`` where it is shared within the noise,
+:mod:`.tables`), rank 1 highlighted; what the faults cost in the phase where each acts
+(:func:`phase_costs`); and the overlay of every controller, every seed, with and without faults.
 
 The headline tables and the claims use one metric set (``--metric-set``, default MATLAB's,
 :data:`.claims.CLAIMS_METRIC_SET`), named in a caption; the same layouts follow in every other
@@ -258,9 +264,10 @@ def answer_sentences(part: pd.DataFrame) -> list[str]:
         if order:
             top = [c for c, v in order if v == order[0][1]]
             rest = [f"{html.escape(c)} {v:.2g}" for c, v in order if v != order[0][1]]
-            verb = "leads" if len(top) == 1 else "lead together"
+            names = " and ".join(f"<b>{html.escape(c)}</b>" for c in top)
+            verb = "leads" if len(top) == 1 else "lead"
             then = f", then {', '.join(rest)}" if rest else ""
-            out.append(f"Overall, {_names(top)} {verb} {GROUP_SHORT[g]} (mean rank {order[0][1]:.2g} over the five "
+            out.append(f"Overall, {names} {verb} {GROUP_SHORT[g]} (mean rank {order[0][1]:.2g} over the five "
                        f"metrics){then}.")
     return out
 
