@@ -321,9 +321,9 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
                  f"{request['seeds']} seeds (campaign seed {request['seed']}, noise {request.get('noise') or 'per-case'}"
                  f"{', fuzzy reading ' + request['fuzzy_reading'] if request.get('fuzzy_reading') else ''}); "
                  "each case flown with its faults and fault-free. Headline tables and claims in metric set "
-                 f"{headline}, then every other set ({', '.join(others) or 'none'}). Cells: mean [95 % "
-                 "interval over seeds], rank within the group (= : not distinguishable from the one above "
-                 "within the noise, paired t-test at 5 %).") + "</p>"]
+                 f"{headline}, then every other set ({', '.join(others) or 'none'}). Cells: mean over the seeds "
+                 "[its 95 % interval, when it has width], rank within the group (= : not distinguishable from "
+                 "the one above within the noise, paired t-test at 5 %); units in the column headings.") + "</p>"]
     head = faulted[faulted[SET_COLUMN] == headline]
     if len(head):
         parts.append("<h2>Answers</h2><div class='answers'><p><small>Faulted runs, metric set "
