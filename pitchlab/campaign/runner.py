@@ -21,6 +21,7 @@ import pandas as pd
 from .. import __version__
 from ..controllers import controller_kind
 from ..errors import PitchlabError
+from ..export import read_history
 from ..isolation import ProcessDied, call_isolated
 from ..paths import portable_path, project_root
 from ..plants import plant_kind
@@ -216,7 +217,7 @@ def _library_versions() -> dict:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {}
-    for name in ("jsbsim", "numpy", "scipy", "pandas"):
+    for name in ("jsbsim", "numpy", "scipy", "pandas", "pyarrow"):
         try:
             out[name] = version(name)
         except PackageNotFoundError:
@@ -236,7 +237,7 @@ def _reader(store: CampaignStore):
         path = store.history_path(run_id(row.plant, row.case, row.controller, row.condition, row.seed_index))
         if not path.is_file():
             return None
-        return pd.read_csv(path, index_col="time_s")
+        return read_history(path, row.plant)
     return read
 
 

@@ -2,14 +2,20 @@
 
 ::
 
-    OUT/campaign.json             what the campaign is (its identity) and how it was asked for
-    OUT/runs/RUN_ID.json          a finished run: status, message, metrics of every metric set
-    OUT/runs/RUN_ID.csv.gz        its time history (gzip CSV; pandas.read_csv reads it as is)
+    OUT/campaign.json                    what the campaign is (its identity) and how it was asked for
+    OUT/runs/RUN_ID.json                 a finished run: status, message, metrics of every metric set
+    OUT/runs/history/RUN_ID.parquet      its time history (Parquet, zstd; :mod:`pitchlab.export`)
+
+The ``runs/history`` folder is one Parquet dataset: every file has the run's key columns
+(run_id, plant, case, controller, condition, seed_index), ``time_s`` and every plant's columns,
+float64 exact, so ``pandas.read_parquet(OUT / "runs" / "history")`` reads the whole campaign.
 
 A run's history is written first and its JSON last, each atomically (a temporary file, then
 ``os.replace``): a run counts as finished when its JSON exists, so a campaign killed at any
 instant leaves only whole runs, and rerunning the same command flies only the others.
-A folder holding another campaign (another identity) is refused.
+A folder holding another campaign (another identity) is refused, and so is one of an older
+pitchlab (:data:`LEGACY_FORMATS`: histories as gzip CSV), in one line saying to rerun it into
+a fresh ``--out``.
 
 A run's JSON records its history's size and SHA-256: a finished run whose history is missing,
 truncated or altered (a disk that filled, a file deleted by hand) is not finished, and a rerun
@@ -19,11 +25,9 @@ left behind (older than :data:`STALE_TEMPORARY_S`) are removed when the folder i
 
 from __future__ import annotations
 
-import gzip
 import hashlib
 import json
 import time
-import zlib
 from pathlib import Path
 
 from ..errors import PitchlabError
@@ -31,7 +35,11 @@ from ..report import atomic_write, write_json
 
 MANIFEST = "campaign.json"
 RUNS = "runs"
-FORMAT = "pitchlab-campaign-1"
+HISTORY = "history"
+"""The runs' history dataset, under :data:`RUNS`."""
+FORMAT = "pitchlab-campaign-2"
+LEGACY_FORMATS = ("pitchlab-campaign-1",)
+"""Campaign folders of an older pitchlab (histories as ``runs/RUN_ID.csv.gz``): refused."""
 STALE_TEMPORARY_S = 60.0
 """Age, s, past which a ``.*.tmp`` file in the folder is a leftover of a killed writer (an
 atomic write takes milliseconds)."""
@@ -44,6 +52,7 @@ class CampaignStore:
         self.out = Path(out)
         self.identity = identity
         self.runs_dir = self.out / RUNS
+        self.history_dir = self.runs_dir / HISTORY
         self.damaged: list[tuple[str, str]] = []
         """(run id, what is wrong) of the finished runs :meth:`finished` found damaged."""
 
@@ -58,6 +67,9 @@ class CampaignStore:
                 held = json.loads(manifest.read_text())
             except (OSError, ValueError) as exc:
                 raise PitchlabError(f"{manifest}: not a campaign manifest ({exc}); choose another --out") from None
+            if isinstance(held, dict) and held.get("format") in LEGACY_FORMATS:
+                raise PitchlabError(f"--out {out} holds a campaign of an older pitchlab (histories as gzip CSV, "
+                                    "runs/*.csv.gz), which this one does not resume; rerun into a fresh --out")
             if not isinstance(held, dict) or held.get("format") != FORMAT:
                 raise PitchlabError(f"{manifest}: not a pitchlab campaign; choose another --out")
             if held.get("identity") != self.identity:
@@ -73,7 +85,7 @@ class CampaignStore:
         manifest = self.out / MANIFEST
         out = self.out
         try:
-            self.runs_dir.mkdir(parents=True, exist_ok=True)
+            self.history_dir.mkdir(parents=True, exist_ok=True)
             if not manifest.exists():
                 write_json(manifest, {"format": FORMAT, "identity": self.identity, "request": request})
         except PermissionError as exc:
@@ -82,7 +94,7 @@ class CampaignStore:
 
     def _remove_stale_temporaries(self) -> None:
         now = time.time()
-        for folder in (self.out, self.runs_dir, self.out / "plots"):
+        for folder in (self.out, self.runs_dir, self.history_dir, self.out / "plots"):
             for path in folder.glob(".*.tmp") if folder.is_dir() else ():
                 try:
                     if now - path.stat().st_mtime > STALE_TEMPORARY_S:
@@ -112,8 +124,7 @@ class CampaignStore:
 
     def history_problem(self, record: dict) -> str:
         """What is wrong with a finished run's history file ("" if nothing): missing, or not
-        the size and digest its record holds (a record of an older pitchlab, without them:
-        not a whole gzip file)."""
+        the size and digest its record holds (a record without them: not framed as Parquet)."""
         if not record.get("history_file"):
             return ""
         path = self.history_path(record["run_id"])
@@ -127,22 +138,22 @@ class CampaignStore:
             if len(data) != record.get("history_bytes") or hashlib.sha256(data).hexdigest() != record["history_sha256"]:
                 return "history damaged"
             return ""
-        try:
-            gzip.decompress(data)
-        except (EOFError, OSError, zlib.error):
+        if len(data) < 12 or data[:4] != b"PAR1" or data[-4:] != b"PAR1":
             return "history damaged"
         return ""
 
     def history_path(self, run_id: str) -> Path:
-        return self.runs_dir / f"{run_id}.csv.gz"
+        return self.history_dir / f"{run_id}.parquet"
 
     def save(self, record: dict) -> dict:
-        """Write a run's history, then its record; returns the record as saved (no bytes)."""
+        """Write a run's history (``history_parquet``, bytes), then its record; returns the
+        record as saved (no bytes)."""
         record = dict(record)
-        data = record.pop("history_csv_gz", None)
+        data = record.pop("history_parquet", None)
+        record.pop("history_csv_gz", None)  # an executor's record of a dead worker: no history
         if data is not None:
             atomic_write(self.history_path(record["run_id"]), lambda tmp: tmp.write_bytes(data))
-            record["history_file"] = f"{RUNS}/{record['run_id']}.csv.gz"
+            record["history_file"] = f"{RUNS}/{HISTORY}/{record['run_id']}.parquet"
             record["history_bytes"] = len(data)
             record["history_sha256"] = hashlib.sha256(data).hexdigest()
         write_json(self.runs_dir / f"{record['run_id']}.json", record)

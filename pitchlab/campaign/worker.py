@@ -3,7 +3,7 @@
 The worker keeps one :class:`~pitchlab.plants.jsbsim_model.ModelCache` per process (built by
 :func:`initialise`, or on first use): JSBSim models are loaded once and reset between runs,
 which is bit-identical to a fresh model. The result is a plain dict (picklable, JSON-ready
-apart from the compressed history), so the process that receives it, local or across a dask
+apart from the history, Parquet bytes: :func:`pitchlab.export.history_parquet`), so the process that receives it, local or across a dask
 cluster, writes it without a shared file system.
 """
 
@@ -15,12 +15,13 @@ import signal
 import traceback
 from pathlib import Path
 
+from ..export import history_parquet
 from ..metrics import run_metric_sets
 from ..plants.jsbsim_model import ModelCache
 from ..run import simulate
 
 HISTORY_FLOAT_FORMAT = "%.9g"
-"""Per-run CSV precision (the metrics are computed before rounding, at full precision)."""
+"""The precision of :func:`history_csv_gz` (the store keeps float64 exact, in Parquet)."""
 
 _models: ModelCache | None = None
 _root: Path | None = None
@@ -48,7 +49,8 @@ def models(root: Path | None = None) -> ModelCache:
 
 
 def history_csv_gz(history) -> bytes:
-    """The time history as gzip-compressed CSV, byte-reproducible (no time stamp in the header)."""
+    """The time history as gzip-compressed CSV, byte-reproducible (no time stamp in the header):
+    the store's encoding before Parquet, kept to compare with."""
     text = history.to_csv(float_format=HISTORY_FLOAT_FORMAT, lineterminator="\n")
     return gzip.compress(text.encode(), compresslevel=6, mtime=0)
 
@@ -66,12 +68,13 @@ def _clean(value):
 
 def execute(task, root: Path | None = None) -> dict:
     """Fly ``task`` and return its record: status, message, ``metric_sets`` ({set name: metrics},
-    :data:`pitchlab.metrics.METRIC_SETS` in order) and the compressed history.
+    :data:`pitchlab.metrics.METRIC_SETS` in order) and the history (``history_parquet``: the
+    Parquet file's bytes, with the run's keys, :data:`pitchlab.export.KEY_COLUMNS`).
 
     Exceptions become a record with status ``error`` (a deterministic failure is not retried:
     only a worker that dies is).
     """
-    record = {"run_id": task.run_id, "status": "error", "message": "", "metric_sets": {}, "history_csv_gz": None}
+    record = {"run_id": task.run_id, "status": "error", "message": "", "metric_sets": {}, "history_parquet": None}
     try:
         result = simulate(task.scenario, task.settings, task.spec, root=root if root is not None else _root,
                           models=models(root))
@@ -81,7 +84,9 @@ def execute(task, root: Path | None = None) -> dict:
         if len(result.history):
             record["metric_sets"] = {name: {k: _clean(v) for k, v in m.items()}
                                      for name, m in run_metric_sets(result.history).items()}
-        record["history_csv_gz"] = history_csv_gz(result.history)
+        keys = {"run_id": task.run_id, "plant": task.plant, "case": task.case, "controller": task.controller,
+                "condition": task.condition, "seed_index": task.seed_index}
+        record["history_parquet"] = history_parquet(result.history, keys)
     except Exception as exc:  # noqa: BLE001 - a run's failure must not stop the campaign
         last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         where = f" ({Path(last.filename).name}:{last.lineno})" if last else ""
