@@ -23,6 +23,7 @@ from pitchlab.campaign.plan import parse_controllers, run_seed, without_faults
 from pitchlab.campaign.tables import mean_interval, paired_different, rank_within_noise
 from pitchlab.campaign.worker import execute
 from pitchlab.controllers import PIDGains
+from pitchlab.export import read_history
 from pitchlab.errors import PitchlabError
 from pitchlab.scenarios import load_scenario
 from pitchlab.settings import RunSettings
@@ -138,8 +139,7 @@ def test_small_campaign_tables_and_report(small):
     assert (seeds == 1).all()
     # the baseline never sees a fault, the faulted run does
     for r in m.itertuples():
-        h = pd.read_csv(out / "runs" / f"{r.plant}--{r.case}--{r.controller}--{r.condition}--seed{r.seed_index}.csv.gz",
-                        index_col="time_s")
+        h = read_history(out / "runs" / "history" / f"{r.plant}--{r.case}--{r.controller}--{r.condition}--seed{r.seed_index}.parquet")
         assert (h["fault_noise"].max() == 1) == (r.condition == "faulted")
         # the tidy row holds the metrics of its own history
         if r.condition == "faulted":
@@ -170,8 +170,10 @@ def test_two_workers_and_dask_give_the_same_bytes(small):
     compare(small["scenarios"], controllers=CONTROLLERS, seeds=2, executor="dask", workers=2, out=dask_out)
     assert table_bytes(dask_out) == reference
     # the per-run histories too
-    for path in (small["out"] / "runs").glob("*.csv.gz"):
-        assert (dask_out / "runs" / path.name).read_bytes() == path.read_bytes()
+    histories = sorted((small["out"] / "runs" / "history").glob("*.parquet"))
+    assert len(histories) == 16
+    for path in histories:
+        assert (dask_out / "runs" / "history" / path.name).read_bytes() == path.read_bytes()
 
 
 def test_rerun_skips_finished_runs(small):
@@ -256,7 +258,7 @@ def test_a_diverging_controller_is_marked_not_raised():
                    PIDGains(kp=5.0, ki=50.0))  # pulls beyond the load-factor limits
     record = execute(wild)
     assert record["status"] == "diverged" and "load factor" in record["message"]
-    assert record["history_csv_gz"]
+    assert record["history_parquet"]
 
 
 def test_bad_input_is_refused_before_any_run(small, tmp_path):
@@ -363,9 +365,9 @@ def test_runs_failed_by_a_dead_worker_are_flown_again_on_resume(tmp_path):
 
     store = CampaignStore(tmp_path / "c", {"x": 1})
     store.open({})
-    store.save({"run_id": "a", "status": "ok", "metrics": {}, "history_csv_gz": b"x"})
-    store.save({"run_id": "b", "status": "failed", "metrics": {}, "history_csv_gz": None})
-    store.save({"run_id": "c", "status": "diverged", "metrics": {}, "history_csv_gz": b"y"})
+    store.save({"run_id": "a", "status": "ok", "metrics": {}, "history_parquet": b"x"})
+    store.save({"run_id": "b", "status": "failed", "metrics": {}, "history_parquet": None})
+    store.save({"run_id": "c", "status": "diverged", "metrics": {}, "history_parquet": b"y"})
     assert sorted(store.finished()) == ["a", "c"]
     with pytest.raises(PitchlabError, match="different campaign"):
         CampaignStore(tmp_path / "c", {"x": 2}).check()

@@ -284,7 +284,7 @@ def test_a_jsbsim_error_during_a_run_is_status_error_in_fly_and_in_campaigns(mon
     record = execute(task)
     assert record["status"] == "error"
     assert record["message"].startswith("JSBSim failed at t = 1 s: FGPropagate")
-    assert record["history_csv_gz"]
+    assert record["history_parquet"]
 
 
 class _JSBSimAborts:

@@ -319,11 +319,11 @@ def test_a_damaged_or_deleted_history_is_flown_again(tmp_path, fixed_code):
     out = tmp_path / "c"
     lines = []
     first = compare(["thesis_12p5deg_bench"], controllers=("pi", "pid"), seeds=1, workers=1, out=out)
-    histories = sorted((out / "runs").glob("*.csv.gz"))
+    histories = sorted((out / "runs" / "history").glob("*.parquet"))
     whole = {p.name: p.read_bytes() for p in histories}
     histories[0].write_bytes(whole[histories[0].name][:1000])
     histories[1].unlink()
-    stale = out / "runs" / ".x.csv.gz.abc.tmp"
+    stale = out / "runs" / "history" / ".x.parquet.abc.tmp"
     stale.write_text("half")
     os.utime(stale, (time.time() - 3600, time.time() - 3600))
     again = compare(["thesis_12p5deg_bench"], controllers=("pi", "pid"), seeds=1, workers=1, out=out,
@@ -331,7 +331,7 @@ def test_a_damaged_or_deleted_history_is_flown_again(tmp_path, fixed_code):
     assert again.flown == 2 and again.skipped == len(whole) - 2
     told = [line for line in lines if "flown again" in line]
     assert len(told) == 1 and "history damaged" in told[0] and "history missing" in told[0]
-    assert {p.name: p.read_bytes() for p in (out / "runs").glob("*.csv.gz")} == whole
+    assert {p.name: p.read_bytes() for p in (out / "runs" / "history").glob("*.parquet")} == whole
     assert (out / "metrics.csv").read_text() == first.out.joinpath("metrics.csv").read_text()
     assert not stale.exists()
 
