@@ -103,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--out", type=Path, help="output folder (default results/SCENARIO-CONTROLLER-PLANT)")
     fly.add_argument("--params", type=Path, help="fly this artefact (JSON) instead of the shipped one")
     fly.add_argument("--force", action="store_true", help="overwrite results already in the output folder")
+    fly.add_argument("--history-format", type=_history_formats, default=("csv",), metavar="csv,parquet,mat",
+                     help="the history's formats, comma-separated: history.csv is always written, history.parquet "
+                          "and history.mat as asked (default csv)")
 
     from .optimisers import OPTIMISERS
     from .tuning.tune import BOUNDS, OBJECTIVES
@@ -168,6 +171,16 @@ def build_parser() -> argparse.ArgumentParser:
     characterise.add_argument("--design", type=Path, help="design JSON (GyroDesign fields, SI); default the shipped design")
     characterise.add_argument("--out", type=Path, default=Path("results") / "gyro", help="output folder (default results/gyro)")
     characterise.add_argument("--force", action="store_true")
+    export = sub.add_parser("export", help="write a campaign's run histories as CSV, Parquet or MATLAB .mat files")
+    export.add_argument("campaign", type=Path, metavar="CAMPAIGN_DIR", help="a folder pitchlab compare --out wrote")
+    export.add_argument("--format", required=True, metavar="csv|parquet|mat",
+                        help="csv: a RUN_ID.csv per run (fly's history.csv columns); parquet: one history.parquet; "
+                             "mat: a RUN_ID.mat per run")
+    export.add_argument("--runs", metavar="FILTER",
+                        help="a glob on the run id (aircraft--*--pi--*) or key=value pairs, comma-separated, of "
+                             "plant, case, controller, condition, seed_index, status (default: every run)")
+    export.add_argument("--out", type=Path, help="output folder (default CAMPAIGN_DIR/export-FORMAT)")
+    export.add_argument("--force", action="store_true", help="overwrite files already in the output folder")
     sub.add_parser("list", help="name the scenarios, controllers, plants and gyro presets")
     return parser
 
@@ -197,6 +210,7 @@ def _progress(stream):
 def cmd_fly(args) -> int:
     from . import api
     from .controllers import controller_kind
+    from .export import HISTORY_FILES, HISTORY_FORMATS
     from .outdir import OutputFolder, check_output_dir
     from .report import RESULT_FILES, flight_metric_sets, summary_text, write_flight_files
     from .scenarios import load_scenario
@@ -208,7 +222,8 @@ def cmd_fly(args) -> int:
                                     fuzzy_reading=args.fuzzy_reading)
     kind = controller_kind(settings.controller)
     out = args.out or Path("results") / f"{scenario.name}-{kind.name}-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
-    check_output_dir(out, args.force, RESULT_FILES)  # every check before anything is made
+    files = RESULT_FILES + tuple(HISTORY_FILES[f] for f in HISTORY_FORMATS if f != "csv")  # none left stale
+    check_output_dir(out, args.force, files)  # every check before anything is made
     params = None
     if args.params is not None:
         from .artefacts import load_artefact
@@ -216,14 +231,14 @@ def cmd_fly(args) -> int:
         params = load_artefact(args.params, controller=kind.name, kind=kind).path
     api.design_scenario_of(scenario)  # a design scenario that cannot load is refused now
     report, done = _progress(sys.stderr)
-    with OutputFolder(out, args.force, RESULT_FILES) as folder:
+    with OutputFolder(out, args.force, files) as folder:
         flight = api.fly(scenario, plant=settings.plant, controller=settings.controller,
                          gyro_preset=settings.gyro_preset, gyro_placement=settings.gyro_placement,
                          seed=settings.seed, controller_rate_hz=settings.controller_rate_hz,
                          fuzzy_reading=settings.fuzzy_reading, progress=report, params_file=params)
         done()
         metric_sets = flight_metric_sets(flight)
-        paths = folder.commit(lambda stage: write_flight_files(flight, stage, metric_sets))
+        paths = folder.commit(lambda stage: write_flight_files(flight, stage, metric_sets, args.history_format))
     print(summary_text(flight, args.metric_set, metric_sets))
     print(f"  wrote         {', '.join(str(p) for p in paths)}")
     return 0 if flight.run.ok else EXIT_TROUBLE
@@ -406,6 +421,27 @@ def cmd_compare(args, argv=None) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from .export import export_campaign
+
+    paths = export_campaign(args.campaign, args.format, args.runs, args.out, args.force)
+    where = paths[0].parent if paths else args.out
+    print(f"exported {len(paths)} file{'s' if len(paths) != 1 else ''} ({args.format}) into {where}")
+    return 0
+
+
+def _history_formats(text: str) -> tuple[str, ...]:
+    """``fly --history-format``: a comma-separated list of :data:`pitchlab.export.HISTORY_FORMATS`."""
+    from .export import HISTORY_FORMATS
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in HISTORY_FORMATS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"{(unknown or [text])[0]!r} is not a history format; allowed: "
+                                         f"{', '.join(HISTORY_FORMATS)} (comma-separated)")
+    return tuple(dict.fromkeys(names))
+
+
 def cmd_list(args) -> int:
     from .controllers import CONTROLLERS
     from .gyro_presets import GYRO_PRESETS as PRESETS
@@ -472,7 +508,7 @@ def _main(argv: list[str] | None) -> int:
             return cmd_train_anfis(args, argv)
         if args.command == "compare":
             return cmd_compare(args, argv)
-        handler = {"fly": cmd_fly, "list": cmd_list, "gyro": cmd_gyro}[args.command]
+        handler = {"fly": cmd_fly, "list": cmd_list, "gyro": cmd_gyro, "export": cmd_export}[args.command]
         return handler(args)
     except PitchlabError as exc:
         print(f"pitchlab: error: {exc}", file=sys.stderr)

@@ -273,6 +273,12 @@ def export_campaign(folder: Path, fmt: str, runs: str | None = None, out: Path |
     else:
         names = [f"{keys['run_id']}.{fmt}" for keys, _ in chosen]
 
+    held = [name for name in names if (out / name).exists()]
+    if held and not force:
+        more = f" and {len(held) - 1} more" if len(held) > 1 else ""
+        raise PitchlabError(f"output folder {out} already holds {held[0]}{more}; use --force to overwrite "
+                            "or choose another --out")
+
     def write(stage: Path) -> None:
         from .report import atomic_write, write_history
 

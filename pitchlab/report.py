@@ -151,10 +151,23 @@ def flight_summary(flight, metric_sets: dict[str, dict] | None = None) -> dict:
     return out
 
 
-def write_flight_files(flight, folder: Path, metric_sets: dict[str, dict] | None = None) -> None:
-    """Write the three result files of ``flight`` into ``folder`` (a staging folder)."""
+def write_flight_files(flight, folder: Path, metric_sets: dict[str, dict] | None = None,
+                       history_formats=("csv",)) -> None:
+    """Write the three result files of ``flight`` into ``folder`` (a staging folder), and its
+    history in each other format ``history_formats`` names (:data:`pitchlab.export.HISTORY_FORMATS`:
+    history.parquet, float64 exact; history.mat, a struct ``history``); history.csv always."""
+    from .errors import PitchlabError
+    from .export import HISTORY_FILES, HISTORY_FORMATS, history_mat, history_parquet
+
+    unknown = [f for f in history_formats if f not in HISTORY_FORMATS]
+    if unknown:
+        raise PitchlabError(f"history format {unknown[0]!r}; allowed: {', '.join(HISTORY_FORMATS)}")
     folder = Path(folder)
     write_history(folder / HISTORY_FILE, flight.run.history)
+    for fmt in dict.fromkeys(history_formats):
+        if fmt != "csv":
+            data = (history_parquet if fmt == "parquet" else history_mat)(flight.run.history)
+            atomic_write(folder / HISTORY_FILES[fmt], lambda tmp: tmp.write_bytes(data))
     write_json(folder / METRICS_FILE, flight_summary(flight, metric_sets))
     plot_flight(folder / PLOT_FILE, flight)
 
