@@ -82,7 +82,7 @@ def test_other_readers_read_the_dataset(campaign):
             continue
         glob = str(out / "runs" / "history" / "*.parquet")
         n = (lib.read_parquet(glob).height if module == "polars"
-             else lib.sql(f"select count(*) from read_parquet('{glob}')").fetchone()[0])
+             else lib.sql(f"select count(*) from read_parquet('{glob}')").fetchall()[0][0])
         assert n == table.num_rows
 
 
