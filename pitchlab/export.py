@@ -206,6 +206,8 @@ def campaign_runs(folder: Path) -> list[tuple[dict, Path]]:
 
     folder = Path(folder)
     manifest = folder / MANIFEST
+    if folder.exists() and not folder.is_dir():
+        raise PitchlabError(f"{folder} is a file, not a campaign folder; give a folder pitchlab compare --out wrote")
     if not folder.is_dir():
         raise PitchlabError(f"{folder}: no such campaign folder")
     try:

@@ -225,6 +225,14 @@ def test_export_bad_input_is_one_line_exit_2(campaign, tmp_path):
         run = _cli(*args)
         assert run.returncode == 2 and "Traceback" not in run.stderr, (args, run.stderr)
         assert len(run.stderr.strip().splitlines()) == 1 and message in run.stderr, (args, run.stderr)
+    damaged = tmp_path / "damaged"
+    shutil.copytree(out, damaged)
+    first = _histories(damaged)[0]
+    first.write_bytes(first.read_bytes()[:-100])
+    run = _cli("export", str(damaged), "--format", "csv")
+    assert run.returncode == 2 and f"run {first.stem} (history damaged)" in run.stderr, run.stderr
+    assert not (damaged / "export-csv").exists()
+    assert _cli("export", str(out / "metrics.csv"), "--format", "csv").returncode == 2
     target = tmp_path / "held"
     assert _cli("export", str(out), "--format", "parquet", "--out", str(target)).returncode == 0
     kept = (target / "history.parquet").read_bytes()
