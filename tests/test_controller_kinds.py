@@ -328,3 +328,30 @@ def test_each_aircraft_gets_its_own_design(monkeypatch):
         flight = fly("thesis_12p5deg_aircraft", aircraft=name, controller="pi")
         assert spec == flight.gains
         assert spec.kp == ziegler_nichols_gains(flight.ultimate_gain, "pi").kp
+
+
+def test_a_worker_flies_a_file_controller_without_the_file(tmp_path):
+    """What a spawned or dask worker receives: the parameters pickled with the file's source text.
+    It flies them after the file is gone, as a worker on another machine would."""
+    import pickle
+
+    from pitchlab.controllers import loading
+    from pitchlab.run import simulate
+    from pitchlab.api import resolve_settings
+    from pitchlab.scenarios import load_scenario
+
+    path = _write(tmp_path, "p_gone.py")
+    reference = f"{path}:POnly"
+    sc = load_scenario("thesis_12p5deg_bench")
+    settings = resolve_settings(sc, controller=reference)
+    spec = controller_kind(reference).params_type(0.2, 1.0)
+    sent = pickle.dumps((settings, spec))
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    path.unlink()
+    loading._loaded.clear()  # a fresh worker process has loaded nothing
+    for name in [n for n in sys.modules if n.startswith("pitchlab_user_controller_")]:
+        del sys.modules[name]
+    settings2, spec2 = pickle.loads(sent)
+    result = simulate(sc, settings2, spec2)
+    assert result.ok and result.meta["controller"] == "p-only"
+    assert result.meta["controller_source"]["sha256"] == digest

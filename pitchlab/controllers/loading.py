@@ -98,6 +98,14 @@ def kind_from_code(code: str, cls_name: str, origin: str, reference: str) -> Use
     return kind
 
 
+def loaded_kind(cls: type) -> UserKind | None:
+    """The kind this process has loaded whose parameter class is ``cls``, or None."""
+    for kind in _loaded.values():
+        if kind.params_type is cls:
+            return kind
+    return None
+
+
 def _attribute(module, cls_name: str, reference: str) -> type:
     obj = module
     for part in cls_name.split("."):

@@ -15,7 +15,7 @@ from functools import lru_cache
 
 from ..errors import PitchlabError
 from .kinds import GROUP_BASE, GROUP_OPTIMISED, THESIS_OPTIMISERS, ControllerKind, ControllerSource, TunedKind, UserKind
-from .loading import entry_point_kind, entry_point_names, is_reference, load_reference
+from .loading import entry_point_kind, entry_point_names, is_reference, load_reference, loaded_kind
 
 
 @lru_cache(maxsize=1)
@@ -80,7 +80,14 @@ def controller_kind(name) -> ControllerKind:
 
 def kind_of_spec(spec, fallback: str | None = None) -> ControllerKind:
     """The kind whose parameters ``spec`` is: a user's class by its type, a built-in by
-    ``fallback`` (the settings' controller) when that kind's parameters are of ``spec``'s type."""
+    ``fallback`` (the settings' controller) when that kind's parameters are of ``spec``'s type.
+
+    A loaded user's kind is found by its class first, without resolving ``fallback`` again: a
+    worker that received a file-loaded controller's parameters (and its source text) needs no
+    copy of the file."""
+    user = loaded_kind(type(spec))
+    if user is not None:
+        return user
     if fallback is not None:
         kind = controller_kind(fallback)
         if isinstance(spec, kind.params_type) and kind.matches(spec):
