@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import _common  # first: single-threaded BLAS before numpy loads
+import loop_overhead
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -33,10 +34,8 @@ from pitchlab.campaign import THESIS_SCENARIOS, compare  # noqa: E402
 from pitchlab.campaign.plan import ALL_CONTROLLERS  # noqa: E402
 from pitchlab.plants.bench import BENCH  # noqa: E402
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
-from pitchlab.run import make_plant  # noqa: E402
 from pitchlab.scenarios import load_scenario  # noqa: E402
 from pitchlab.servo import DCServo  # noqa: E402
-from pitchlab.settings import RunSettings  # noqa: E402
 
 WORKERS, SEEDS, REPEATS = 2, 5, 3
 QUICK = (("thesis_12p5deg_bench",), ("pi", "pid"), 1)
@@ -54,14 +53,8 @@ def frames_by_plant(result) -> dict[str, int]:
 
 
 def bare_aircraft(frames: int) -> float:
-    scenario = load_scenario("thesis_12p5deg_aircraft")
-    plant = make_plant(scenario, RunSettings(plant="aircraft"), models=ModelCache())
-    plant.engage()
-    run = plant.fdm.run
-    start = time.perf_counter()
-    for _ in range(frames):
-        run()
-    return time.perf_counter() - start
+    """c172x's ``FGFDMExec.run()`` alone, from the trim (:func:`loop_overhead.bare`)."""
+    return loop_overhead.bare(ModelCache(), load_scenario("thesis_12p5deg_aircraft"), frames)
 
 
 def bare_bench(frames: int) -> float:
