@@ -102,8 +102,12 @@ def _params(x) -> BenchParams:
                        coulomb_friction_n_m=float(math.exp(x[2])))
 
 
-def residuals(bench: BenchParams) -> np.ndarray:
-    """The fit's residuals: relative for times and slew, overshoot against its cell target / 2 pp."""
+def residuals(bench: BenchParams, settling_weight: float = SETTLING_WEIGHT, overshoot_targets=None) -> np.ndarray:
+    """The fit's residuals: relative for times and slew, overshoot against its target / 2 pp.
+
+    The overshoot targets (python-control's %) are by default the middles of the thesis's
+    histogram cells (:func:`overshoot_cell_target`); ``overshoot_targets`` maps a case to
+    another one, as :func:`least_friction_bench` does."""
     out = []
     for controller in FITTED:
         for case in CASES:
@@ -111,19 +115,44 @@ def residuals(bench: BenchParams) -> np.ndarray:
             f = bench_figures(bench, controller, case)
             m = f.matlab
             settling = m["settling_time_s"] if math.isfinite(m["settling_time_s"]) else 3.0
+            aim = (overshoot_targets[case] if overshoot_targets is not None
+                   else overshoot_cell_target(target["overshoot_pct"]))
             out += [m["rise_time_s"] / target["rise_time_s"] - 1.0,
-                    (f.overshoot_python_control_pct - overshoot_cell_target(target["overshoot_pct"])) / 2.0,
-                    SETTLING_WEIGHT * (settling / target["settling_time_s"] - 1.0),
+                    (f.overshoot_python_control_pct - aim) / 2.0,
+                    settling_weight * (settling / target["settling_time_s"] - 1.0),
                     m["slew_rate_dps"] / target["slew_rate_dps"] - 1.0]
     return np.array(out)
 
 
-def fit_bench(start: BenchParams = BENCH) -> BenchParams:
+def fit_bench(start: BenchParams = BENCH, settling_weight: float = SETTLING_WEIGHT,
+              overshoot_targets=None) -> BenchParams:
     """Least squares (log parameters) of :func:`residuals` from ``start``."""
     x0 = np.log([start.load_stiffness_n_m_per_rad, start.magnetic_amplifier_gain,
                  max(start.coulomb_friction_n_m, 1e-4)])
-    fit = least_squares(lambda x: residuals(_params(x)), x0, diff_step=0.02, xtol=1e-6, ftol=1e-6, max_nfev=150)
+    fit = least_squares(lambda x: residuals(_params(x), settling_weight, overshoot_targets), x0, diff_step=0.02,
+                        xtol=1e-6, ftol=1e-6, max_nfev=150)
     return _params(fit.x)
+
+
+LEAST_FRICTION_TARGETS_PCT = {"12p5deg": 5.0, "33deg": 5.55}
+"""python-control overshoots (%) the least-friction refit aims at: either side of 5.26 %, the edge
+between the 4.74 % and 5.85 % cells of MATLAB's reading (bin 95 from 0 to the peak), so the
+12.5 deg steps read 4.74 and the 33 deg steps 5.85 with as little amplitude dependence, and so
+as little friction, as the PI and PID rows allow."""
+
+
+def least_friction_bench(start: BenchParams = BENCH) -> BenchParams:
+    """The bench refitted to the PI and PID rows with the least dry friction they allow.
+
+    The shipped fit aims the overshoots at the middles of their histogram cells and weighs the
+    settling time in: both ask for friction (the cells' middles are 1.1 points apart, and the
+    friction's creep is the slow tail). The PI and PID criteria need neither: only that the
+    12.5 deg steps read the 4.74 % cell and the 33 deg steps the 5.85 % cell. This fit therefore
+    drops the settling time and aims at :data:`LEAST_FRICTION_TARGETS_PCT`, from a third of the
+    shipped friction. It is the most room the PI and PID rows leave a fuzzy-PID whose servo
+    must come back off its friction after an overshoot (docs/bench_calibration.md)."""
+    start = replace(start, coulomb_friction_n_m=start.coulomb_friction_n_m * 0.3)
+    return fit_bench(start, settling_weight=0.0, overshoot_targets=LEAST_FRICTION_TARGETS_PCT)
 
 
 def comparison_rows(bench: BenchParams = BENCH, specs: dict | None = None) -> list[dict]:
@@ -398,6 +427,97 @@ def format_derivative_scan(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+FUZZY_PID_SEARCH_BOUNDS = {
+    "kp_factor": (0.25, 4.0), "ki_factor": (0.25, 4.0), "kd_factor": (0.3, 300.0),
+    "derivative_filter_s": (0.001, 0.5), "error_range_factor": (0.2, 5.0), "rate_time_s": (0.03, 5.0)}
+"""What :func:`fuzzy_pid_search` may change, each searched on a log scale: factors on the default
+reading's scheduled Kp, Ki and Kd (the same as output ranges other than [0, 1] for each gain),
+the derivative filter (s), a factor on the error universe's edge, and the time (s) over which
+that error makes the rate's edge."""
+
+
+def _searched_spec(base, x: dict):
+    gains = replace(base.base, kp=base.base.kp * x["kp_factor"], ki=base.base.ki * x["ki_factor"],
+                    kd=base.base.kd * x["kd_factor"], derivative_filter_s=x["derivative_filter_s"])
+    e_range = base.error_range_v * x["error_range_factor"]
+    return replace(base, base=gains, error_range_v=e_range, error_rate_range_v_per_s=e_range / x["rate_time_s"])
+
+
+def fuzzy_pid_row_miss(bench: BenchParams, spec, cases=tuple(CASES)) -> tuple[float, dict]:
+    """The largest miss of ``spec``'s fuzzy-PID figures (rise, overshoot, slew) in ``cases`` over
+    the issue's tolerances, and the figures of both cases ``{case: BenchFigures}``."""
+    figures = {case: bench_figures(bench, "fuzzy-pid", case, spec) for case in CASES}
+    worst = 0.0
+    for case in cases:
+        m = figures[case].matlab
+        for metric in READING_TOLERANCES:
+            miss = abs(tolerance_miss(metric, m[metric], TABLE_4_5[("fuzzy-pid", case)][metric]))
+            worst = max(worst, miss if math.isfinite(miss) else math.inf)
+    return worst, figures
+
+
+def fuzzy_pid_search(bench: BenchParams = BENCH, seed: int = 1, popsize: int = 10, maxiter: int = 30,
+                     orientation: str = "rows_e", cases=tuple(CASES)) -> dict:
+    """Every open parameter of the fuzzy-PID's law at once, searched for Table 4.5's fuzzy-PID row.
+
+    Differential evolution (scipy, ``seed``) over :data:`FUZZY_PID_SEARCH_BOUNDS` in log space,
+    on the bench ``bench`` with the default reading turned to ``orientation``. It minimises the
+    largest miss over the figures of ``cases`` (:func:`fuzzy_pid_row_miss`; 1 or less meets them),
+    plus 0.3 times python-control's overshoot's distance from the middle of the thesis's histogram
+    cell (in tolerances; :func:`overshoot_cell_target`) and a hundredth of the sum of the squared
+    misses: MATLAB's overshoot is quantised and flat at its 0.505 % floor, and the smooth term
+    shows the search the way off it. Returns ``{"x": {name: value}, "worst": float (over
+    ``cases``), "figures": {case: MATLAB metrics, both cases}, "evaluations": int}``."""
+    from scipy.optimize import differential_evolution
+
+    from .controllers.fuzzy_pid import reading_named
+
+    reading = replace(reading_named("normalised"), orientation=orientation)
+    base = bench_spec("fuzzy-pid", bench, reading)
+    names = tuple(FUZZY_PID_SEARCH_BOUNDS)
+    bounds = [tuple(math.log(v) for v in FUZZY_PID_SEARCH_BOUNDS[n]) for n in names]
+
+    def decode(z) -> dict:
+        return {n: float(math.exp(v)) for n, v in zip(names, z)}
+
+    def cost(z) -> float:
+        worst, figures = fuzzy_pid_row_miss(bench, _searched_spec(base, decode(z)), cases)
+        total = 0.0
+        for case in cases:
+            f, target = figures[case], TABLE_4_5[("fuzzy-pid", case)]
+            for metric in READING_TOLERANCES:
+                miss = tolerance_miss(metric, f.matlab[metric], target[metric])
+                total += 0.01 * miss * miss if math.isfinite(miss) else 1e4
+            smooth = (f.overshoot_python_control_pct - overshoot_cell_target(target["overshoot_pct"])) / \
+                READING_TOLERANCES["overshoot_pct"]
+            total += 0.3 * abs(smooth) if math.isfinite(smooth) else 1e4
+        return worst + total if math.isfinite(worst) else 1e4
+
+    found = differential_evolution(cost, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=1e-9,
+                                   polish=False)
+    x = decode(found.x)
+    worst, figures = fuzzy_pid_row_miss(bench, _searched_spec(base, x), cases)
+    return {"x": x, "worst": worst, "figures": {c: f.matlab for c, f in figures.items()},
+            "evaluations": int(found.nfev)}
+
+
+def format_fuzzy_pid_search(results: list[tuple[str, dict]]) -> str:
+    """``(label, fuzzy_pid_search result)`` pairs as a Markdown table (cells rise ms / overshoot % / slew
+    deg/s; ``worst`` over the cases the search aimed at)."""
+    names = tuple(FUZZY_PID_SEARCH_BOUNDS)
+    lines = ["| search | " + " | ".join(names) + " | worst | 12.5 deg | 33 deg |",
+             "|---|" + "---|" * (len(names) + 3)]
+    for label, r in results:
+        cells = [f"{1000 * m['rise_time_s']:.0f} / {m['overshoot_pct']:.2f} / {m['slew_rate_dps']:.1f}"
+                 for m in (r["figures"][c] for c in CASES)]
+        lines.append(f"| {label} | " + " | ".join(f"{r['x'][n]:.4g}" for n in names)
+                     + f" | {r['worst']:.2f} | {cells[0]} | {cells[1]} |")
+    t = [TABLE_4_5[("fuzzy-pid", c)] for c in CASES]
+    lines.append("| **Table 4.5** |" + " |" * len(names) + " | " + " | ".join(
+        f"{1000 * x['rise_time_s']:.0f} / {x['overshoot_pct']:.2f} / {x['slew_rate_dps']:.1f}" for x in t) + " |")
+    return "\n".join(lines)
+
+
 RMSE_SEEDS = (1, 2, 3, 4, 5)
 
 
@@ -441,6 +561,9 @@ def main(argv=None) -> None:
                         help="noise-phase RMSE (% of the step) of the four rows under each fuzzy reading")
     parser.add_argument("--derivative-scan", action="store_true",
                         help="fuzzy-PID with stronger or slower derivative paths and less friction, against its row")
+    parser.add_argument("--fuzzy-pid-search", action="store_true",
+                        help="search every open parameter of the fuzzy-PID at once, on the shipped bench and on the "
+                             "least-friction bench the PI and PID rows allow (about 15 minutes)")
     parser.add_argument("--fit-scaling", action="store_true",
                         help="fit the fuzzy 'fitted' input scaling to Table 4.5's fuzzy rows")
     args = parser.parse_args(argv)
@@ -473,6 +596,20 @@ def main(argv=None) -> None:
         return
     if args.derivative_scan:
         print(format_derivative_scan(derivative_path_scan()))
+        return
+    if args.fuzzy_pid_search:
+        least = least_friction_bench()
+        print(f"least-friction bench: load_stiffness_n_m_per_rad = {least.load_stiffness_n_m_per_rad:.6g}, "
+              f"magnetic_amplifier_gain = {least.magnetic_amplifier_gain:.6g}, "
+              f"coulomb_friction_n_m = {least.coulomb_friction_n_m:.6g}")
+        print(format_rows(comparison_rows(least)))
+        print()
+        results = [(f"{label}, {orientation}", fuzzy_pid_search(bench, orientation=orientation))
+                   for label, bench in (("shipped bench", BENCH), ("least friction", least))
+                   for orientation in ("rows_e", "rows_de")]
+        results += [(f"least friction, rows_e, {case} only", fuzzy_pid_search(least, cases=(case,)))
+                    for case in CASES]
+        print(format_fuzzy_pid_search(results))
         return
     if args.fit_scaling:
         fraction, time_s, cost = fit_scaling()

@@ -88,6 +88,44 @@ def test_derivative_scan_varies_only_what_it_names():
     assert all(r["worst"] > 1.0 for r in rows)   # none of these meets the fuzzy-PID row
 
 
+def test_fuzzy_pid_search_reports_what_it_found():
+    """docs/bench_calibration.md's search of the fuzzy-PID's open parameters: on a tiny budget it
+    is reproducible from its seed, stays inside its bounds, and the miss it reports is the one a
+    fresh flight of what it found gives; with every factor at 1 it flies the shipped fuzzy-PID."""
+    from pitchlab.calibration import (FUZZY_PID_SEARCH_BOUNDS, _searched_spec, bench_spec, fuzzy_pid_row_miss,
+                                      fuzzy_pid_search)
+
+    first = fuzzy_pid_search(popsize=2, maxiter=1, seed=3)
+    assert first == fuzzy_pid_search(popsize=2, maxiter=1, seed=3)
+    for name, (low, high) in FUZZY_PID_SEARCH_BOUNDS.items():
+        assert low <= first["x"][name] <= high
+    assert first["worst"] == fuzzy_pid_row_miss(BENCH, _searched_spec(bench_spec("fuzzy-pid", BENCH), first["x"]))[0]
+    one = fuzzy_pid_search(popsize=2, maxiter=1, seed=3, cases=("33deg",))
+    assert one["worst"] == fuzzy_pid_row_miss(BENCH, _searched_spec(bench_spec("fuzzy-pid", BENCH), one["x"]),
+                                              ("33deg",))[0]
+    base = bench_spec("fuzzy-pid", BENCH)
+    unit = {name: 1.0 for name in FUZZY_PID_SEARCH_BOUNDS}
+    unit["derivative_filter_s"] = base.base.derivative_filter_s
+    unit["rate_time_s"] = base.error_range_v / base.error_rate_range_v_per_s
+    worst, figures = fuzzy_pid_row_miss(BENCH, _searched_spec(base, unit))
+    assert figures["12p5deg"].matlab["rise_time_s"] == pytest.approx(
+        bench_figures(BENCH, "fuzzy-pid", "12p5deg").matlab["rise_time_s"])
+    assert worst > 1.0   # the shipped fuzzy-PID misses its overshoot (docs/bench_calibration.md)
+
+
+def test_a_refit_aims_at_the_overshoot_targets_it_is_given():
+    """The least-friction refit's residuals: an overshoot target 2 points higher lowers exactly the
+    four overshoot residuals by 1 (they are in units of 2 points); the rest do not move."""
+    from pitchlab.calibration import CASES, residuals
+
+    low = residuals(BENCH, overshoot_targets={case: 5.0 for case in CASES})
+    high = residuals(BENCH, overshoot_targets={case: 7.0 for case in CASES})
+    overshoot = np.zeros(16, dtype=bool)
+    overshoot[1::4] = True
+    assert np.allclose(low[overshoot] - high[overshoot], 1.0)
+    assert np.array_equal(low[~overshoot], high[~overshoot])
+
+
 def test_overshoot_cell_targets_by_hand():
     """Bins from 0 to the peak: the final value sits in bin j = floor(100 / (1 + os)); MATLAB reads
     (99.5 - j) / j. 4.479 % is nearest bin 95's 4.737 %, whose cell is os in (100/96 - 1, 100/95 - 1]."""
