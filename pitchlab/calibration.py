@@ -382,6 +382,31 @@ KD_SCAN_FRICTION = (1.0, 0.5, 0.0)
 """Multiples of the fitted dry friction tried with them."""
 
 
+def _row_worst(figures: dict, cases) -> float:
+    """The largest fuzzy-PID miss (rise, overshoot, slew) over ``cases`` of ``{case: BenchFigures}``,
+    in the issue's tolerances (inf where a figure is NaN)."""
+    worst = 0.0
+    for case in cases:
+        m = figures[case].matlab
+        for metric in READING_TOLERANCES:
+            miss = abs(tolerance_miss(metric, m[metric], TABLE_4_5[("fuzzy-pid", case)][metric]))
+            worst = max(worst, miss if math.isfinite(miss) else math.inf)
+    return worst
+
+
+def fuzzy_pid_row_miss(bench: BenchParams, spec, cases=tuple(CASES)) -> tuple[float, dict]:
+    """``spec`` flown as the fuzzy-PID on ``cases``: the largest miss of its figures (rise,
+    overshoot, slew) over the issue's tolerances, and ``{case: BenchFigures}``."""
+    figures = {case: bench_figures(bench, "fuzzy-pid", case, spec) for case in cases}
+    return _row_worst(figures, cases), figures
+
+
+def _thesis_fuzzy_pid_cells() -> str:
+    """Table 4.5's fuzzy-PID row as the scans' cells, rise ms / overshoot % / slew deg/s, one a case."""
+    return " | ".join(f"{1000 * x['rise_time_s']:.0f} / {x['overshoot_pct']:.2f} / {x['slew_rate_dps']:.1f}"
+                      for x in (TABLE_4_5[("fuzzy-pid", c)] for c in CASES))
+
+
 def derivative_path_scan(bench: BenchParams = BENCH, factors=KD_SCAN_FACTORS, filters_s=KD_SCAN_FILTERS_S,
                          friction=KD_SCAN_FRICTION) -> list[dict]:
     """Untuned fuzzy-PID (default reading) with its derivative path strengthened and filtered
@@ -399,14 +424,10 @@ def derivative_path_scan(bench: BenchParams = BENCH, factors=KD_SCAN_FACTORS, fi
             for tf in filters_s:
                 spec = replace(base, base=replace(base.base, kd=base.base.kd * factor, derivative_filter_s=tf))
                 row = {"kd_factor": factor, "derivative_filter_s": tf, "friction_factor": fr}
-                worst = 0.0
-                for case in CASES:
-                    m = bench_figures(plant, "fuzzy-pid", case, spec).matlab
-                    target = TABLE_4_5[("fuzzy-pid", case)]
+                worst, figures = fuzzy_pid_row_miss(plant, spec)
+                for case, f in figures.items():
                     for metric in READING_TOLERANCES:
-                        row[f"{case}_{metric}"] = m[metric]
-                        miss = abs(tolerance_miss(metric, m[metric], target[metric]))
-                        worst = max(worst, miss if math.isfinite(miss) else math.inf)
+                        row[f"{case}_{metric}"] = f.matlab[metric]
                 row["worst"] = worst
                 rows.append(row)
     return rows
@@ -421,9 +442,7 @@ def format_derivative_scan(rows: list[dict]) -> str:
                  for c in CASES]
         lines.append(f"| {r['kd_factor']:g} | {r['derivative_filter_s']:g} | {r['friction_factor']:g} | "
                      f"{r['worst']:.2f} | {cells[0]} | {cells[1]} |")
-    t = [TABLE_4_5[("fuzzy-pid", c)] for c in CASES]
-    lines.append("| **Table 4.5** | | | | " + " | ".join(
-        f"{1000 * x['rise_time_s']:.0f} / {x['overshoot_pct']:.2f} / {x['slew_rate_dps']:.1f}" for x in t) + " |")
+    lines.append("| **Table 4.5** | | | | " + _thesis_fuzzy_pid_cells() + " |")
     return "\n".join(lines)
 
 
@@ -441,19 +460,6 @@ def _searched_spec(base, x: dict):
                     kd=base.base.kd * x["kd_factor"], derivative_filter_s=x["derivative_filter_s"])
     e_range = base.error_range_v * x["error_range_factor"]
     return replace(base, base=gains, error_range_v=e_range, error_rate_range_v_per_s=e_range / x["rate_time_s"])
-
-
-def fuzzy_pid_row_miss(bench: BenchParams, spec, cases=tuple(CASES)) -> tuple[float, dict]:
-    """The largest miss of ``spec``'s fuzzy-PID figures (rise, overshoot, slew) in ``cases`` over
-    the issue's tolerances, and the figures of both cases ``{case: BenchFigures}``."""
-    figures = {case: bench_figures(bench, "fuzzy-pid", case, spec) for case in CASES}
-    worst = 0.0
-    for case in cases:
-        m = figures[case].matlab
-        for metric in READING_TOLERANCES:
-            miss = abs(tolerance_miss(metric, m[metric], TABLE_4_5[("fuzzy-pid", case)][metric]))
-            worst = max(worst, miss if math.isfinite(miss) else math.inf)
-    return worst, figures
 
 
 def fuzzy_pid_search(bench: BenchParams = BENCH, seed: int = 1, popsize: int = 10, maxiter: int = 30,
@@ -496,8 +502,8 @@ def fuzzy_pid_search(bench: BenchParams = BENCH, seed: int = 1, popsize: int = 1
     found = differential_evolution(cost, bounds, seed=seed, popsize=popsize, maxiter=maxiter, tol=1e-9,
                                    polish=False)
     x = decode(found.x)
-    worst, figures = fuzzy_pid_row_miss(bench, _searched_spec(base, x), cases)
-    return {"x": x, "worst": worst, "figures": {c: f.matlab for c, f in figures.items()},
+    _, figures = fuzzy_pid_row_miss(bench, _searched_spec(base, x))
+    return {"x": x, "worst": _row_worst(figures, cases), "figures": {c: f.matlab for c, f in figures.items()},
             "evaluations": int(found.nfev)}
 
 
@@ -512,9 +518,7 @@ def format_fuzzy_pid_search(results: list[tuple[str, dict]]) -> str:
                  for m in (r["figures"][c] for c in CASES)]
         lines.append(f"| {label} | " + " | ".join(f"{r['x'][n]:.4g}" for n in names)
                      + f" | {r['worst']:.2f} | {cells[0]} | {cells[1]} |")
-    t = [TABLE_4_5[("fuzzy-pid", c)] for c in CASES]
-    lines.append("| **Table 4.5** |" + " |" * len(names) + " | " + " | ".join(
-        f"{1000 * x['rise_time_s']:.0f} / {x['overshoot_pct']:.2f} / {x['slew_rate_dps']:.1f}" for x in t) + " |")
+    lines.append("| **Table 4.5** |" + " |" * len(names) + " | " + _thesis_fuzzy_pid_cells() + " |")
     return "\n".join(lines)
 
 
@@ -563,7 +567,7 @@ def main(argv=None) -> None:
                         help="fuzzy-PID with stronger or slower derivative paths and less friction, against its row")
     parser.add_argument("--fuzzy-pid-search", action="store_true",
                         help="search every open parameter of the fuzzy-PID at once, on the shipped bench and on the "
-                             "least-friction bench the PI and PID rows allow (about 15 minutes)")
+                             "least-friction bench the PI and PID rows allow (under 13 minutes)")
     parser.add_argument("--fit-scaling", action="store_true",
                         help="fit the fuzzy 'fitted' input scaling to Table 4.5's fuzzy rows")
     args = parser.parse_args(argv)
