@@ -2,7 +2,7 @@
 
 Imported first by each script (``python bench/NAME.py`` puts this folder on the path), so the
 BLAS variables are set before numpy loads: BLAS runs single-threaded, as in pitchlab's
-campaign and tuning workers and its CLI (pitchlab.blas). On a busy
+campaign and tuning workers and its CLI (pitchlab.core.blas). On a busy
 machine a multithreaded OpenBLAS makes each small matrix operation (the servo's 3 x 3 matrix
 exponential, for one) cost milliseconds instead of microseconds, which would measure the
 machine's load, not pitchlab. Set the variables yourself to override.
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from pitchlab.blas import default_single_threaded
+from pitchlab.core.blas import default_single_threaded
 
 default_single_threaded()
 

@@ -34,8 +34,8 @@ from pitchlab.campaign import THESIS_SCENARIOS, compare  # noqa: E402
 from pitchlab.campaign.plan import ALL_CONTROLLERS  # noqa: E402
 from pitchlab.plants.bench import BENCH  # noqa: E402
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
-from pitchlab.scenarios import load_scenario  # noqa: E402
-from pitchlab.servo import DCServo  # noqa: E402
+from pitchlab.flight.scenarios import load_scenario  # noqa: E402
+from pitchlab.blocks.servo import DCServo  # noqa: E402
 
 WORKERS, SEEDS, REPEATS = 2, 5, 3
 QUICK = (("thesis_12p5deg_bench",), ("pi", "pid"), 1)

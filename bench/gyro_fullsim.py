@@ -4,7 +4,7 @@ Both sides simulate 5 s of the thesis preset's 3-DoF mechanics (drive force F0 c
 a 12.5 deg/s rate step at 0.1 s, both Coriolis directions), sampled at 40 points per drive
 period (500k samples of all six mechanical states), in the same run:
 
-- pitchlab: :class:`pitchlab.mems.fullsim.MechanicalStepper`, x[k+1] = expm(A(W) dt) x[k]
+- pitchlab: :class:`pitchlab.gyro.mems.fullsim.MechanicalStepper`, x[k+1] = expm(A(W) dt) x[k]
   with the powers of the step matrix applied in blocks;
 - reference: ``scipy.integrate.solve_ivp(method="LSODA", rtol=1e-8)`` on the same equations,
   restarted at the rate step, with an absolute tolerance of 1e-8 of each state's steady
@@ -29,11 +29,11 @@ from scipy.integrate import solve_ivp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pitchlab.mems.device import Device  # noqa: E402
-from pitchlab.mems.fullsim import MechanicalStepper, fine_step, steady_state  # noqa: E402
-from pitchlab.mems.lumped import phasor_response  # noqa: E402
-from pitchlab.mems.presets import physical_params  # noqa: E402
-from pitchlab.units import DEG  # noqa: E402
+from pitchlab.gyro.mems.device import Device  # noqa: E402
+from pitchlab.gyro.mems.fullsim import MechanicalStepper, fine_step, steady_state  # noqa: E402
+from pitchlab.gyro.mems.lumped import phasor_response  # noqa: E402
+from pitchlab.gyro.mems.presets import physical_params  # noqa: E402
+from pitchlab.core.units import DEG  # noqa: E402
 
 DURATION_S = 5.0
 STEP_AT_S = 0.1

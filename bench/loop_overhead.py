@@ -8,7 +8,7 @@ Both sides fly pitchlab_c172x from the same trimmed state for the same number of
   temperature and noise faults on, transmitters, PID, amplifier, DC servo) and its property
   I/O (attitude, pitch rate, dynamic pressure for the hinge load and air temperature read,
   elevator written), every frame;
-- whole run loop (for information): ``pitchlab.run.simulate`` itself, which adds the scenario
+- whole run loop (for information): ``pitchlab.flight.run.simulate`` itself, which adds the scenario
   events, the envelope monitors, the nine further property reads they and the time history
   need, the recording and the DataFrame.
 
@@ -28,13 +28,13 @@ import _common  # first: single-threaded BLAS before numpy loads
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pitchlab import jsbsim_properties as P  # noqa: E402
+from pitchlab.core import jsbsim_properties as P  # noqa: E402
 from pitchlab.controllers import PIDGains  # noqa: E402
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
-from pitchlab.run import make_channel, make_plant, simulate  # noqa: E402
-from pitchlab.scenarios import Event, SetAction, load_scenario  # noqa: E402
-from pitchlab.settings import RunSettings  # noqa: E402
-from pitchlab.units import DEG, PSF_TO_PA, RANKINE_TO_KELVIN  # noqa: E402
+from pitchlab.flight.run import make_channel, make_plant, simulate  # noqa: E402
+from pitchlab.flight.scenarios import Event, SetAction, load_scenario  # noqa: E402
+from pitchlab.flight.settings import RunSettings  # noqa: E402
+from pitchlab.core.units import DEG, PSF_TO_PA, RANKINE_TO_KELVIN  # noqa: E402
 
 DURATION_S = 60.0
 REPEATS = 9

@@ -23,8 +23,8 @@ import numpy as np  # noqa: E402
 
 from pitchlab.api import drive_output_limit_v, resolve_settings, untuned_spec  # noqa: E402
 from pitchlab.optimisers import pso  # noqa: E402
-from pitchlab.optimisers.executor import make_executor  # noqa: E402
-from pitchlab.scenarios import load_scenario  # noqa: E402
+from pitchlab.execution.pool import make_executor  # noqa: E402
+from pitchlab.flight.scenarios import load_scenario  # noqa: E402
 from pitchlab.tuning.flight_cost import FlightObjective  # noqa: E402
 from pitchlab.tuning.tune import BOUNDS, TRAINING_SEEDS, _worker_init  # noqa: E402
 

@@ -1,7 +1,7 @@
 """Cost of one tuning flight against bare JSBSim stepping of the same frames.
 
 A tuning evaluation flies the whole scenario from a reused model (its worker's
-:class:`~pitchlab.plants.jsbsim_model.ModelCache`): ``pitchlab.run.simulate`` of the 12.5 deg
+:class:`~pitchlab.plants.jsbsim_model.ModelCache`): ``pitchlab.flight.run.simulate`` of the 12.5 deg
 aircraft case with PID, trim and engage included, to the DataFrame. The floor is
 ``FGFDMExec.run()`` of the trimmed c172x for the same number of frames
 (:func:`loop_overhead.bare`). Both in the same run, alternating, the fastest of nine repeats
@@ -23,8 +23,8 @@ import loop_overhead
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
-from pitchlab.run import simulate  # noqa: E402
-from pitchlab.scenarios import load_scenario  # noqa: E402
+from pitchlab.flight.run import simulate  # noqa: E402
+from pitchlab.flight.scenarios import load_scenario  # noqa: E402
 
 REPEATS, QUICK_REPEATS = 9, 2
 SCENARIO = "thesis_12p5deg_aircraft"

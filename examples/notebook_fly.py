@@ -42,14 +42,14 @@ def main() -> Path:
           f"RMSE before the faults {m['rmse_fault_free_deg']:.3f} deg, with noise {m['rmse_noise_deg']:.3f} deg")
 
     # %% the one-screen summary `pitchlab fly` prints, and its three files
-    from pitchlab.report import summary_text, write_flight
+    from pitchlab.outputs.flight_report import summary_text, write_flight
 
     print(summary_text(flight))
     write_flight(flight, out / "fly", force=True)
 
     # %% the step metrics of every metric set as a small table
     import pandas as pd
-    from pitchlab.report import flight_metric_sets
+    from pitchlab.outputs.flight_report import flight_metric_sets
 
     sets = flight_metric_sets(flight)
     keys = ["rise_time_s", "overshoot_pct", "settling_time_s", "slew_rate_dps"]

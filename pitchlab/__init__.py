@@ -9,7 +9,7 @@ cheap (no numpy, pandas or JSBSim until one is touched)::
                               out="results/my-compare")                  # a pitchlab.CampaignResult
 
 ``fly``, ``Flight`` and the rest of the flight API are :mod:`pitchlab.api`'s; ``compare`` and
-``CampaignResult`` :mod:`pitchlab.campaign`'s; ``RunResult`` :mod:`pitchlab.run`'s;
+``CampaignResult`` :mod:`pitchlab.campaign`'s; ``RunResult`` :mod:`pitchlab.flight.run`'s;
 ``controller_kind`` :mod:`pitchlab.controllers`'s; ``analyse`` and ``Analysis`` (margins, bandwidth,
 handling qualities) :mod:`pitchlab.analysis.analyse`'s.
 """
@@ -20,13 +20,13 @@ _LAZY = {
     "fly": "pitchlab.api",
     "Flight": "pitchlab.api",
     "resolve_settings": "pitchlab.api",
-    "RunResult": "pitchlab.run",
+    "RunResult": "pitchlab.flight.run",
     "compare": "pitchlab.campaign",
     "CampaignResult": "pitchlab.campaign",
     "controller_kind": "pitchlab.controllers",
-    "load_scenario": "pitchlab.scenarios",
-    "plot_flight": "pitchlab.report",
-    "PitchlabError": "pitchlab.errors",
+    "load_scenario": "pitchlab.flight.scenarios",
+    "plot_flight": "pitchlab.outputs.flight_report",
+    "PitchlabError": "pitchlab.core.errors",
     "analyse": "pitchlab.analysis.analyse",
     "Analysis": "pitchlab.analysis.analyse",
 }

@@ -2,7 +2,7 @@
 
 import sys
 
-from .cli import main
+from pitchlab.cli import main
 
 if __name__ == "__main__":  # worker processes (spawn) import this module too
     sys.exit(main())

@@ -24,18 +24,18 @@ from typing import Callable
 
 import numpy as np
 
-from . import jsbsim_properties as P
-from .artefacts import load_artefact
-from .controllers import DesignContext, PIDGains, controller_kind
-from .metrics import run_metrics
-from .paths import portable_path
-from .plants import plant_kind
-from .plants.bench import BENCH, BenchParams
-from .run import RunResult, check_run, simulate
-from .scenarios import Event, Scenario, SetAction, load_scenario, with_aircraft
-from .settings import RunSettings
-from .tuning.ziegler_nichols import UltimateGain, find_ultimate_gain, held_by_limit
-from .units import DEG
+from pitchlab.core import jsbsim_properties as P
+from pitchlab.design.artefacts import load_artefact
+from pitchlab.controllers import DesignContext, PIDGains, controller_kind
+from pitchlab.flight.metrics import run_metrics
+from pitchlab.core.paths import portable_path
+from pitchlab.plants import plant_kind
+from pitchlab.plants.bench import BENCH, BenchParams
+from pitchlab.flight.run import RunResult, check_run, simulate
+from pitchlab.flight.scenarios import Event, Scenario, SetAction, load_scenario, with_aircraft
+from pitchlab.flight.settings import RunSettings
+from pitchlab.controllers.ziegler_nichols import UltimateGain, find_ultimate_gain, held_by_limit
+from pitchlab.core.units import DEG
 
 __all__ = ["fly", "Flight", "resolve_settings", "design_scenario_of", "designed_controller", "controller_gains",
            "untuned_spec", "pid_gains", "plant_trim", "drive_output_limit_v", "aircraft_ultimate_gain",
@@ -137,7 +137,7 @@ def untuned_spec(scenario: Scenario, settings: RunSettings, base, root: Path | N
 
 def plant_trim(scenario: Scenario, settings: RunSettings, root: Path | None = None, models=None) -> dict:
     """The plant's trim at the scenario's initial conditions (what :class:`DesignContext.trim` gives)."""
-    from .run import make_plant
+    from pitchlab.flight.run import make_plant
 
     plant = make_plant(scenario, settings, root, models)
     theta0 = plant.engage(settings.seed)
@@ -197,7 +197,7 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | N
     artefact. ``progress`` is called with a stage name and a fraction done: ``"flying"`` with
     the fraction of the run flown, and, while an aircraft's Ziegler-Nichols search runs (its
     length is not known in advance), ``"Ziegler-Nichols trial N, Kc X"`` with 0.0 (the CLI shows
-    the trial count and the time spent, :mod:`pitchlab.progress`).
+    the trial count and the time spent, :mod:`pitchlab.core.progress`).
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
     if aircraft is not None:

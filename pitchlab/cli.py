@@ -19,7 +19,7 @@
     pitchlab list
     pitchlab --version | pitchlab COMMAND --help
 
-Progress goes to stderr by one convention (:mod:`pitchlab.progress`): a line rewritten in place
+Progress goes to stderr by one convention (:mod:`pitchlab.core.progress`): a line rewritten in place
 on a terminal, plain lines in a log (at most one every 10 s, and the last); results to stdout.
 
 Exit status: 0 done; 1 a flight that ends in trouble (its history is written up to the
@@ -27,7 +27,7 @@ trouble); 2 bad input or a failed precondition (one line on stderr, nothing writ
 check comes before the output folder is made, and an output folder another run is writing
 into is refused); 3 an input/output failure such as a full disk (one line; the result set
 is written into a staging folder and swapped in at once, so nothing half-written is kept,
-:mod:`pitchlab.outdir`); 130 interrupted (Ctrl-C: one line, worker processes stay quiet).
+:mod:`pitchlab.outputs.outdir`); 130 interrupted (Ctrl-C: one line, worker processes stay quiet).
 """
 
 from __future__ import annotations
@@ -39,11 +39,11 @@ import signal
 import sys
 from pathlib import Path
 
-from .blas import default_single_threaded
+from pitchlab.core.blas import default_single_threaded
 
-default_single_threaded()  # before numpy loads (pitchlab.blas)
+default_single_threaded()  # before numpy loads (pitchlab.core.blas)
 
-from .errors import PitchlabError  # noqa: E402
+from pitchlab.core.errors import PitchlabError  # noqa: E402
 
 DEFAULT_SCENARIO = "thesis_12p5deg_aircraft"
 EXIT_TROUBLE = 1
@@ -89,16 +89,16 @@ def _add_flight_options(parser, verb: str, presets, placements) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .campaign.plan import DEFAULT_NOISE, NOISE_MODES
-    from .campaign.claims import CLAIMS_METRIC_SET
-    from .controllers import CONTROLLERS
-    from .controllers.fuzzy_pid import READINGS
-    from .gyro_presets import GYRO_PRESETS as PRESETS
-    from .metrics import METRIC_SETS
-    from .report import SUMMARY_METRIC_SET
-    from .settings import PLACEMENTS, PLANTS
+    from pitchlab.campaign.plan import DEFAULT_NOISE, NOISE_MODES
+    from pitchlab.campaign.claims import CLAIMS_METRIC_SET
+    from pitchlab.controllers import CONTROLLERS
+    from pitchlab.controllers.fuzzy_pid import READINGS
+    from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
+    from pitchlab.flight.metrics import METRIC_SETS
+    from pitchlab.outputs.flight_report import SUMMARY_METRIC_SET
+    from pitchlab.flight.settings import PLACEMENTS, PLANTS
 
-    from . import __version__
+    from pitchlab import __version__
 
     parser = _Parser(prog="pitchlab", description="Aircraft pitch-autopilot testbed (the thesis's channel in JSBSim).")
     parser.add_argument("--version", action="version", version=f"pitchlab {__version__}",
@@ -125,9 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the history's formats, comma-separated: history.csv is always written, history.parquet "
                           "and history.mat as asked (default csv)")
 
-    from .optimisers import OPTIMISERS
-    from .tuning.set_objective import SET_OBJECTIVES
-    from .tuning.tune import BOUNDS, OBJECTIVES
+    from pitchlab.optimisers import OPTIMISERS
+    from pitchlab.tuning.set_objective import SET_OBJECTIVES
+    from pitchlab.tuning.tune import BOUNDS, OBJECTIVES
 
     tune = sub.add_parser("tune", help="tune fuzzy-PI, fuzzy-PID or ANFIS with PSO, FPA or GA")
     tune.add_argument("--controller", required=True, metavar="NAME|module:Class|file.py:Class",
@@ -252,7 +252,7 @@ ZN_STAGE = "Ziegler-Nichols search"
 
 def _stage_progress(progress):
     """A ``progress(stage, fraction)`` callback (:func:`pitchlab.api.fly`, the gyro study) shown
-    on ``progress`` (a :class:`pitchlab.progress.ProgressLine`). The Ziegler-Nichols search,
+    on ``progress`` (a :class:`pitchlab.core.progress.ProgressLine`). The Ziegler-Nichols search,
     whose length is not known in advance, is shown as its trial count and the time spent, with
     no percentage."""
 
@@ -276,11 +276,11 @@ def _zn_progress(progress):
 
 
 def cmd_fly(args) -> int:
-    from . import api
-    from .controllers import controller_kind
-    from .export import HISTORY_FILES, HISTORY_FORMATS
-    from .outdir import OutputFolder, check_output_dir
-    from .report import RESULT_FILES, flight_metric_sets, summary_text, write_flight_files
+    from pitchlab import api
+    from pitchlab.controllers import controller_kind
+    from pitchlab.outputs.history import HISTORY_FILES, HISTORY_FORMATS
+    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
+    from pitchlab.outputs.flight_report import RESULT_FILES, flight_metric_sets, summary_text, write_flight_files
 
     scenario, settings = _flight_condition(args)
     kind = controller_kind(settings.controller)
@@ -289,11 +289,11 @@ def cmd_fly(args) -> int:
     check_output_dir(out, args.force, files)  # every check before anything is made
     params = None
     if args.params is not None:
-        from .artefacts import load_artefact
+        from pitchlab.design.artefacts import load_artefact
 
         params = load_artefact(args.params, controller=kind.name, kind=kind).path
     api.design_scenario_of(scenario)  # a design scenario that cannot load is refused now
-    from .progress import ProgressLine
+    from pitchlab.core.progress import ProgressLine
 
     with OutputFolder(out, args.force, files) as folder:
         with ProgressLine(sys.stderr) as progress:
@@ -311,8 +311,8 @@ def cmd_fly(args) -> int:
 
 def _flight_condition(args):
     """The scenario (on ``--aircraft`` if given) and its settings from ``fly``'s or ``analyse``'s options."""
-    from . import api
-    from .scenarios import load_scenario
+    from pitchlab import api
+    from pitchlab.flight.scenarios import load_scenario
 
     scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
     settings = api.resolve_settings(scenario, plant=args.plant, controller=args.controller,
@@ -335,10 +335,10 @@ def _band(text: str) -> tuple[float, float]:
 
 
 def cmd_analyse(args, argv=None) -> int:
-    from . import api
-    from .analysis.report import ALL_FILES, summary_text, write_analysis_files
-    from .controllers import controller_kind
-    from .outdir import OutputFolder, check_output_dir
+    from pitchlab import api
+    from pitchlab.analysis.report import ALL_FILES, summary_text, write_analysis_files
+    from pitchlab.controllers import controller_kind
+    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
 
     scenario, settings = _flight_condition(args)
     kind = controller_kind(settings.controller)
@@ -347,12 +347,12 @@ def cmd_analyse(args, argv=None) -> int:
     check_output_dir(out, args.force, ALL_FILES)  # every check before anything is made
     params = None
     if args.params is not None:
-        from .artefacts import load_artefact
+        from pitchlab.design.artefacts import load_artefact
 
         params = load_artefact(args.params, controller=kind.name, kind=kind).path
     api.design_scenario_of(scenario)
-    from .analysis.analyse import analyse
-    from .progress import ProgressLine
+    from pitchlab.analysis.analyse import analyse
+    from pitchlab.core.progress import ProgressLine
 
     with OutputFolder(out, args.force, ALL_FILES) as folder:
         with ProgressLine(sys.stderr) as progress:
@@ -373,7 +373,7 @@ def _on_aircraft(scenario, aircraft: str | None):
     """``scenario`` on the aircraft profile ``aircraft`` (``--aircraft``; None: its own)."""
     if aircraft is None:
         return scenario
-    from .scenarios import with_aircraft
+    from pitchlab.flight.scenarios import with_aircraft
 
     return with_aircraft(scenario, aircraft)
 
@@ -407,18 +407,18 @@ def cmd_tune(args, argv=None) -> int:
         if value is not None:
             raise PitchlabError(f"{option} needs --design-set (a single-scenario tuning flies on --workers "
                                 "local processes)")
-    from .tuning.set_objective import SET_OBJECTIVES
+    from pitchlab.tuning.set_objective import SET_OBJECTIVES
 
     if args.objective in SET_OBJECTIVES:
         raise PitchlabError(f"--objective {args.objective} needs --design-set (it combines a design set's conditions)")
     if args.objective is None:
         args.objective = "flight"
-    from .api import resolve_settings
-    from .outdir import OutputFolder, check_output_dir
-    from .report import write_json
-    from .scenarios import load_scenario
-    from .tuning.tune import check_request, tunable_kind, tune
-    from .tuning.report import convergence_files, write_convergence
+    from pitchlab.api import resolve_settings
+    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
+    from pitchlab.outputs.flight_report import write_json
+    from pitchlab.flight.scenarios import load_scenario
+    from pitchlab.tuning.tune import check_request, tunable_kind, tune
+    from pitchlab.tuning.report import convergence_files, write_convergence
 
     check_request(args.controller, args.optimiser, args.objective, args.workers, args.population, args.iterations)
     scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
@@ -429,7 +429,7 @@ def cmd_tune(args, argv=None) -> int:
     files = convergence_files(name)
     check_output_dir(out, args.force, files)  # every check before anything is made
 
-    from .progress import ProgressLine
+    from pitchlab.core.progress import ProgressLine
 
     total = args.iterations or _default_iterations(args.optimiser)
     stage = f"{name} on the {plant}"
@@ -462,13 +462,13 @@ def cmd_tune(args, argv=None) -> int:
 
 def cmd_tune_set(args, argv=None) -> int:
     """``pitchlab tune --design-set``: a robust variant (pitchlab.tuning.robust)."""
-    from .outdir import OutputFolder, check_output_dir
-    from .progress import ProgressLine
-    from .report import write_json
-    from .tuning.checkpoint import checkpoint_name
-    from .tuning.design_set import load_design_set
-    from .tuning.report import set_files, write_convergence, write_set_tables
-    from .tuning.robust import check_set_request, optimiser_options, tune_over_set, variant_name
+    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
+    from pitchlab.core.progress import ProgressLine
+    from pitchlab.outputs.flight_report import write_json
+    from pitchlab.tuning.checkpoint import checkpoint_name
+    from pitchlab.tuning.design_set import load_design_set
+    from pitchlab.tuning.report import set_files, write_convergence, write_set_tables
+    from pitchlab.tuning.robust import check_set_request, optimiser_options, tune_over_set, variant_name
 
     objective = args.objective or "mean"
     if args.aircraft is not None:
@@ -477,8 +477,8 @@ def cmd_tune_set(args, argv=None) -> int:
     check_set_request(args.controller, args.optimiser, objective, args.population, args.iterations,
                       args.executor or "local", args.workers, args.scheduler, args.scheduler_security)
     design_set = load_design_set(args.design_set, plant=args.plant)
-    from .tuning.margin_constraint import check_constraints
-    from .tuning.tune import tunable_kind
+    from pitchlab.tuning.margin_constraint import check_constraints
+    from pitchlab.tuning.tune import tunable_kind
 
     check_constraints(tunable_kind(args.controller), design_set.constraints, design_set.plant)
     name = variant_name(args.controller, args.optimiser)
@@ -542,19 +542,19 @@ def _default_iterations(optimiser: str) -> int | None:
     """The iterations ``optimiser`` runs when ``--iterations`` is not given (its default)."""
     import inspect
 
-    from .optimisers import OPTIMISERS
+    from pitchlab.optimisers import OPTIMISERS
 
     default = inspect.signature(OPTIMISERS[optimiser]).parameters.get("iterations")
     return default.default if default is not None and isinstance(default.default, int) else None
 
 
 def cmd_train_anfis(args, argv=None) -> int:
-    from . import api
-    from .outdir import OutputFolder, check_output_dir
-    from .report import write_json
-    from .scenarios import load_scenario
-    from .tuning.training import TEACHER
-    from .tuning.report import write_training_data
+    from pitchlab import api
+    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
+    from pitchlab.outputs.flight_report import write_json
+    from pitchlab.flight.scenarios import load_scenario
+    from pitchlab.tuning.training import TEACHER
+    from pitchlab.tuning.report import write_training_data
 
     scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
     settings = api.resolve_settings(scenario, plant=args.plant, controller="fuzzy-pid",
@@ -562,7 +562,7 @@ def cmd_train_anfis(args, argv=None) -> int:
     out = args.out or Path("results") / f"train-anfis-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
     files = ("anfis.json", "anfis_training_data.csv")
     check_output_dir(out, args.force, files)  # every check before anything is made
-    from .progress import ProgressLine
+    from pitchlab.core.progress import ProgressLine
 
     with OutputFolder(out, args.force, files) as folder:
         with ProgressLine(sys.stderr) as progress:
@@ -586,11 +586,11 @@ for an ETA)."""
 
 def _train_anfis(args, argv, scenario, settings, progress=None):
     """(the ANFIS artefact, the teacher's training data) of ``train-anfis``; ``progress`` a
-    :class:`pitchlab.progress.ProgressLine` or None."""
-    from . import api
-    from .artefacts import FORMAT
-    from .plants import plant_kind
-    from .tuning.training import EPOCHS, TEACHER, teacher_data, train_controller
+    :class:`pitchlab.core.progress.ProgressLine` or None."""
+    from pitchlab import api
+    from pitchlab.design.artefacts import FORMAT
+    from pitchlab.plants import plant_kind
+    from pitchlab.tuning.training import EPOCHS, TEACHER, teacher_data, train_controller
 
     def step(n):
         if progress is not None:
@@ -621,9 +621,9 @@ def _train_anfis(args, argv, scenario, settings, progress=None):
 
 
 def cmd_gyro(args) -> int:
-    from .mems.characterise import run_characterisation
+    from pitchlab.gyro.mems.characterise import run_characterisation
 
-    from .progress import ProgressLine
+    from pitchlab.core.progress import ProgressLine
 
     with ProgressLine(sys.stderr) as progress:
         summary = run_characterisation(str(args.design) if args.design else None, args.out, force=args.force,
@@ -635,13 +635,13 @@ def cmd_gyro(args) -> int:
 
 
 def cmd_compare(args, argv=None) -> int:
-    from .campaign import THESIS_SCENARIOS, compare
-    from .campaign.plan import parse_controllers
+    from pitchlab.campaign import THESIS_SCENARIOS, compare
+    from pitchlab.campaign.plan import parse_controllers
 
     controllers = parse_controllers(args.controllers)
     if args.workers is not None and args.workers < 1:
         raise PitchlabError(f"--workers {args.workers}: must be at least 1")
-    from .progress import ProgressLine
+    from pitchlab.core.progress import ProgressLine
 
     command = "pitchlab " + " ".join(sys.argv[1:] if argv is None else argv)
     with ProgressLine(sys.stderr) as line:
@@ -678,7 +678,7 @@ def _campaign_progress(line):
 
 
 def cmd_export(args) -> int:
-    from .export import export_campaign
+    from pitchlab.outputs.history import export_campaign
 
     paths = export_campaign(args.campaign, args.format, args.runs, args.out, args.force)
     where = paths[0].parent if paths else args.out
@@ -687,8 +687,8 @@ def cmd_export(args) -> int:
 
 
 def _history_formats(text: str) -> tuple[str, ...]:
-    """``fly --history-format``: a comma-separated list of :data:`pitchlab.export.HISTORY_FORMATS`."""
-    from .export import HISTORY_FORMATS
+    """``fly --history-format``: a comma-separated list of :data:`pitchlab.outputs.history.HISTORY_FORMATS`."""
+    from pitchlab.outputs.history import HISTORY_FORMATS
 
     names = [n.strip() for n in text.split(",") if n.strip()]
     unknown = [n for n in names if n not in HISTORY_FORMATS]
@@ -699,14 +699,14 @@ def _history_formats(text: str) -> tuple[str, ...]:
 
 
 def cmd_list(args) -> int:
-    from .controllers import CONTROLLERS
-    from .gyro_presets import GYRO_PRESETS as PRESETS
-    from .scenarios import available_scenarios, load_scenario
-    from .settings import PLANTS
+    from pitchlab.controllers import CONTROLLERS
+    from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
+    from pitchlab.flight.scenarios import available_scenarios, load_scenario
+    from pitchlab.flight.settings import PLANTS
 
-    from .sweeps import available_sweeps, load_sweep
-    from .paths import scenarios_dir
-    from .tuning.design_set import available_design_sets, load_design_set
+    from pitchlab.flight.sweeps import available_sweeps, load_sweep
+    from pitchlab.core.paths import scenarios_dir
+    from pitchlab.tuning.design_set import available_design_sets, load_design_set
 
     def sweep_line(name):
         points = load_sweep(scenarios_dir() / f"{name}.toml")
@@ -726,13 +726,13 @@ def cmd_list(args) -> int:
                 print(f"  {name:28s} {line(name)}")
             except PitchlabError as exc:
                 print(f"  {name:28s} (does not load: {exc})")
-    from .controllers.loading import entry_point_names
+    from pitchlab.controllers.loading import entry_point_names
 
     print("controllers (or a user's: module:Class, file.py:Class):")
     for name in CONTROLLERS + entry_point_names():
         print(f"  {name:28s} {_artefact_note(name)}".rstrip())
     print("plants:      " + ", ".join(PLANTS))
-    from .plants.profiles import available_profiles, load_profile
+    from pitchlab.plants.profiles import available_profiles, load_profile
 
     print("aircraft (--aircraft):")
     for name in available_profiles():
@@ -747,8 +747,8 @@ def cmd_list(args) -> int:
 def _artefact_note(name: str) -> str:
     """For ``pitchlab list``: whether controller ``name`` flies from an artefact, and whether one
     is shipped for the bench and for the default aircraft."""
-    from .controllers import controller_kind
-    from .settings import PLANTS
+    from pitchlab.controllers import controller_kind
+    from pitchlab.flight.settings import PLANTS
 
     try:
         kind = controller_kind(name)

@@ -2,13 +2,13 @@
 
 import pytest
 
-from pitchlab import jsbsim_properties as P
-from pitchlab.isa import isa_temperature_K
-from pitchlab.paths import project_root
+from pitchlab.core import jsbsim_properties as P
+from pitchlab.core.isa import isa_temperature_K
+from pitchlab.core.paths import project_root
 from pitchlab.plants.aircraft import AircraftPlant, HINGE, REFERENCE_QBAR_PA, aircraft_servo_params
 from pitchlab.plants.bench import BENCH
 from pitchlab.plants.jsbsim_model import new_fdm
-from pitchlab.units import DEG, FT, RANKINE_TO_KELVIN
+from pitchlab.core.units import DEG, FT, RANKINE_TO_KELVIN
 
 
 @pytest.fixture(scope="module")

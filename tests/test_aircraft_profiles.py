@@ -10,11 +10,11 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from pitchlab import jsbsim_properties as P
-from pitchlab.errors import PitchlabError
-from pitchlab.paths import jsbsim_data_dir, project_root
+from pitchlab.core import jsbsim_properties as P
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.paths import jsbsim_data_dir, project_root
 from pitchlab.plants.profiles import available_profiles, canonical_name, load_profile
-from pitchlab.units import DEG, FT
+from pitchlab.core.units import DEG, FT
 
 ROOT = project_root()
 SIX = ("c172x", "c172p", "pa28", "J3Cub", "c310", "t6texan2")

@@ -43,7 +43,7 @@ def test_pi_linear_closed_loop_step_is_the_flown_one(pi):
     """A 0.2 deg attitude step flown in JSBSim (ideal gyro) against the linear closed loop."""
     from pitchlab.analysis.model import linear_channel
     from pitchlab.api import probe_scenario
-    from pitchlab.run import simulate
+    from pitchlab.flight.run import simulate
 
     sc = probe_scenario(pi.scenario, 0.2, 8.0)
     settings = replace(pi.settings, gyro_preset="ideal")
@@ -118,7 +118,7 @@ def test_compare_analyse_table_report_and_chart():
     chart embedded) and markdown sections, without flying the campaign."""
     from pitchlab.api import designed_controller
     from pitchlab.campaign.analysis import COLUMNS, analysis_html, analysis_markdown, analysis_table, criterion_charts
-    from pitchlab.scenarios import load_scenario
+    from pitchlab.flight.scenarios import load_scenario
 
     sc = load_scenario("thesis_12p5deg_aircraft")
     specs = {("aircraft", sc.case, c): designed_controller(sc, "aircraft", c)[0] for c in ("pi", "pid")}

@@ -10,7 +10,7 @@ control = pytest.importorskip("control")
 from pitchlab.analysis import (Doublet, Mode, fly_doublet, identify_modes, linearise,  # noqa: E402
                                longitudinal_modes, longitudinal_states, modes_table)
 from pitchlab.analysis.modes import fit_damped_sinusoid  # noqa: E402
-from pitchlab.scenarios import load_scenario  # noqa: E402
+from pitchlab.flight.scenarios import load_scenario  # noqa: E402
 
 # issue 13's figures for c172x at 3084 m, 100 KCAS
 SHORT_PERIOD_WN, SHORT_PERIOD_ZETA = 6.29, 0.63

@@ -17,10 +17,10 @@ from pitchlab.analysis.loop import LinearChannel, _series  # noqa: E402
 from pitchlab.controllers.anfis import AnfisControllerParams, AnfisParams  # noqa: E402
 from pitchlab.controllers.fuzzy_pid import FuzzyPIDParams, mamdani_gain_factors  # noqa: E402
 from pitchlab.controllers.pid import PIDGains  # noqa: E402
-from pitchlab.errors import PitchlabError  # noqa: E402
-from pitchlab.gyro import make_gyro  # noqa: E402
+from pitchlab.core.errors import PitchlabError  # noqa: E402
+from pitchlab.gyro.model import make_gyro  # noqa: E402
 from pitchlab.plants.bench import BENCH, BenchParams  # noqa: E402
-from pitchlab.servo import DCServo, ServoParams, state_space  # noqa: E402
+from pitchlab.blocks.servo import DCServo, ServoParams, state_space  # noqa: E402
 
 DT = 1e-3
 RNG_SEED = 20240613
@@ -125,12 +125,12 @@ def test_anfis_without_a_steady_point_is_refused():
 
 @pytest.mark.parametrize("placement", ["reference", "feedback"])
 def test_linear_loop_is_the_flown_bench_loop_without_friction(placement):
-    """The whole loop: the bench flown by pitchlab.run.simulate (dry friction off, ideal gyro, a
+    """The whole loop: the bench flown by pitchlab.flight.run.simulate (dry friction off, ideal gyro, a
     0.05 deg step, far inside every limit) against the linear closed loop's response."""
     from pitchlab.analysis.model import linear_channel
     from pitchlab.api import resolve_settings
-    from pitchlab.run import simulate
-    from pitchlab.scenarios import load_scenario
+    from pitchlab.flight.run import simulate
+    from pitchlab.flight.scenarios import load_scenario
 
     bench = BenchParams(coulomb_friction_n_m=0.0)
     sc = load_scenario("thesis_12p5deg_bench")

@@ -23,10 +23,10 @@ from pitchlab.campaign.plan import parse_controllers, run_seed, without_faults
 from pitchlab.campaign.tables import mean_interval, paired_different, rank_within_noise
 from pitchlab.campaign.worker import execute
 from pitchlab.controllers import PIDGains
-from pitchlab.export import read_history
-from pitchlab.errors import PitchlabError
-from pitchlab.scenarios import load_scenario
-from pitchlab.settings import RunSettings
+from pitchlab.outputs.history import read_history
+from pitchlab.core.errors import PitchlabError
+from pitchlab.flight.scenarios import load_scenario
+from pitchlab.flight.settings import RunSettings
 
 CONTROLLERS = ("pi", "fuzzy-pid")
 TABLES = ("metrics.csv", "summary.csv", "claims.csv")

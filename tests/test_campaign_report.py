@@ -18,7 +18,7 @@ from pitchlab.campaign.figures import DPI, seed_band, sweep_point, sweeps_of, th
 from pitchlab.campaign.runner import _reader
 from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.tables import SUMMARY_METRICS, runs_of
-from pitchlab.sweeps import load_scenarios
+from pitchlab.flight.sweeps import load_scenarios
 
 CONTROLLERS = ("pi", "pid")
 SWEEP_VALUES = (0.25, 1.0)

@@ -2,13 +2,13 @@
 
 import numpy as np
 
-from pitchlab.channel import PitchChannel
+from pitchlab.flight.channel import PitchChannel
 from pitchlab.controllers import PIDGains
-from pitchlab.gyro import make_gyro
+from pitchlab.gyro.model import make_gyro
 from pitchlab.plants.bench import BENCH
-from pitchlab.servo import DCServo
-from pitchlab.transmitters import ServoAmplifier, Transmitter
-from pitchlab.units import DEG
+from pitchlab.blocks.servo import DCServo
+from pitchlab.blocks.transmitters import ServoAmplifier, Transmitter
+from pitchlab.core.units import DEG
 
 
 class SteppedTransmitter(Transmitter):

@@ -12,7 +12,7 @@ import pytest
 
 import pitchlab
 from pitchlab import cli
-from pitchlab.progress import LOG_INTERVAL_S, ProgressLine, format_duration
+from pitchlab.core.progress import LOG_INTERVAL_S, ProgressLine, format_duration
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -216,7 +216,7 @@ def bench_flight():
 
 
 def test_summary_says_before_the_faults_and_keeps_the_key(bench_flight):
-    from pitchlab.report import flight_summary, summary_text
+    from pitchlab.outputs.flight_report import flight_summary, summary_text
 
     text = summary_text(bench_flight)
     rmse = next(line for line in text.splitlines() if line.strip().startswith("RMSE"))
@@ -227,7 +227,7 @@ def test_summary_says_before_the_faults_and_keeps_the_key(bench_flight):
 def test_plot_flight_returns_the_figure_and_writes_only_when_asked(bench_flight, tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 
-    from pitchlab.report import PLOT_FILE, plot_flight, write_flight_files
+    from pitchlab.outputs.flight_report import PLOT_FILE, plot_flight, write_flight_files
 
     monkeypatch.chdir(tmp_path)
     fig = plot_flight(bench_flight)
@@ -250,8 +250,8 @@ def test_import_pitchlab_is_cheap_and_names_load_lazily():
     code = ("import sys, pitchlab; heavy = [m for m in ('numpy', 'pandas', 'jsbsim', 'matplotlib') if m in sys.modules]; "
             "assert not heavy, heavy; "
             "from pitchlab import fly, compare, Flight, RunResult, CampaignResult, controller_kind; "
-            "import pitchlab.api, pitchlab.run, pitchlab.campaign; "
-            "assert fly is pitchlab.api.fly and Flight is pitchlab.api.Flight and RunResult is pitchlab.run.RunResult; "
+            "import pitchlab.api, pitchlab.flight.run, pitchlab.campaign; "
+            "assert fly is pitchlab.api.fly and Flight is pitchlab.api.Flight and RunResult is pitchlab.flight.run.RunResult; "
             "assert compare is pitchlab.campaign.compare and CampaignResult is pitchlab.campaign.CampaignResult; "
             "print('ok')")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)

@@ -21,7 +21,7 @@ from pitchlab.campaign import compare
 from pitchlab.controllers import (BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, PIDController, PIDGains, builtin_kinds,
                                   controller_kind)
 from pitchlab.controllers.bus import MeasurementBus
-from pitchlab.errors import PitchlabError
+from pitchlab.core.errors import PitchlabError
 
 ROOT = Path(__file__).resolve().parent.parent
 SCHEDULED = "examples/gain_scheduled_pid.py:QbarScheduledPID"
@@ -108,7 +108,7 @@ def test_registry_holds_the_thesis_kinds_in_its_tables_order():
 
 @pytest.mark.parametrize("name", ("pi", "pid", "fuzzy-pi", "fuzzy-pid"))
 def test_builtin_designs_round_trip_through_their_dicts(name):
-    from pitchlab.calibration import bench_spec
+    from pitchlab.tuning.calibration import bench_spec
 
     spec = bench_spec(name)
     kind = controller_kind(name)
@@ -137,7 +137,7 @@ def test_a_file_controller_flies_like_the_builtin_it_equals(tmp_path):
 
 
 def test_a_python_object_is_named_by_its_class_and_summarised(tmp_path):
-    from pitchlab.report import summary_text
+    from pitchlab.outputs.flight_report import summary_text
 
     kind = controller_kind(f"{_write(tmp_path, 'p_obj.py')}:POnly")
     spec = kind.params_type(0.2, 1.0)
@@ -319,7 +319,7 @@ def test_each_aircraft_gets_its_own_design(monkeypatch):
     """A campaign designs the controllers on each aircraft's own trim (its own Ziegler-Nichols
     search), not once per scenario file."""
     from pitchlab.campaign.runner import design_specs, resolve_cases
-    from pitchlab.tuning.ziegler_nichols import ziegler_nichols_gains
+    from pitchlab.controllers.ziegler_nichols import ziegler_nichols_gains
 
     monkeypatch.chdir(ROOT)
     cases = resolve_cases(["thesis_12p5deg_aircraft"], None, aircraft=["c172x", "c310"])
@@ -339,9 +339,9 @@ def test_a_worker_flies_a_file_controller_without_the_file(tmp_path):
     import pickle
 
     from pitchlab.controllers import loading
-    from pitchlab.run import simulate
+    from pitchlab.flight.run import simulate
     from pitchlab.api import resolve_settings
-    from pitchlab.scenarios import load_scenario
+    from pitchlab.flight.scenarios import load_scenario
 
     path = _write(tmp_path, "p_gone.py")
     reference = f"{path}:POnly"

@@ -179,7 +179,7 @@ def test_the_option_without_a_tls_scheduler_is_refused(args, words, certs, tmp_p
 
 
 def test_a_good_file_gives_a_security_that_requires_encryption(certs, tmp_path):
-    from pitchlab.campaign.dask_security import load_client_tls
+    from pitchlab.execution.dask_security import load_client_tls
 
     tls = load_client_tls(client_file(certs, tmp_path))
     security = tls.security()

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from pitchlab.api import fly
-from pitchlab.calibration import TABLE_4_5, bench_figures, overshoot_cell_target
+from pitchlab.tuning.calibration import TABLE_4_5, bench_figures, overshoot_cell_target
 from pitchlab.plants.bench import BENCH
-from pitchlab.scenarios import load_scenario
+from pitchlab.flight.scenarios import load_scenario
 
 
 @pytest.mark.parametrize("controller", ["pid", "pi"])
@@ -76,7 +76,7 @@ def test_derivative_scan_varies_only_what_it_names():
     """docs/bench_calibration.md's derivative-path scan: at factor 1, the shipped filter and the
     fitted friction it is the shipped fuzzy-PID; a frictionless bench (a linear loop but for the
     drive limit) and a ten-times Kd both move the figures, and a stronger Kd slows the rise."""
-    from pitchlab.calibration import derivative_path_scan
+    from pitchlab.tuning.calibration import derivative_path_scan
 
     shipped = bench_figures(BENCH, "fuzzy-pid", "12p5deg").matlab
     rows = derivative_path_scan(factors=(1.0, 10.0), filters_s=(0.01,), friction=(1.0, 0.0))
@@ -92,7 +92,7 @@ def test_fuzzy_pid_search_reports_what_it_found():
     """docs/bench_calibration.md's search of the fuzzy-PID's open parameters: on a tiny budget it
     is reproducible from its seed, stays inside its bounds, and the miss it reports is the one a
     fresh flight of what it found gives; with every factor at 1 it flies the shipped fuzzy-PID."""
-    from pitchlab.calibration import (FUZZY_PID_SEARCH_BOUNDS, _searched_spec, bench_spec, fuzzy_pid_row_miss,
+    from pitchlab.tuning.calibration import (FUZZY_PID_SEARCH_BOUNDS, _searched_spec, bench_spec, fuzzy_pid_row_miss,
                                       fuzzy_pid_search)
 
     first = fuzzy_pid_search(popsize=2, maxiter=1, seed=3)
@@ -116,7 +116,7 @@ def test_fuzzy_pid_search_reports_what_it_found():
 def test_a_refit_aims_at_the_overshoot_targets_it_is_given():
     """The least-friction refit's residuals: an overshoot target 2 points higher lowers exactly the
     four overshoot residuals by 1 (they are in units of 2 points); the rest do not move."""
-    from pitchlab.calibration import CASES, residuals
+    from pitchlab.tuning.calibration import CASES, residuals
 
     low = residuals(BENCH, overshoot_targets={case: 5.0 for case in CASES})
     high = residuals(BENCH, overshoot_targets={case: 7.0 for case in CASES})
@@ -180,8 +180,8 @@ def test_a_servo_held_at_its_stop_ends_a_bench_run_diverged():
     """The bench's servo angle is the attitude: pinned to its 60 deg stop for 0.5 s (a 75 deg
     command it cannot reach), the loop has lost control, and the run says so."""
     from pitchlab.plants.bench import STOP_HOLD_LIMIT_S
-    from pitchlab.scenarios import Event, SetAction
-    from pitchlab import jsbsim_properties as P
+    from pitchlab.flight.scenarios import Event, SetAction
+    from pitchlab.core import jsbsim_properties as P
 
     sc = load_scenario("thesis_12p5deg_bench")
     step = Event(name="beyond the travel", time_s=0.0, sets=(SetAction(prop=P.CMD_THETA_DEG, value=75.0),))
@@ -193,7 +193,7 @@ def test_a_servo_held_at_its_stop_ends_a_bench_run_diverged():
 
 
 def test_the_stop_hold_counts_only_an_unbroken_hold():
-    from pitchlab.envelope import EnvelopeMonitor
+    from pitchlab.flight.envelope import EnvelopeMonitor
 
     monitor = EnvelopeMonitor(dt_s=0.01)
     for k in range(100):                      # 0.3 s at the stop, a frame off, 0.3 s again

@@ -236,7 +236,7 @@ def test_gains_at_rest_follow_the_reading():
 def test_readings_round_trip_through_artefacts(tmp_path):
     """Every reading survives JSON and an artefact file; an artefact written before readings
     existed (no ``reading`` field) loads with the reading it was made under, never today's default."""
-    from pitchlab.artefacts import FORMAT, load_artefact
+    from pitchlab.design.artefacts import FORMAT, load_artefact
 
     for name, reading in READINGS.items():
         p = FuzzyPIDParams.from_gains(BASE, "pid", name)
@@ -258,8 +258,8 @@ def test_readings_round_trip_through_artefacts(tmp_path):
 
 
 def test_shipped_legacy_artefacts_load_with_the_factor_reading():
-    from pitchlab.artefacts import load_artefact
-    from pitchlab.paths import project_root
+    from pitchlab.design.artefacts import load_artefact
+    from pitchlab.core.paths import project_root
 
     for path in sorted((project_root() / "artefacts" / "legacy-factor").glob("*/fuzzy-*.json")):
         assert load_artefact(path).spec.reading == LEGACY_READING

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from pitchlab.gyro import DATASHEET, IDEAL, THESIS, MemsGyro, temperature_effect
-from pitchlab.isa import isa_temperature_K
-from pitchlab.units import DEG, DEG_PER_HOUR
+from pitchlab.gyro.model import DATASHEET, IDEAL, THESIS, MemsGyro, temperature_effect
+from pitchlab.core.isa import isa_temperature_K
+from pitchlab.core.units import DEG, DEG_PER_HOUR
 
 DT = 0.001
 
@@ -106,10 +106,10 @@ def test_noise_only_while_switched_on_and_seeded():
 
 
 def test_one_gyro_preset_registry_serves_the_channel_and_the_mems_tools():
-    from pitchlab.gyro import BEHAVIOURAL, make_gyro
-    from pitchlab.gyro_presets import GYRO_PRESETS, gyro_preset
-    from pitchlab.mems.presets import PRESET_NAMES, make_physical_gyro, physical_params
-    from pitchlab.settings import RunSettings
+    from pitchlab.gyro.model import BEHAVIOURAL, make_gyro
+    from pitchlab.gyro.presets import GYRO_PRESETS, gyro_preset
+    from pitchlab.gyro.mems.presets import PRESET_NAMES, make_physical_gyro, physical_params
+    from pitchlab.flight.settings import RunSettings
 
     assert tuple(GYRO_PRESETS) == PRESET_NAMES == tuple(BEHAVIOURAL)
     for name, preset in GYRO_PRESETS.items():

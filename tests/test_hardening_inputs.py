@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from pitchlab.errors import PitchlabError
+from pitchlab.core.errors import PitchlabError
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = (ROOT / "scenarios" / "thesis_12p5deg_bench.xml").read_text()
@@ -170,7 +170,7 @@ def test_compare_refuses_what_fly_refuses_before_writing(change, phrases, tmp_pa
 
 
 def test_the_frame_limit_is_overridable(monkeypatch, tmp_path):
-    from pitchlab.scenarios import load_scenario
+    from pitchlab.flight.scenarios import load_scenario
 
     monkeypatch.setenv("PITCHLAB_MAX_FRAMES", "5000")  # the bench case is 5001 frames
     with pytest.raises(PitchlabError, match="5001 frames; at most 5000 allowed"):
@@ -183,7 +183,7 @@ def test_the_frame_limit_is_overridable(monkeypatch, tmp_path):
 
 
 def test_a_billion_laughs_is_refused_at_once(tmp_path):
-    from pitchlab.jsbsim_files import parse_xml
+    from pitchlab.core.jsbsim_files import parse_xml
 
     path = tmp_path / "laughs.xml"
     path.write_text(LAUGHS)
@@ -199,7 +199,7 @@ def test_a_billion_laughs_is_refused_at_once(tmp_path):
 def test_every_accepted_initial_condition_unit_loads_in_jsbsim(tmp_path):
     """Each (element, unit) pitchlab accepts, loaded by JSBSim itself in a child process: one
     that JSBSim aborts on would end it with signal 6."""
-    from pitchlab.jsbsim_files import IC_ELEMENTS, check_initial_conditions
+    from pitchlab.core.jsbsim_files import IC_ELEMENTS, check_initial_conditions
 
     root = tmp_path / "root"
     shutil.copytree(ROOT / "aircraft", root / "aircraft")
@@ -231,7 +231,7 @@ def test_every_accepted_initial_condition_unit_loads_in_jsbsim(tmp_path):
 
 def test_the_aircraft_plant_refuses_an_unparseable_property_without_aborting():
     script = ("from pitchlab.plants.aircraft import AircraftPlant\n"
-              "from pitchlab.errors import PitchlabError\n"
+              "from pitchlab.core.errors import PitchlabError\n"
               "plant = AircraftPlant('c172x', 'cruise_3084m_100kcas', 1 / 120)\n"
               "try:\n"
               "    plant.node('a b')\n"
@@ -266,8 +266,8 @@ def test_a_jsbsim_error_during_a_run_is_status_error_in_fly_and_in_campaigns(mon
     from pitchlab.campaign.worker import execute
     from pitchlab.controllers import PIDGains
     from pitchlab.plants.aircraft import AircraftPlant
-    from pitchlab.scenarios import load_scenario
-    from pitchlab.settings import RunSettings
+    from pitchlab.flight.scenarios import load_scenario
+    from pitchlab.flight.settings import RunSettings
 
     gains = PIDGains(kp=1.0, ki=0.5, output_limit_v=0.548)
     sc = load_scenario("thesis_12p5deg_aircraft")
@@ -313,8 +313,8 @@ def test_a_worker_jsbsim_aborts_costs_one_run_and_is_diagnosed():
     from pitchlab.campaign.executors import LocalExecutor
     from pitchlab.campaign.plan import RunTask
     from pitchlab.controllers import PIDGains
-    from pitchlab.scenarios import load_scenario
-    from pitchlab.settings import RunSettings
+    from pitchlab.flight.scenarios import load_scenario
+    from pitchlab.flight.settings import RunSettings
 
     sc = load_scenario("thesis_12p5deg_bench")
     good = RunTask("good", "bench", sc.name, "pi", "faulted", 0, sc, RunSettings(plant="bench", controller="pi"),

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from pitchlab import cli
-from pitchlab.outdir import OutputFolder, lock_path
+from pitchlab.outputs.outdir import OutputFolder, lock_path
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
@@ -140,9 +140,9 @@ def test_a_full_disk_is_one_line_exit_3_and_keeps_the_old_set(tmp_path, capsys, 
     out = tmp_path / "o"
     assert _main(BENCH + ["--out", out], capsys)[0] == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    import pitchlab.report
+    import pitchlab.outputs.flight_report
 
-    monkeypatch.setattr(pitchlab.report, "plot_flight", _no_space)
+    monkeypatch.setattr(pitchlab.outputs.flight_report, "plot_flight", _no_space)
     rc, err = _main(["fly", "thesis_12p5deg_bench", "--controller", "pid", "--out", out, "--force"], capsys)
     assert rc == cli.EXIT_IO == 3
     last = err.strip().splitlines()[-1]
@@ -197,19 +197,19 @@ def _interrupt(*args, **kwargs):
 def test_ctrl_c_while_plotting_leaves_no_partial_set(tmp_path, capsys, monkeypatch):
     """Defect 5: interrupted into an empty folder, nothing is left and the rerun is not refused;
     interrupted with --force, the old set stays whole."""
-    import pitchlab.report
+    import pitchlab.outputs.flight_report
 
     out = tmp_path / "o"
     out.mkdir()
     with monkeypatch.context() as m:
-        m.setattr(pitchlab.report, "plot_flight", _interrupt)
+        m.setattr(pitchlab.outputs.flight_report, "plot_flight", _interrupt)
         rc, err = _main(BENCH + ["--out", out], capsys)
     assert rc == 130 and err.strip().splitlines()[-1] == "pitchlab: interrupted"
     assert list(out.iterdir()) == [] and sorted(p.name for p in tmp_path.iterdir()) == ["o"]
     assert _main(BENCH + ["--out", out], capsys)[0] == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     with monkeypatch.context() as m:
-        m.setattr(pitchlab.report, "plot_flight", _interrupt)
+        m.setattr(pitchlab.outputs.flight_report, "plot_flight", _interrupt)
         rc, _ = _main(["fly", "thesis_12p5deg_bench", "--controller", "pid", "--out", out, "--force"], capsys)
     assert rc == 130
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before

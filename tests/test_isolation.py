@@ -6,8 +6,8 @@ import os
 
 import pytest
 
-from pitchlab.errors import PitchlabError
-from pitchlab.isolation import ProcessDied, call_isolated
+from pitchlab.core.errors import PitchlabError
+from pitchlab.execution.isolation import ProcessDied, call_isolated
 
 
 def _square(x, progress=None):

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from pitchlab.mems import allan
-from pitchlab.mems.faults import (FLICKER_PROCESSES, IEEE_BIAS_INSTABILITY_FACTOR, Faults,
+from pitchlab.gyro.mems import allan
+from pitchlab.gyro.mems.faults import (FLICKER_PROCESSES, IEEE_BIAS_INSTABILITY_FACTOR, Faults,
                                   flicker_allan_ratio, gauss_markov_allan_ratio)
 
 

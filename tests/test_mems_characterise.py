@@ -3,12 +3,12 @@
 import pandas as pd
 import pytest
 
-from pitchlab.errors import PitchlabError
-from pitchlab.mems.characterise import (RESULT_FILES, _csv_bytes, _write_atomic, frequency_study, load_design,
+from pitchlab.core.errors import PitchlabError
+from pitchlab.gyro.mems.characterise import (RESULT_FILES, _csv_bytes, _write_atomic, frequency_study, load_design,
                                         run_characterisation)
-from pitchlab.mems.design import DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN
-from pitchlab.mems.device import Device
-from pitchlab.mems.presets import physical_params
+from pitchlab.gyro.mems.design import DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN
+from pitchlab.gyro.mems.device import Device
+from pitchlab.gyro.mems.presets import physical_params
 
 
 def _file(tmp_path, text, name="d.json"):

@@ -7,12 +7,12 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from pitchlab.mems.design import DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN
-from pitchlab.mems.device import Device, PhysicalParams
-from pitchlab.mems.faults import Faults
-from pitchlab.mems.fullsim import (MechanicalStepper, fine_step, matrix_powers, simulate, steady_state, step_input,
+from pitchlab.gyro.mems.design import DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN
+from pitchlab.gyro.mems.device import Device, PhysicalParams
+from pitchlab.gyro.mems.faults import Faults
+from pitchlab.gyro.mems.fullsim import (MechanicalStepper, fine_step, matrix_powers, simulate, steady_state, step_input,
                                    system_matrix)
-from pitchlab.units import DEG
+from pitchlab.core.units import DEG
 
 
 def _device(design):

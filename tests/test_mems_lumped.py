@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from pitchlab.mems.design import DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN
-from pitchlab.mems.lumped import (flat_region, lumped_model, mode_frequencies_Hz, t_matrix, t_matrix_response,
+from pitchlab.gyro.mems.design import DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN
+from pitchlab.gyro.mems.lumped import (flat_region, lumped_model, mode_frequencies_Hz, t_matrix, t_matrix_response,
                                   two_dof_amplitude)
 
 DESIGNS = [DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN]

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from pitchlab.mems import allan
-from pitchlab.mems.device import Device
-from pitchlab.mems.fullsim import simulate, step_input
-from pitchlab.mems.presets import (PRESET_NAMES, THESIS_TEMPERATURE_K, make_physical_gyro, physical_params)
-from pitchlab.metrics import step_metrics
-from pitchlab.units import DEG, DEG_PER_HOUR, RAD_TO_DEG
+from pitchlab.gyro.mems import allan
+from pitchlab.gyro.mems.device import Device
+from pitchlab.gyro.mems.fullsim import simulate, step_input
+from pitchlab.gyro.mems.presets import (PRESET_NAMES, THESIS_TEMPERATURE_K, make_physical_gyro, physical_params)
+from pitchlab.flight.metrics import step_metrics
+from pitchlab.core.units import DEG, DEG_PER_HOUR, RAD_TO_DEG
 
 
 def _settled_full(dev, rate, T):

@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from pitchlab.lti import zoh
-from pitchlab.mems.device import Device
-from pitchlab.mems.fullsim import simulate, step_input
-from pitchlab.mems.lumped import phasor_response
-from pitchlab.mems.presets import THESIS_TEMPERATURE_K, make_physical_gyro, physical_params
-from pitchlab.mems.reduced import ReducedGyro, _discrete_one_mode, envelope_closed_form
-from pitchlab.units import DEG
+from pitchlab.blocks.lti import zoh
+from pitchlab.gyro.mems.device import Device
+from pitchlab.gyro.mems.fullsim import simulate, step_input
+from pitchlab.gyro.mems.lumped import phasor_response
+from pitchlab.gyro.mems.presets import THESIS_TEMPERATURE_K, make_physical_gyro, physical_params
+from pitchlab.gyro.mems.reduced import ReducedGyro, _discrete_one_mode, envelope_closed_form
+from pitchlab.core.units import DEG
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from pitchlab.metrics import step_metrics
+from pitchlab.flight.metrics import step_metrics
 
 
 @pytest.mark.parametrize("zeta,wn", [(0.3, 4.0), (0.5, 10.0), (0.7, 2.0), (1.2, 3.0)])
@@ -57,7 +57,7 @@ def test_a_second_step_ends_the_first_steps_window():
     those of its own window, as if the second never came (exact rise time tau ln 9)."""
     import pandas as pd
 
-    from pitchlab.metrics import run_metrics
+    from pitchlab.flight.metrics import run_metrics
 
     t = np.round(np.arange(0.0, 6.0, 0.001), 6)
     tau = 0.2
@@ -76,8 +76,8 @@ def test_a_second_step_ends_the_first_steps_window():
 
 from scipy.optimize import brentq  # noqa: E402
 
-from pitchlab.errors import PitchlabError  # noqa: E402
-from pitchlab.metrics import (METRIC_SETS, matlab_step_metrics, metric_keys, run_metric_sets,  # noqa: E402
+from pitchlab.core.errors import PitchlabError  # noqa: E402
+from pitchlab.flight.metrics import (METRIC_SETS, matlab_step_metrics, metric_keys, run_metric_sets,  # noqa: E402
                               run_metrics, state_levels)
 
 

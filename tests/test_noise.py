@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pitchlab.noise import GaussMarkov, NoiseBlocks, WhiteNoise
+from pitchlab.blocks.noise import GaussMarkov, NoiseBlocks, WhiteNoise
 
 
 def _autocorrelation(x, lag):

@@ -3,9 +3,9 @@
 import jsbsim
 import pytest
 
-from pitchlab.errors import PitchlabError
-from pitchlab.paths import jsbsim_data_dir, project_root
-from pitchlab.scenarios import available_scenarios, load_scenario
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.paths import jsbsim_data_dir, project_root
+from pitchlab.flight.scenarios import available_scenarios, load_scenario
 
 SCENARIOS = available_scenarios()
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from pitchlab.servo import DCServo, ServoParams, state_space
-from pitchlab.units import DEG
+from pitchlab.blocks.servo import DCServo, ServoParams, state_space
+from pitchlab.core.units import DEG
 
 
 def _simulate(servo, dt, voltages):

@@ -17,11 +17,11 @@ import pytest
 from pitchlab.campaign import compare
 from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.worker import history_csv_gz
-from pitchlab.errors import PitchlabError
-from pitchlab.export import (KEY_COLUMNS, export_campaign, history_columns, history_mat, history_parquet,
+from pitchlab.core.errors import PitchlabError
+from pitchlab.outputs.history import (KEY_COLUMNS, export_campaign, history_columns, history_mat, history_parquet,
                              read_history, run_filter)
-from pitchlab.metrics import run_metric_sets
-from pitchlab.report import _jsonable
+from pitchlab.flight.metrics import run_metric_sets
+from pitchlab.outputs.flight_report import _jsonable
 
 SCENARIOS = ["thesis_12p5deg_bench", "thesis_12p5deg_aircraft"]
 CONTROLLERS = ("pi", "pid")
@@ -86,9 +86,9 @@ def test_a_stored_history_is_the_flown_one_within_half_its_resolution(name):
     from pitchlab.campaign.plan import RunTask
     from pitchlab.campaign.worker import execute
     from pitchlab.controllers.pid import PIDGains
-    from pitchlab.run import simulate
-    from pitchlab.scenarios import load_scenario
-    from pitchlab.settings import RunSettings
+    from pitchlab.flight.run import simulate
+    from pitchlab.flight.scenarios import load_scenario
+    from pitchlab.flight.settings import RunSettings
 
     sc = load_scenario(name)
     plant = sc.settings.get("plant", "aircraft")
@@ -114,7 +114,7 @@ def test_a_stored_history_is_the_flown_one_within_half_its_resolution(name):
 
 
 def test_a_value_beyond_the_decimals_is_null_not_wrapped():
-    from pitchlab.history_encoding import LIMIT, quantise
+    from pitchlab.outputs.history_encoding import LIMIT, quantise
 
     integers, valid = quantise(np.array([1.234565, -np.inf, np.nan, LIMIT * 1e-5 * 2, 2.5e-5]), 5)
     assert list(valid) == [True, False, False, False, True]
@@ -152,7 +152,7 @@ class _FlownCsv:
 
     def run(self, tasks, on_record) -> None:
         from pitchlab.campaign.worker import execute
-        from pitchlab.run import simulate
+        from pitchlab.flight.run import simulate
 
         for task in tasks:
             flown = simulate(task.scenario, task.settings, task.spec).history

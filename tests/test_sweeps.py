@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 
 from pitchlab import api
-from pitchlab import jsbsim_properties as props
+from pitchlab.core import jsbsim_properties as props
 from pitchlab.controllers import PIDGains
-from pitchlab.errors import PitchlabError
+from pitchlab.core.errors import PitchlabError
 from pitchlab.plants.jsbsim_model import ModelCache
-from pitchlab.sweeps import available_sweeps, load_scenarios
-from pitchlab.units import FT
+from pitchlab.flight.sweeps import available_sweeps, load_scenarios
+from pitchlab.core.units import FT
 
 GAINS = PIDGains(kp=1.0, ki=0.5, output_limit_v=0.548)
 
@@ -84,7 +84,7 @@ def test_bad_sweep_files_name_the_file_and_the_problem(tmp_path, text, message):
 def test_design_scenario_gives_the_gains(tmp_path):
     """``<pitchlab design=...>``: the controller is designed on the named scenario, as a sweep
     point is on its base (the same Ziegler-Nichols gains as flying the design itself)."""
-    from pitchlab.scenarios import load_scenario
+    from pitchlab.flight.scenarios import load_scenario
 
     hold = load_scenario("multistep_aircraft")
     assert hold.design_scenario.endswith("thesis_12p5deg_aircraft.xml")

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from pitchlab.api import drive_output_limit_v, resolve_settings, untuned_spec
-from pitchlab.artefacts import default_artefact_path, load_artefact
+from pitchlab.design.artefacts import default_artefact_path, load_artefact
 from pitchlab.controllers import OPTIMISED
-from pitchlab.scenarios import load_scenario
+from pitchlab.flight.scenarios import load_scenario
 from pitchlab.tuning.flight_cost import TROUBLE_COST, FlightObjective
 from pitchlab.tuning.tune import tune
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pitchlab.errors import PitchlabError
+from pitchlab.core.errors import PitchlabError
 from pitchlab.tuning.design_set import Constraints, load_design_set
 from pitchlab.tuning.margin_constraint import (LEVEL_BEYOND, SHORTFALL_CAPS, CandidateMargins, check_constraints,
                                                margin_penalty, shortfalls)
@@ -74,7 +74,7 @@ def test_a_violating_candidate_costs_exactly_the_penalty_more(tmp_path):
     weight times the shortfall of the margins pitchlab.analysis.analyse gives independently."""
     from pitchlab.analysis.analyse import analyse
     from pitchlab.api import resolve_settings
-    from pitchlab.scenarios import load_scenario
+    from pitchlab.flight.scenarios import load_scenario
     from pitchlab.tuning.margin_constraint import design_point
     from pitchlab.tuning.robust import _condition_flights
     from pitchlab.tuning.set_objective import DesignSetObjective, fly_task
@@ -192,7 +192,7 @@ def test_the_design_point_gives_what_pitchlab_analyse_gives_in_the_aircraft():
     from pitchlab.analysis.analyse import analyse
     from pitchlab.api import resolve_settings
     from pitchlab.plants.jsbsim_model import ModelCache
-    from pitchlab.scenarios import load_scenario
+    from pitchlab.flight.scenarios import load_scenario
     from pitchlab.tuning.margin_constraint import design_point
     from pitchlab.tuning.tune import base_spec, tunable_kind
 

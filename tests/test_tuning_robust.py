@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from pitchlab.errors import PitchlabError
+from pitchlab.core.errors import PitchlabError
 from pitchlab.tuning.design_set import Constraints, load_design_set
 from pitchlab.tuning.robust import tune_over_set
 from pitchlab.tuning.set_objective import combine, relative_cost
-from pitchlab.units import FT
+from pitchlab.core.units import FT
 
 ROOT = Path(__file__).resolve().parent.parent
 DESIGN = """
@@ -84,7 +84,7 @@ def test_the_shipped_design_set_reads_as_declared():
 
 
 def test_design_sets_are_not_sweeps():
-    from pitchlab.sweeps import available_sweeps, load_scenarios
+    from pitchlab.flight.sweeps import available_sweeps, load_scenarios
 
     assert not {"design_envelope", "design_envelope_heldout"} & set(available_sweeps())
     with pytest.raises(PitchlabError, match="a design set"):
@@ -274,7 +274,7 @@ SHIPPED = [p.stem for p in (ROOT / "artefacts" / "aircraft" / "c172x").glob("*-r
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_robust_artefacts_record_their_command_and_fly(flight, name):
-    from pitchlab.artefacts import default_artefact_path, load_artefact
+    from pitchlab.design.artefacts import default_artefact_path, load_artefact
 
     a = load_artefact(default_artefact_path(name, "aircraft"), controller=name, plant="aircraft").data
     assert a["command"].startswith("pitchlab tune ") and "--design-set design_envelope" in a["command"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from pitchlab.tuning.ziegler_nichols import (UltimateGain, find_ultimate_gain, held_by_limit, oscillation,
+from pitchlab.controllers.ziegler_nichols import (UltimateGain, find_ultimate_gain, held_by_limit, oscillation,
                                             ziegler_nichols_gains)
 
 

@@ -22,13 +22,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import PitchlabError
-from . import handling
-from .excitation import design
-from .frequency import Margins, closed_loop_bandwidth, margins
-from .identify import Identified
-from .injection import COMMAND, SERVO, check_small_signal, fly_injection, identified
-from .model import ChannelModel, linear_channel
+from pitchlab.core.errors import PitchlabError
+from pitchlab.analysis import handling
+from pitchlab.analysis.excitation import design
+from pitchlab.analysis.frequency import Margins, closed_loop_bandwidth, margins
+from pitchlab.analysis.identify import Identified
+from pitchlab.analysis.injection import COMMAND, SERVO, check_small_signal, fly_injection, identified
+from pitchlab.analysis.model import ChannelModel, linear_channel
 
 AGREEMENT_BAND_RAD_S = (0.3, 10.0)
 """Where the identified broken loop is compared with the linear one (issue 13's band)."""
@@ -106,7 +106,7 @@ def frequency_grid(dt: float, points: int = GRID_POINTS) -> np.ndarray:
 def default_band(m: Margins, dt: float, controller_every: int = 1) -> tuple[float, float]:
     """The identification band: a decade below the gain crossover (at most 0.3 rad/s) to five
     times it (at least 20 rad/s), capped below what the frame rate allows."""
-    from .excitation import NYQUIST_FRACTION
+    from pitchlab.analysis.excitation import NYQUIST_FRACTION
 
     wc = m.gain_crossover if math.isfinite(m.gain_crossover) else 1.0
     top = 0.99 * NYQUIST_FRACTION * math.pi / (dt * controller_every)
@@ -154,7 +154,7 @@ def _injection_amplitude(model: ChannelModel, x, where: str, target_rad: float) 
 def closed_loop_short_period(model: ChannelModel, airframe_sp):
     """The closed loop's oscillatory pole pair nearest (in log frequency) the airframe's short
     period, as a Mode (source ``closed loop``); None when there is none."""
-    from .modes import SHORT_PERIOD, Mode
+    from pitchlab.analysis.modes import SHORT_PERIOD, Mode
 
     poles = model.channel.closed_loop_poles()
     pairs = [p for p in poles if p.imag > 1e-6 and abs(p) < 0.5 * math.pi / model.channel.dt]
@@ -228,7 +228,7 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
     Parameters
     ----------
     scenario : str or Scenario
-        A name, a path or a :class:`~pitchlab.scenarios.Scenario`; its trim is the operating point.
+        A name, a path or a :class:`~pitchlab.flight.scenarios.Scenario`; its trim is the operating point.
     controller, plant, gyro_preset, gyro_placement, seed, controller_rate_hz, fuzzy_reading :
         As for :func:`pitchlab.api.fly` (None: the scenario's, else the defaults).
     band_rad_s : (float, float), optional
@@ -259,9 +259,9 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         that takes the run out of the trim's neighbourhood, a controller without a small-signal
         description.
     """
-    from ..api import designed_controller, resolve_settings
-    from ..plants.jsbsim_model import ModelCache
-    from ..scenarios import Scenario, load_scenario
+    from pitchlab.api import designed_controller, resolve_settings
+    from pitchlab.plants.jsbsim_model import ModelCache
+    from pitchlab.flight.scenarios import Scenario, load_scenario
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
@@ -271,7 +271,7 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         raise PitchlabError(f"flight-phase category {category!r}: allowed {', '.join(handling.CATEGORIES)}")
     if not (math.isfinite(injection_deg) and injection_deg > 0):
         raise PitchlabError(f"injection {injection_deg!r} deg: must be a positive number")
-    from ..plants import plant_kind
+    from pitchlab.plants import plant_kind
 
     if models is None and plant_kind(settings.plant).needs_models:
         models = ModelCache(root)
@@ -280,7 +280,7 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         zn = lambda n, kc: report(f"Ziegler-Nichols trial {n}, Kc {kc:.3g}", 0.0)  # noqa: E731
         gains, _, _ = designed_controller(sc, settings.plant, settings.controller, root, models, zn, params_file,
                                           settings.fuzzy_reading)
-    from ..controllers.registry import kind_of_spec
+    from pitchlab.controllers.registry import kind_of_spec
 
     kind = kind_of_spec(gains, settings.controller)
     report("linearising", 0.0)
@@ -297,7 +297,7 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
     report("linearising", 1.0)
     lin = model.linearisation
     if lin is not None:
-        from .modes import doublet_modes, longitudinal_modes
+        from pitchlab.analysis.modes import doublet_modes, longitudinal_modes
 
         result.modes = list(longitudinal_modes(lin))
         if doublet:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import PitchlabError
+from pitchlab.core.errors import PitchlabError
 
 LINES_PER_DECADE = 16
 """Lines per decade of the band (fewer where harmonics run out at the bottom)."""

@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from . import handling
-from .frequency import gain_db, phase_deg
+from pitchlab.analysis import handling
+from pitchlab.analysis.frequency import gain_db, phase_deg
 
 
 def _pyplot():

@@ -1,6 +1,6 @@
 """The loop's frequency responses measured in the nonlinear loop: an excitation injected into a flown run.
 
-The run is :func:`pitchlab.run.simulate` itself, with the channel wrapped
+The run is :func:`pitchlab.flight.run.simulate` itself, with the channel wrapped
 (:class:`InjectedChannel`): the scenario's trim held (its events removed, the command at the
 trim attitude, no faults), and a :class:`~.excitation.Multisine` added either
 
@@ -23,10 +23,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..channel import PitchChannel
-from ..errors import PitchlabError
-from .excitation import Multisine
-from .identify import Identified, broken_loop, identify
+from pitchlab.flight.channel import PitchChannel
+from pitchlab.core.errors import PitchlabError
+from pitchlab.analysis.excitation import Multisine
+from pitchlab.analysis.identify import Identified, broken_loop, identify
 
 SERVO, COMMAND = "servo input", "attitude command"
 """Where an excitation is injected."""
@@ -94,7 +94,7 @@ class InjectionRun:
         :data:`SERVO` or :data:`COMMAND`.
     excitation : Multisine
     history : pandas.DataFrame
-        The run's time history (:func:`pitchlab.run.simulate`).
+        The run's time history (:func:`pitchlab.flight.run.simulate`).
     r : numpy.ndarray
         The injected signal, a value a frame (V or rad).
     """
@@ -115,7 +115,7 @@ def hold_scenario(scenario, frames: int):
 def fly_injection(scenario, settings, spec, excitation: Multisine, where: str, root=None, models=None,
                   progress=None) -> InjectionRun:
     """Fly ``excitation`` injected at ``where`` with the controller ``spec`` about the trim."""
-    from ..run import simulate
+    from pitchlab.flight.run import simulate
 
     r = excitation.signal()
     run = simulate(hold_scenario(scenario, excitation.frames), settings, spec, root=root, models=models,

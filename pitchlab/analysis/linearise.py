@@ -1,6 +1,6 @@
 """The aircraft linearised at a scenario's trim: JSBSim's ``FGLinearization`` as a state-space model.
 
-The plant is built and engaged as a run does it (:func:`pitchlab.run.make_plant`, then
+The plant is built and engaged as a run does it (:func:`pitchlab.flight.run.make_plant`, then
 ``engage()``: reset, ``simulation/do_simple_trim``), then JSBSim's own linearisation
 (``jsbsim.FGLinearization``, FGStateSpace's numerical Jacobians of the state derivatives) is
 taken there. The wing leveler is switched off for the linearisation: its aileron integrator is
@@ -25,7 +25,7 @@ Two more things are measured at the trim for the loop's linear model (:mod:`.loo
   the frame's integration is ``x[k+1] = x[k] + dt sum_j beta_j f[k-j]`` with
   ``f[k] = f(x[k], u[k])`` and ``u[k]`` the input set *before the previous* ``run()``: an
   elevator change shows in the states one frame after it is written (measured: q does not move
-  in the first frame after a step of ``pitchlab/servo/elevator-delta-rad``, and moves by
+  in the first frame after a step of ``pitchlab/blocks/servo/elevator-delta-rad``, and moves by
   ``dt * dq'/d(delta)`` in the second).
 
 Analysis needs python-control (``pip install control``); it is imported when called.
@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import PitchlabError
-from ..settings import RunSettings
-from ..units import FT
+from pitchlab.core.errors import PitchlabError
+from pitchlab.flight.settings import RunSettings
+from pitchlab.core.units import FT
 
 SI_UNITS = {"ft/s": (FT, "m/s"), "ft": (FT, "m"), "rev/min": (2.0 * math.pi / 60.0, "rad/s")}
 """JSBSim unit -> (factor to SI, SI unit); other units (rad, rad/s, norm) are kept."""
@@ -113,7 +113,7 @@ STATE_INTEGRATORS = {
     "Alt": "translational_position", "Latitude": "translational_position", "Longitude": "translational_position",
 }
 """FGLinearization state -> the group of FGPropagate's integrators it follows
-(:data:`pitchlab.jsbsim_properties.INTEGRATOR_PROPERTIES`); other states (the engines' ``Rpm*``,
+(:data:`pitchlab.core.jsbsim_properties.INTEGRATOR_PROPERTIES`); other states (the engines' ``Rpm*``,
 integrated by their own models once a frame) are taken as rectangular Euler."""
 
 INTEGRATOR_COEFFICIENTS = {
@@ -130,7 +130,7 @@ rectangular Euler, trapezoidal, Adams-Bashforth 2, 3, 4 (JSBSim's FGPropagate::I
 
 def integrator_coefficients(fdm, state_names) -> dict:
     """State name -> its integration coefficients (:data:`INTEGRATOR_COEFFICIENTS`) in ``fdm``."""
-    from .. import jsbsim_properties as P
+    from pitchlab.core import jsbsim_properties as P
 
     groups = {group: int(round(fdm[name])) for group, name in P.INTEGRATOR_PROPERTIES.items()}
     out = {}
@@ -146,7 +146,7 @@ def integrator_coefficients(fdm, state_names) -> dict:
 def elevator_gain(plant, step: float = 1e-3) -> float:
     """d(elevator rad)/d(DeCmd) at the engaged ``plant``'s trim: a central difference with JSBSim's
     integration suspended (the model is evaluated, no time passes); the command is restored."""
-    from .. import jsbsim_properties as P
+    from pitchlab.core import jsbsim_properties as P
 
     fdm = plant.fdm
     elevator = plant.profile.elevator_property
@@ -179,7 +179,7 @@ def linearise(scenario, root: Path | None = None, models=None) -> Linearisation:
 
     Parameters
     ----------
-    scenario : pitchlab.scenarios.Scenario
+    scenario : pitchlab.flight.scenarios.Scenario
         An aircraft scenario; its aircraft and initial conditions give the trim.
     root : Path, optional
         Project root.
@@ -197,9 +197,9 @@ def linearise(scenario, root: Path | None = None, models=None) -> Linearisation:
     import control
     import jsbsim
 
-    from ..run import make_plant
+    from pitchlab.flight.run import make_plant
 
-    from ..plants.aircraft import TrimError
+    from pitchlab.plants.aircraft import TrimError
 
     plant = make_plant(scenario, RunSettings(plant="aircraft"), root, models)
     try:
@@ -237,8 +237,8 @@ def airframe(lin: Linearisation, states=None):
     (default :func:`.modes.longitudinal_states`), the ``DeCmd`` column divided by
     ``elevator_rad_per_cmd`` and negated (the servo's angle is positive nose up, JSBSim's
     elevator positive trailing edge down), and each state's integrator."""
-    from .loop import Airframe
-    from .modes import longitudinal_states
+    from pitchlab.analysis.loop import Airframe
+    from pitchlab.analysis.modes import longitudinal_states
 
     states = longitudinal_states(lin) if states is None else tuple(states)
     if not math.isfinite(lin.elevator_rad_per_cmd) or lin.elevator_rad_per_cmd == 0.0:

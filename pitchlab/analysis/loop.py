@@ -1,13 +1,13 @@
 """The pitch channel linearised about the trim, as the sampled loop that flies.
 
 Pure numerics: the blocks' matrices in, python-control discrete-time systems (sample time the
-frame, ``dt``) out. Every block is described as :func:`pitchlab.run.simulate` steps it, frame
+frame, ``dt``) out. Every block is described as :func:`pitchlab.flight.run.simulate` steps it, frame
 ``k`` by frame ``k``:
 
 1. the plant's sample ``(theta[k], q[k])``;
 2. the sensor: in the ``feedback`` placement the gyro steps with the rate ``q[k]`` held over
    the frame (exact zero-order hold of its small-signal model,
-   :meth:`pitchlab.mems.reduced.ReducedGyro.small_signal`) and reports the state after the
+   :meth:`pitchlab.gyro.mems.reduced.ReducedGyro.small_signal`) and reports the state after the
    frame, ``g[k]``; the gyro control unit integrates it, ``theta_m[k] = theta_m[k-1] + dt g[k]``.
    In the ``reference`` placement ``theta_m[k] = theta[k]`` and the gyro is on the command path
    instead;
@@ -22,7 +22,7 @@ frame, ``dt``) out. Every block is described as :func:`pitchlab.run.simulate` st
    aliases it also makes are left out; m = 1, the default, is exact);
 5. the amplifier: ``Va[k] = Ksa U[k]`` (the supply's clip does not act in small signals);
 6. the DC servo with the hinge stiffness at the trim's dynamic pressure, stepped by its exact
-   zero-order hold (:func:`pitchlab.servo.state_space`, :func:`pitchlab.lti.zoh`), to the
+   zero-order hold (:func:`pitchlab.blocks.servo.state_space`, :func:`pitchlab.blocks.lti.zoh`), to the
    angle ``s[k+1]`` at the frame's end (its current and rate limits do not act in small
    signals; the bench's dry friction has no first-order part and is left out);
 7. the plant steps with ``s[k+1]``: on the bench the attitude *is* the servo angle,
@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..lti import zoh
+from pitchlab.blocks.lti import zoh
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ class LinearChannel:
     dt : float
         Frame, s.
     servo_a, servo_b : numpy.ndarray
-        The DC servo's continuous (A, B) with the load stiffness (:func:`pitchlab.servo.state_space`),
+        The DC servo's continuous (A, B) with the load stiffness (:func:`pitchlab.blocks.servo.state_space`),
         states ``[ia, theta_m, omega_m]``, input Va (V).
     gear_ratio : float
         N: output angle = theta_m / N, output rate = omega_m / N.

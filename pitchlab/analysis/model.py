@@ -1,8 +1,8 @@
 """The flown channel's linear model: the real blocks, built as a run builds them, described by
 :class:`.loop.LinearChannel`.
 
-:func:`linear_channel` builds and engages the plant (:func:`pitchlab.run.make_plant`) and the
-channel (:func:`pitchlab.run.make_channel`) exactly as :func:`pitchlab.run.simulate` does, and
+:func:`linear_channel` builds and engages the plant (:func:`pitchlab.flight.run.make_plant`) and the
+channel (:func:`pitchlab.flight.run.make_channel`) exactly as :func:`pitchlab.flight.run.simulate` does, and
 reads the linear model off those blocks: the servo's parameters and its load stiffness at the
 trim (the hinge stiffness at the trim's dynamic pressure in the aircraft), the gyro's
 small-signal model, the transmitters' and the amplifier's gains, the controller's
@@ -15,11 +15,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..controllers.registry import kind_of_spec
-from ..errors import PitchlabError
-from ..plants import plant_kind
-from ..servo import state_space
-from .loop import LinearChannel
+from pitchlab.controllers.registry import kind_of_spec
+from pitchlab.core.errors import PitchlabError
+from pitchlab.plants import plant_kind
+from pitchlab.blocks.servo import state_space
+from pitchlab.analysis.loop import LinearChannel
 
 
 @dataclass(frozen=True)
@@ -58,11 +58,11 @@ def linear_channel(scenario, settings, spec, root=None, models=None, airframe=No
     without a small-signal description. ``airframe``: ``(airframe, linearisation)`` already made
     for this scenario (default: the plant kind's :meth:`linear_airframe`); ``bench``: the bench's
     :class:`~pitchlab.plants.bench.BenchParams` (default the fitted ones)."""
-    from ..plants.bench import BENCH
+    from pitchlab.plants.bench import BENCH
 
     bench = BENCH if bench is None else bench
-    from ..plants.aircraft import TrimError
-    from ..run import make_channel, make_plant, controller_every
+    from pitchlab.plants.aircraft import TrimError
+    from pitchlab.flight.run import make_channel, make_plant, controller_every
 
     kind = plant_kind(settings.plant)
     plant = make_plant(scenario, settings, root, models, bench)
@@ -71,7 +71,7 @@ def linear_channel(scenario, settings, spec, root=None, models=None, airframe=No
         theta0 = plant.engage(settings.seed)
     except (TrimError, *failures) as exc:
         raise PitchlabError(f"{scenario.path}: {' '.join(str(exc).split())}") from None
-    from ..units import DEG
+    from pitchlab.core.units import DEG
 
     trim = dict(getattr(plant, "trim", None) or {"theta_deg": theta0 / DEG})
     travel = tuple(plant.servo_travel_deg())

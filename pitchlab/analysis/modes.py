@@ -5,7 +5,7 @@ linearisation's A (:data:`LONGITUDINAL_STATES`, picked by name) and names the os
 pairs: the fastest is the short period, the slowest the phugoid.
 
 :func:`doublet_modes` checks them against the nonlinear model: the trimmed aircraft is flown
-open loop (wing leveler on) through an elevator doublet on ``pitchlab/servo/elevator-delta-rad``,
+open loop (wing leveler on) through an elevator doublet on ``pitchlab/blocks/servo/elevator-delta-rad``,
 and damped sinusoids are fitted to the pitch rate just after the doublet (short period) and to
 the pitch attitude over the following minutes (phugoid).
 """
@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .. import jsbsim_properties as P
-from ..errors import PitchlabError
-from ..settings import RunSettings
-from ..units import DEG
+from pitchlab.core import jsbsim_properties as P
+from pitchlab.core.errors import PitchlabError
+from pitchlab.flight.settings import RunSettings
+from pitchlab.core.units import DEG
 
 LONGITUDINAL_STATES = ("Vt", "Alpha", "Theta", "Q", "Alt")
 """The longitudinal states, JSBSim's FGLinearization names: airspeed, angle of attack, pitch
@@ -153,7 +153,7 @@ def fly_doublet(scenario, doublet: Doublet = Doublet(), duration_s: float = 120.
         Indexed by ``time_s``: ``q_rad_s``, ``theta_rad``, ``delta_rad`` (the doublet, JSBSim
         sign), one row a frame (the scenario's dt) after the frame's step.
     """
-    from ..run import make_plant
+    from pitchlab.flight.run import make_plant
 
     plant = make_plant(scenario, RunSettings(plant="aircraft"), root, models)
     plant.engage()

@@ -2,7 +2,7 @@
 
 ``modes.csv`` (aircraft only), ``margins.json``, ``frequency_response.csv``, ``bode.png``,
 ``nichols.png`` and ``handling_qualities.png`` (aircraft only), written as one set into a
-staging folder by the CLI (:mod:`pitchlab.outdir`). Columns carry their units.
+staging folder by the CLI (:mod:`pitchlab.outputs.outdir`). Columns carry their units.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .frequency import gain_db, phase_deg
+from pitchlab.analysis.frequency import gain_db, phase_deg
 
 MODES_FILE, MARGINS_FILE, FREQUENCY_FILE = "modes.csv", "margins.json", "frequency_response.csv"
 BODE_FILE, NICHOLS_FILE, HANDLING_FILE = "bode.png", "nichols.png", "handling_qualities.png"
@@ -140,8 +140,8 @@ def summary_text(a) -> str:
 
 def write_analysis_files(a, folder: Path, command: str = "") -> list[Path]:
     """Write the analysis's files into ``folder`` (a staging folder); returns their paths."""
-    from ..report import write_json
-    from .figures import bode_figure, handling_figure, nichols_figure
+    from pitchlab.outputs.flight_report import write_json
+    from pitchlab.analysis.figures import bode_figure, handling_figure, nichols_figure
 
     folder = Path(folder)
     has_airframe = a.handling is not None

@@ -5,6 +5,6 @@ scenario(s) -> :mod:`.plan` (runs and seeds) -> :mod:`.executors` (flown by :mod
 -> :mod:`.claims` and :mod:`.report` (overlays, HTML). :func:`compare` runs the chain.
 """
 
-from .runner import THESIS_SCENARIOS, CampaignResult, compare
+from pitchlab.campaign.runner import THESIS_SCENARIOS, CampaignResult, compare
 
 __all__ = ["compare", "CampaignResult", "THESIS_SCENARIOS"]

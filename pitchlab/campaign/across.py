@@ -27,9 +27,9 @@ import math
 
 import pandas as pd
 
-from ..metrics import metric_set_named
-from .claims import FAILS, HOLDS, NO_DATA, NOT_FLOWN, WITHIN_NOISE
-from .tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, rank_label
+from pitchlab.flight.metrics import metric_set_named
+from pitchlab.campaign.claims import FAILS, HOLDS, NO_DATA, NOT_FLOWN, WITHIN_NOISE
+from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, rank_label
 
 NO_VALUE = "-"
 """A rank (or verdict) cell without a value: no value of the metric, or nothing flown there."""
@@ -101,7 +101,7 @@ def ranking_frame(summary: pd.DataFrame, variants: dict[str, tuple[str, str]], m
         Case name to (base case, aircraft), in the order the aircraft were given; empty when no
         aircraft were compared.
     metric_set : str
-        The metric set to rank in (a key of :data:`pitchlab.metrics.METRIC_SETS`).
+        The metric set to rank in (a key of :data:`pitchlab.flight.metrics.METRIC_SETS`).
 
     Returns
     -------
@@ -319,7 +319,7 @@ def across_html(ranking: pd.DataFrame, claims_across: pd.DataFrame, metric_set: 
     """
     if ranking.empty and claims_across.empty:
         return ""
-    from .report import set_caption  # here, not above: report imports this module
+    from pitchlab.campaign.report import set_caption  # here, not above: report imports this module
 
     aircraft = _aircraft_columns(ranking if not ranking.empty else claims_across,
                                  RANKING_KEYS if not ranking.empty else CLAIMS_KEYS,

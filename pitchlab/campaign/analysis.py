@@ -29,10 +29,10 @@ COLUMNS = ("plant", "case", "controller", "small_signal_exact", "gain_margin_db"
 def analysis_table(cases, controllers, specs: dict, root=None) -> pd.DataFrame:
     """The linear analysis of every (plant, case) and controller reference (``specs``: (plant,
     case, controller name) -> parameters). Runs JSBSim: call it isolated."""
-    from ..analysis.analyse import analyse
-    from ..controllers import controller_kind
-    from ..plants import plant_kind
-    from ..plants.jsbsim_model import ModelCache
+    from pitchlab.analysis.analyse import analyse
+    from pitchlab.controllers import controller_kind
+    from pitchlab.plants import plant_kind
+    from pitchlab.plants.jsbsim_model import ModelCache
 
     models = ModelCache(root)
     rows = []
@@ -79,8 +79,8 @@ HEAD = (("controller", "controller"), ("GM dB", "gain_margin_db"), ("w_pc rad/s"
 
 def criterion_charts(table: pd.DataFrame) -> dict:
     """(plant, case) -> PNG of the criterion charts with every controller's point (aircraft cases)."""
-    from ..analysis.figures import handling_figure
-    from .figures import controller_styles, render
+    from pitchlab.analysis.figures import handling_figure
+    from pitchlab.campaign.figures import controller_styles, render
 
     out = {}
     styles = controller_styles(table["controller"].unique()) if len(table) else {}

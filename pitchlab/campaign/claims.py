@@ -14,7 +14,7 @@ group has a value, the claim cannot be judged (``no data``); when a controller o
 was not flown at all, it is not judged (``not flown``, :data:`NOT_FLOWN`). ``figures`` lists the means (``-``: no value, such as a step that never
 settled) in ranking order, so a reader sees by how much.
 
-The claims are judged on one metric set (:data:`pitchlab.metrics.METRIC_SETS`), by default
+The claims are judged on one metric set (:data:`pitchlab.flight.metrics.METRIC_SETS`), by default
 MATLAB's (:data:`CLAIMS_METRIC_SET`): the thesis's figures are MATLAB's. claims.csv names the
 set in its ``metric_set`` column.
 """
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from .tables import GROUPS, RESOLUTION, group_of
+from pitchlab.campaign.tables import GROUPS, RESOLUTION, group_of
 
 HOLDS, WITHIN_NOISE, FAILS, NO_DATA = "holds", "within noise", "does not hold", "no data"
 NOT_FLOWN = "not flown"

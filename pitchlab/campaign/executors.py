@@ -23,11 +23,11 @@ from collections import deque
 from multiprocessing.connection import wait
 from pathlib import Path
 
-from ..errors import PitchlabError
-from ..blas import BLAS_THREAD_VARIABLES, restore_environment, single_threaded_blas
-from ..isolation import describe_exit
-from . import worker
-from .dask_security import check_scheduler_security
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.blas import BLAS_THREAD_VARIABLES, restore_environment, single_threaded_blas
+from pitchlab.execution.isolation import describe_exit
+from pitchlab.campaign import worker
+from pitchlab.execution.dask_security import check_scheduler_security
 
 MAX_ATTEMPTS = 2
 """A run is flown at most twice when its worker dies (retried once)."""

@@ -9,7 +9,7 @@ metadata, a fixed ``svg.hashsalt``), so the same campaign gives the same files.
   controller's mean over the seeds with its band (min to max over the seeds), a colour, line
   style and marker of its own (:func:`controller_styles`), the command dashed, the fault
   onsets marked.
-- :func:`sweep_figure`: one sweep (cases ``SWEEP[param=value]``, :func:`pitchlab.sweeps.load_sweep`)
+- :func:`sweep_figure`: one sweep (cases ``SWEEP[param=value]``, :func:`pitchlab.flight.sweeps.load_sweep`)
   on one plant; a panel per metric against the swept parameter, one line per controller with
   its 95 % interval over the seeds as a band (faulted runs, one metric set).
 """
@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, group_of
+from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, group_of
 
 DPI = 300
 """Resolution of the PNG figures (print)."""
@@ -192,7 +192,7 @@ def overlay_figures(jobs: list[tuple], processes: int = RENDER_PROCESSES) -> lis
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from ..blas import restore_environment, single_threaded_blas
+    from pitchlab.core.blas import restore_environment, single_threaded_blas
 
     saved = single_threaded_blas()
     try:

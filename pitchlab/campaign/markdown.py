@@ -12,7 +12,7 @@ import math
 
 import pandas as pd
 
-from .tables import GROUPS, SET_COLUMN, group_of, rank_label
+from pitchlab.campaign.tables import GROUPS, SET_COLUMN, group_of, rank_label
 
 COLUMNS = (("rise_time_s", "rise, ms", 1000.0, ".1f"), ("overshoot_pct", "overshoot, %", 1.0, ".2f"),
            ("settling_time_s", "settling, s", 1.0, ".3f"), ("slew_rate_dps", "slew, deg/s", 1.0, ".1f"),

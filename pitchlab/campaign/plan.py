@@ -22,12 +22,12 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .. import jsbsim_properties as props
-from ..api import resolve_settings
-from ..controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, controller_kind
-from ..errors import PitchlabError
-from ..scenarios import Scenario
-from ..settings import PLANTS, RunSettings
+from pitchlab.core import jsbsim_properties as props
+from pitchlab.api import resolve_settings
+from pitchlab.controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, controller_kind
+from pitchlab.core.errors import PitchlabError
+from pitchlab.flight.scenarios import Scenario
+from pitchlab.flight.settings import PLANTS, RunSettings
 
 CONDITIONS = ("faulted", "fault-free")
 """Every case is flown with its faults and, as the baseline, without them."""

@@ -28,11 +28,11 @@ import re
 import numpy as np
 import pandas as pd
 
-from .. import jsbsim_properties as props
-from ..metrics import METRIC_SETS, metric_set_named
-from . import figures
-from .claims import CLAIMS_METRIC_SET, FAILS, HOLDS, WITHIN_NOISE, check_claims
-from .tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, mean_interval, rank_label, runs_of
+from pitchlab.core import jsbsim_properties as props
+from pitchlab.flight.metrics import METRIC_SETS, metric_set_named
+from pitchlab.campaign import figures
+from pitchlab.campaign.claims import CLAIMS_METRIC_SET, FAILS, HOLDS, WITHIN_NOISE, check_claims
+from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, mean_interval, rank_label, runs_of
 
 METRIC_HEADINGS = {"rise_time_s": "rise time, ms", "overshoot_pct": "overshoot, %",
                    "settling_time_s": "settling time, s", "slew_rate_dps": "slew rate, deg/s",
@@ -112,7 +112,7 @@ def summary_html(summary: pd.DataFrame, group: str, note: str = "") -> str:
 
 
 PHASES = (("temperature", "temperature-fault phase"), ("noise", "noise phase (with the temperature fault)"))
-"""The fault phases of :func:`pitchlab.metrics.run_metrics` (``rmse_PHASE_deg``) and what acts in each."""
+"""The fault phases of :func:`pitchlab.flight.metrics.run_metrics` (``rmse_PHASE_deg``) and what acts in each."""
 COST_COLUMNS = ["plant", "case", "controller", "seed_index", "phase", "start_s", "end_s", "faulted_deg",
                 "fault_free_deg"]
 
@@ -417,7 +417,7 @@ def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenari
     """Every figure of a campaign, PNG in ``plots/`` and SVG in ``svg/`` (:mod:`.figures`): an
     overlay per plant and case, a figure per sweep; and the faults' cost per phase
     (:func:`phase_costs`). ``scenarios``: (plant, case) -> scenario; ``read`` as :func:`case_runs`."""
-    from .plan import slug
+    from pitchlab.campaign.plan import slug
 
     out = figures.CampaignFigures()
     styles = figures.controller_styles(runs_of(metrics)["controller"]) if len(metrics) else {}

@@ -18,26 +18,26 @@ from typing import Callable
 
 import pandas as pd
 
-from .. import __version__
-from ..controllers import controller_kind
-from ..errors import PitchlabError
-from ..export import read_history
-from ..isolation import ProcessDied, call_isolated
-from ..paths import portable_path, project_root
-from ..plants import plant_kind
-from ..plants.jsbsim_model import ModelCache
-from ..scenarios import scenario_index
-from ..settings import PLANTS
-from ..sweeps import load_scenarios
-from ..metrics import metric_set_named
-from . import report as campaign_report
-from .across import across_html, across_markdown, claims_across_frame, ranking_frame
-from .claims import CLAIMS_METRIC_SET
-from .executors import make_executor
-from .markdown import results_markdown
-from .plan import ALL_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id, tree_digest
-from .store import CampaignStore
-from .tables import metrics_table, runs_of, summary_table, to_csv_text
+from pitchlab import __version__
+from pitchlab.controllers import controller_kind
+from pitchlab.core.errors import PitchlabError
+from pitchlab.outputs.history import read_history
+from pitchlab.execution.isolation import ProcessDied, call_isolated
+from pitchlab.core.paths import portable_path, project_root
+from pitchlab.plants import plant_kind
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.flight.scenarios import scenario_index
+from pitchlab.flight.settings import PLANTS
+from pitchlab.flight.sweeps import load_scenarios
+from pitchlab.flight.metrics import metric_set_named
+from pitchlab.campaign import report as campaign_report
+from pitchlab.campaign.across import across_html, across_markdown, claims_across_frame, ranking_frame
+from pitchlab.campaign.claims import CLAIMS_METRIC_SET
+from pitchlab.campaign.executors import make_executor
+from pitchlab.campaign.markdown import results_markdown
+from pitchlab.campaign.plan import ALL_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id, tree_digest
+from pitchlab.campaign.store import CampaignStore
+from pitchlab.campaign.tables import metrics_table, runs_of, summary_table, to_csv_text
 
 THESIS_SCENARIOS = ("thesis_12p5deg_bench", "thesis_33deg_bench", "thesis_12p5deg_aircraft", "thesis_33deg_aircraft")
 """``pitchlab compare`` with no scenario: the thesis's two cases on both plants."""
@@ -96,7 +96,7 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
 
     ``aircraft`` (profile names): each case of a plant that flies aircraft becomes one case per
     profile, ``CASE@PROFILE`` (:meth:`~pitchlab.plants.base.PlantKind.on_aircraft`)."""
-    from ..api import resolve_settings
+    from pitchlab.api import resolve_settings
 
     problems, cases = [], []
     if plant is not None and plant not in PLANTS:
@@ -143,9 +143,9 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
                  fuzzy_reading: str | None = None) -> dict:
     """The parameters each controller flies on each case, from the case's design scenario
     (``fuzzy_reading``: None, each design scenario's)."""
-    from .. import api
+    from pitchlab import api
 
-    from ..controllers import controller_kind
+    from pitchlab.controllers import controller_kind
 
     models = models or ModelCache(root)
     designs: dict = {}
@@ -261,7 +261,7 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
                                 across_markdown(ranking, claims_across))
     analysis_section = ""
     if analysis is not None:
-        from .analysis import ANALYSIS_FILE, analysis_html, analysis_markdown, criterion_charts
+        from pitchlab.campaign.analysis import ANALYSIS_FILE, analysis_html, analysis_markdown, criterion_charts
 
         store.write_text(ANALYSIS_FILE, to_csv_text(analysis))
         markdown += "\n" + analysis_markdown(analysis) + "\n"
@@ -326,7 +326,7 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
         Also the linear margins, bandwidth and Level of every controller on every case
         (:mod:`.analysis`): ``analysis.csv``, a section of the report and of results.md.
     """
-    from ..controllers.fuzzy_pid import READINGS
+    from pitchlab.controllers.fuzzy_pid import READINGS
 
     kinds = [controller_kind(c) for c in controllers]
     names = [k.name for k in kinds]
@@ -357,7 +357,7 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
                             f"{exc}") from None
     analysis = None
     if analyse:
-        from .analysis import analysis_table
+        from pitchlab.campaign.analysis import analysis_table
 
         if progress is not None:
             progress("analysing the controllers: margins, bandwidth and Level (linear)")

@@ -4,13 +4,13 @@
 
     OUT/campaign.json                    what the campaign is (its identity) and how it was asked for
     OUT/runs/RUN_ID.json                 a finished run: status, message, metrics of every metric set
-    OUT/runs/history/RUN_ID.parquet      its time history (Parquet, zstd; :mod:`pitchlab.export`)
+    OUT/runs/history/RUN_ID.parquet      its time history (Parquet, zstd; :mod:`pitchlab.outputs.history`)
 
 The ``runs/history`` folder is one Parquet dataset: every file has the run's key columns
 (run_id, plant, case, controller, condition, seed_index), ``time_s`` and every plant's columns,
-each a decimal of a stated resolution in its unit (:mod:`pitchlab.history_encoding`), so
+each a decimal of a stated resolution in its unit (:mod:`pitchlab.outputs.history_encoding`), so
 ``pandas.read_parquet(OUT / "runs" / "history")`` reads the whole campaign, and
-:func:`pitchlab.export.read_history` reads a run as float64.
+:func:`pitchlab.outputs.history.read_history` reads a run as float64.
 
 A run's history is written first and its JSON last, each atomically (a temporary file, then
 ``os.replace``): a run counts as finished when its JSON exists, so a campaign killed at any
@@ -32,8 +32,8 @@ import json
 import time
 from pathlib import Path
 
-from ..errors import PitchlabError
-from ..report import atomic_write, write_json
+from pitchlab.core.errors import PitchlabError
+from pitchlab.outputs.flight_report import atomic_write, write_json
 
 MANIFEST = "campaign.json"
 RUNS = "runs"

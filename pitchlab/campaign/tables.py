@@ -1,7 +1,7 @@
 """A campaign's tables: the tidy metrics of every run, and the statistics over seeds.
 
 ``metrics_table`` has one row per run (plant, case, controller, condition, seed index) and
-metric set (``metric_set``: :data:`pitchlab.metrics.METRIC_SETS`, in its order, each run's rows
+metric set (``metric_set``: :data:`pitchlab.flight.metrics.METRIC_SETS`, in its order, each run's rows
 together). Its order is the plan's, never the completion order, and it holds nothing that
 depends on the worker or the wall clock, so the same campaign gives the same bytes on any
 executor. A set's own whole-run metrics (MATLAB's ``scope_*``, ``state_*``) are empty in the
@@ -30,8 +30,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..controllers import thesis_groups
-from ..metrics import METRIC_SETS, STEP_KEYS
+from pitchlab.controllers import thesis_groups
+from pitchlab.flight.metrics import METRIC_SETS, STEP_KEYS
 
 SUMMARY_METRICS = ("rise_time_s", "overshoot_pct", "settling_time_s", "slew_rate_dps", "rmse_deg")
 """The thesis's five metrics (Tables 4.5, 5.1, 5.2), in its order."""

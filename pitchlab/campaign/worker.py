@@ -3,7 +3,7 @@
 The worker keeps one :class:`~pitchlab.plants.jsbsim_model.ModelCache` per process (built by
 :func:`initialise`, or on first use): JSBSim models are loaded once and reset between runs,
 which is bit-identical to a fresh model. The result is a plain dict (picklable, JSON-ready
-apart from the history, Parquet bytes: :func:`pitchlab.export.history_parquet`), so the process
+apart from the history, Parquet bytes: :func:`pitchlab.outputs.history.history_parquet`), so the process
 that receives it, local or across a dask cluster, writes it without a shared file system. The
 metrics are measured on the flown float64 history, before it is quantised for the store.
 """
@@ -16,14 +16,14 @@ import signal
 import traceback
 from pathlib import Path
 
-from ..export import history_parquet
-from ..metrics import run_metric_sets
-from ..plants.jsbsim_model import ModelCache
-from ..run import simulate
+from pitchlab.outputs.history import history_parquet
+from pitchlab.flight.metrics import run_metric_sets
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.flight.run import simulate
 
 HISTORY_FLOAT_FORMAT = "%.9g"
 """The precision of :func:`history_csv_gz` (the store keeps each column at a stated resolution,
-in Parquet decimals: :mod:`pitchlab.history_encoding`)."""
+in Parquet decimals: :mod:`pitchlab.outputs.history_encoding`)."""
 
 _models: ModelCache | None = None
 _root: Path | None = None
@@ -70,8 +70,8 @@ def _clean(value):
 
 def execute(task, root: Path | None = None) -> dict:
     """Fly ``task`` and return its record: status, message, ``metric_sets`` ({set name: metrics},
-    :data:`pitchlab.metrics.METRIC_SETS` in order) and the history (``history_parquet``: the
-    Parquet file's bytes, with the run's keys, :data:`pitchlab.export.KEY_COLUMNS`).
+    :data:`pitchlab.flight.metrics.METRIC_SETS` in order) and the history (``history_parquet``: the
+    Parquet file's bytes, with the run's keys, :data:`pitchlab.outputs.history.KEY_COLUMNS`).
 
     Exceptions become a record with status ``error`` (a deterministic failure is not retried:
     only a worker that dies is).

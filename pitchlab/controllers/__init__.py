@@ -8,12 +8,12 @@ its group) is carried by its :class:`~.kinds.ControllerKind`, collected by :mod:
 users' own are loaded by reference (:mod:`.loading`, docs/extending.md).
 """
 
-from .anfis import AnfisController, AnfisControllerParams, AnfisParams, train_anfis
-from .bus import SIGNALS, MeasurementBus
-from .fuzzy_pid import FuzzyPIDController, FuzzyPIDParams
-from .kinds import GROUP_BASE, GROUP_OPTIMISED, ControllerKind, DesignContext, UserKind
-from .pid import TABLE_4_1_PI, TABLE_4_1_PID, PIDController, PIDGains
-from .registry import builtin_kinds, controller_kind, kind_of_spec, names, spec_from_dict, thesis_groups
+from pitchlab.controllers.anfis import AnfisController, AnfisControllerParams, AnfisParams, train_anfis
+from pitchlab.controllers.bus import SIGNALS, MeasurementBus
+from pitchlab.controllers.fuzzy_pid import FuzzyPIDController, FuzzyPIDParams
+from pitchlab.controllers.kinds import GROUP_BASE, GROUP_OPTIMISED, ControllerKind, DesignContext, UserKind
+from pitchlab.controllers.pid import TABLE_4_1_PI, TABLE_4_1_PID, PIDController, PIDGains
+from pitchlab.controllers.registry import builtin_kinds, controller_kind, kind_of_spec, names, spec_from_dict, thesis_groups
 
 BASE_CONTROLLERS = names(GROUP_BASE)
 """The thesis's five controllers."""

@@ -43,8 +43,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .pid import PIDGains, limit_with_conditional_integration
-from .kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
+from pitchlab.controllers.pid import PIDGains, limit_with_conditional_integration
+from pitchlab.controllers.kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
 
 INPUT_TERMS = ("NB", "NM", "NS", "Z", "PS", "PM", "PB")
 """Sets of the error and the error rate, in order."""
@@ -117,12 +117,12 @@ Ki = Kp^2 / (alpha Kd) with alpha in [2, 5] is 4 / alpha = [0.8, 2] times the ZN
 FITTED_ERROR_FRACTION = 0.6898
 """The ``fitted`` scaling's error range as a fraction of the ``drive`` scaling's (output_limit / kp),
 and :data:`FITTED_RATE_TIME_S` the time over which that error makes the rate's range: the values
-``python -m pitchlab.calibration --fit-scaling`` finds for the normalised, rows-e, filtered
+``python -m pitchlab.tuning.calibration --fit-scaling`` finds for the normalised, rows-e, filtered
 reading against Table 4.5's fuzzy rise times and slew rates (docs/fuzzy_readings.md)."""
 FITTED_RATE_TIME_S = 0.3876
 COMMAND_RANGE_V = 3.3
 """Error at the edge of the ``command`` scaling's universe, V: the thesis's largest command, 33 deg,
-through Ktr = 0.1 V/deg (:class:`pitchlab.transmitters.TransmitterParams`)."""
+through Ktr = 0.1 V/deg (:class:`pitchlab.blocks.transmitters.TransmitterParams`)."""
 
 
 @dataclass(frozen=True)
@@ -515,7 +515,7 @@ class FuzzyPIDParams:
         rest (:meth:`gains_at_rest`): to first order a fuzzy-PID about its set point is a PID.
         The scheduling acts only at finite amplitude.
         """
-        from .small_signal import SmallSignal, partial
+        from pitchlab.controllers.small_signal import SmallSignal, partial
 
         surface = gain_surface(self.variant, orientation=self.reading.orientation)
         per_sample = self.reading.error_rate == "per_sample"

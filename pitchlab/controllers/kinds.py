@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import PitchlabError
+from pitchlab.core.errors import PitchlabError
 
 THESIS_OPTIMISERS = ("pso", "fpa")
 """The optimisers of the thesis's Chapter 5 (Tables 5.1/5.2); GA is the appendix's option."""
@@ -130,7 +130,7 @@ class ControllerKind:
 
     def artefact_path(self, plant: str, root: Path | None = None, scenario=None) -> Path:
         """Where the shipped artefact of this kind on ``plant`` (``scenario``'s aircraft) lives."""
-        from ..artefacts import default_artefact_path
+        from pitchlab.design.artefacts import default_artefact_path
 
         return default_artefact_path(self.name, plant, root, scenario)
 
@@ -168,7 +168,7 @@ class TunedKind(ControllerKind):
     needs_artefact = True
 
     def __init__(self, base: ControllerKind, optimiser: str, rank: int = 200, style=None):
-        from .styles import SINGLE_CASE
+        from pitchlab.controllers.styles import SINGLE_CASE
 
         self.base = base
         self.optimiser = optimiser
@@ -218,7 +218,7 @@ class UserKind(ControllerKind):
         self.group = str(getattr(cls, "group", GROUP_OTHER))
         self.signals = tuple(getattr(cls, "signals", ()))
         self.source = source
-        from .bus import SIGNALS
+        from pitchlab.controllers.bus import SIGNALS
 
         unknown = [s for s in self.signals if s not in SIGNALS]
         if unknown:
@@ -302,15 +302,15 @@ class DesignContext:
     @property
     def drive_output_limit_v(self) -> float:
         """The controller output (V) at which the servo drive saturates."""
-        from ..api import drive_output_limit_v
+        from pitchlab.api import drive_output_limit_v
 
         return drive_output_limit_v(self.settings.plant, scenario=self.scenario, root=self.root)
 
     @property
     def transmitter_gain_v_per_rad(self) -> float:
         """The pitch and follow-up transmitters' gain, V/rad: V_e = this x (theta_ref - theta_meas)."""
-        from ..plants.bench import BENCH
-        from ..units import DEG
+        from pitchlab.plants.bench import BENCH
+        from pitchlab.core.units import DEG
 
         return BENCH.transmitter.ktr_v_per_deg / DEG
 
@@ -320,7 +320,7 @@ class DesignContext:
         if variant not in ("pi", "pid"):
             raise ValueError(f"pid_gains variant {variant!r}: allowed pi, pid")
         if variant not in self._gains:
-            from ..api import pid_gains
+            from pitchlab.api import pid_gains
 
             gains, ultimate = pid_gains(self.scenario, self.settings, variant, self.root, self.models, self.progress)
             self._gains[variant] = gains
@@ -332,7 +332,7 @@ class DesignContext:
         """The plant's trim at the scenario's initial conditions (``theta_deg`` and, in an
         aircraft, ``qbar_pa``, ``cas_kts``, ``alpha_deg``, ``altitude_m`` ...)."""
         if self._trim is None:
-            from ..api import plant_trim
+            from pitchlab.api import plant_trim
 
             self._trim = plant_trim(self.scenario, self.settings, self.root, self.models)
         return dict(self._trim)

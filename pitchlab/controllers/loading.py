@@ -8,7 +8,7 @@ Three ways in:
   cluster), which need not share the disk, and is checked against its SHA-256 there;
 - an entry point of the group ``pitchlab.controllers`` (its name is the controller's name).
 
-Every failure is a one-line :class:`~pitchlab.errors.PitchlabError`: a file or module that does
+Every failure is a one-line :class:`~pitchlab.core.errors.PitchlabError`: a file or module that does
 not import, a missing class, a class without the protocol (:mod:`.kinds`).
 """
 
@@ -23,8 +23,8 @@ import sys
 import types
 from pathlib import Path
 
-from ..errors import PitchlabError
-from .kinds import ControllerSource, UserKind
+from pitchlab.core.errors import PitchlabError
+from pitchlab.controllers.kinds import ControllerSource, UserKind
 
 ENTRY_POINT_GROUP = "pitchlab.controllers"
 _REFERENCE = re.compile(r"(?P<target>[^:]+):(?P<cls>[A-Za-z_][A-Za-z0-9_.]*)")

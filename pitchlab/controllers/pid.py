@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, asdict
 
-from .kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
+from pitchlab.controllers.kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,7 @@ class PIDGains:
     def small_signal(self):
         """The controller itself as a :class:`.small_signal.SmallSignal` (exact: the law is linear
         inside its output limit, about any point where the limit is not reached)."""
-        from .small_signal import SmallSignal
+        from pitchlab.controllers.small_signal import SmallSignal
 
         return SmallSignal(self.kp, self.ki, self.kd, self.derivative_filter_s, exact=True,
                            operating_point={"error_v": 0.0, "output_v": 0.0},

@@ -15,17 +15,17 @@ import importlib
 import pkgutil
 from functools import lru_cache
 
-from ..errors import PitchlabError
-from .kinds import GROUP_BASE, GROUP_OPTIMISED, THESIS_OPTIMISERS, ControllerKind, ControllerSource, TunedKind, UserKind
-from .styles import TUNING_STYLES
-from .loading import entry_point_kind, entry_point_names, is_reference, load_reference, loaded_kind
+from pitchlab.core.errors import PitchlabError
+from pitchlab.controllers.kinds import GROUP_BASE, GROUP_OPTIMISED, THESIS_OPTIMISERS, ControllerKind, ControllerSource, TunedKind, UserKind
+from pitchlab.controllers.styles import TUNING_STYLES
+from pitchlab.controllers.loading import entry_point_kind, entry_point_names, is_reference, load_reference, loaded_kind
 
 
 @lru_cache(maxsize=1)
 def builtin_kinds() -> dict[str, ControllerKind]:
     """Every built-in kind by name, in listing order (the thesis's tables' order)."""
-    from .. import controllers
-    from ..optimisers import OPTIMISERS
+    from pitchlab import controllers
+    from pitchlab.optimisers import OPTIMISERS
 
     found: list[ControllerKind] = []
     for info in pkgutil.iter_modules(controllers.__path__):

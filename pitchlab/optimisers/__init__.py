@@ -1,12 +1,12 @@
 """Seeded population optimisers (PSO, FPA, GA) with the thesis appendix's settings, the
 executors that evaluate their generations, and the appendix's "fit" objective."""
 
-from .executor import ProcessExecutor, SerialExecutor, make_executor, worker_context
-from .fpa import MIN_FLOWERS, fpa
-from .ga import ga
-from .objectives import FACTOR_FLOOR, FitObjective, apply_factors
-from .pso import pso
-from .result import OptimResult
+from pitchlab.execution.pool import ProcessExecutor, SerialExecutor, make_executor, worker_context
+from pitchlab.optimisers.fpa import MIN_FLOWERS, fpa
+from pitchlab.optimisers.ga import ga
+from pitchlab.optimisers.objectives import FACTOR_FLOOR, FitObjective, apply_factors
+from pitchlab.optimisers.pso import pso
+from pitchlab.optimisers.result import OptimResult
 
 OPTIMISERS = {"pso": pso, "fpa": fpa, "ga": ga}
 """Optimiser names and functions."""

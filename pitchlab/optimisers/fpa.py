@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from .result import OptimResult, check_bounds, check_positive_int, evaluate, initial_population
+from pitchlab.optimisers.result import OptimResult, check_bounds, check_positive_int, evaluate, initial_population
 
 SWITCHES = ("code", "text")
 MIN_FLOWERS = 3

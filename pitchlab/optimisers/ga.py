@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .result import OptimResult, check_bounds, check_positive_int, evaluate, initial_population
+from pitchlab.optimisers.result import OptimResult, check_bounds, check_positive_int, evaluate, initial_population
 
 
 def _selection_probabilities(cost: np.ndarray, worst: float, beta: float) -> np.ndarray:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .result import OptimResult, check_bounds, check_positive_int, evaluate, initial_population
+from pitchlab.optimisers.result import OptimResult, check_bounds, check_positive_int, evaluate, initial_population
 
 
 def pso(objective, dim: int, bounds, seed: int, executor=None, n_particles: int = 30, iterations: int = 50,

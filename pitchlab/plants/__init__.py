@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from .base import Plant, PlantKind, PlantSample
-from .bench import BENCH, BenchParams
+from pitchlab.plants.base import Plant, PlantKind, PlantSample
+from pitchlab.plants.bench import BENCH, BenchParams
 
 
 class BenchKind:
@@ -24,13 +24,13 @@ class BenchKind:
     default_placement = "reference"
     extra_columns: tuple = ()
     column_places: dict = {}
-    """Decimal places the campaign store keeps of each of its own columns (:mod:`pitchlab.history_encoding`)."""
+    """Decimal places the campaign store keeps of each of its own columns (:mod:`pitchlab.outputs.history_encoding`)."""
     plot_panels = (("servo_angle_deg", "servo angle", "servo, deg"), ("servo_voltage_v", "armature voltage", "servo, V"),
                    ("servo_current_a", "armature current", "servo, A"))
     """(column, label, axis label) of the response plot's three plant panels."""
 
     def build(self, scenario, root=None, models=None, bench: BenchParams = BENCH):
-        from .bench import BenchPlant
+        from pitchlab.plants.bench import BenchPlant
 
         return BenchPlant(bench, scenario.initial_altitude_m, scenario.dt_s)
 
@@ -45,14 +45,14 @@ class BenchKind:
 
     def untuned_gains(self, scenario, settings, kind: str, root=None, models=None, progress=None):
         """Table 4.1's PI or PID (the thesis's Ziegler-Nichols result on its servo)."""
-        from ..controllers.pid import TABLE_4_1
+        from pitchlab.controllers.pid import TABLE_4_1
 
         return replace(TABLE_4_1[kind], output_limit_v=self.drive_output_limit_v(scenario, root)), None
 
     def check_scenario(self, sc, root=None) -> None:
         """Refuse a scenario that sets a JSBSim-only property or moves the entry airspeed."""
-        from .. import jsbsim_properties as props
-        from ..errors import PitchlabError
+        from pitchlab.core import jsbsim_properties as props
+        from pitchlab.core.errors import PitchlabError
 
         jsbsim_only = sorted(name for name in sc.initial if name not in props.SCENARIO_PROPERTIES)
         jsbsim_only += sorted({s.prop for e in sc.events for s in e.sets if s.prop not in props.SCENARIO_PROPERTIES})
@@ -91,33 +91,33 @@ class AircraftKind:
 
     @property
     def extra_columns(self) -> tuple:
-        from .aircraft import EXTRA_COLUMNS
+        from pitchlab.plants.aircraft import EXTRA_COLUMNS
 
         return EXTRA_COLUMNS
 
     @property
     def column_places(self) -> dict:
-        from .aircraft import COLUMN_PLACES
+        from pitchlab.plants.aircraft import COLUMN_PLACES
 
         return COLUMN_PLACES
 
     def build(self, scenario, root=None, models=None, bench: BenchParams = BENCH):
-        from .aircraft import AircraftPlant
+        from pitchlab.plants.aircraft import AircraftPlant
 
         return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, models=models,
                              ic_overrides=scenario.ic_overrides)
 
     def servo_and_load(self, plant, bench: BenchParams = BENCH):
-        from .aircraft import profile_servo_params
+        from pitchlab.plants.aircraft import profile_servo_params
 
         low, high = plant.servo_travel_deg()
         params = replace(profile_servo_params(plant.profile, bench), travel_min_deg=low, travel_max_deg=high)
         return params, plant.sample().load_stiffness
 
     def servo_params(self, scenario=None, root=None, bench: BenchParams = BENCH):
-        from ..paths import AIRCRAFT_NAME
-        from .aircraft import profile_servo_params
-        from .profiles import load_profile
+        from pitchlab.core.paths import AIRCRAFT_NAME
+        from pitchlab.plants.aircraft import profile_servo_params
+        from pitchlab.plants.profiles import load_profile
 
         name = AIRCRAFT_NAME if scenario is None else scenario.aircraft
         return profile_servo_params(load_profile(name, root), bench)
@@ -128,12 +128,12 @@ class AircraftKind:
     def untuned_gains(self, scenario, settings, kind: str, root=None, models=None, progress=None):
         """Ziegler-Nichols gains from the automated ultimate-gain search on the scenario's own
         trimmed condition; an aircraft that cannot trim there is refused first, in one line."""
-        from ..api import aircraft_ultimate_gain
-        from ..controllers import TABLE_4_1_PI
-        from ..errors import PitchlabError
-        from ..tuning.ziegler_nichols import ziegler_nichols_gains
-        from .aircraft import TrimError
-        from .jsbsim_model import ModelCache
+        from pitchlab.api import aircraft_ultimate_gain
+        from pitchlab.controllers import TABLE_4_1_PI
+        from pitchlab.core.errors import PitchlabError
+        from pitchlab.controllers.ziegler_nichols import ziegler_nichols_gains
+        from pitchlab.plants.aircraft import TrimError
+        from pitchlab.plants.jsbsim_model import ModelCache
 
         models = models if models is not None else ModelCache(root)
         try:
@@ -150,8 +150,8 @@ class AircraftKind:
     def check_scenario(self, sc, root=None) -> None:
         """Refuse a scenario that sets a property the aircraft does not have (looked up in a
         loaded model)."""
-        from ..errors import PitchlabError
-        from .jsbsim_model import missing_properties
+        from pitchlab.core.errors import PitchlabError
+        from pitchlab.plants.jsbsim_model import missing_properties
 
         names = list(dict.fromkeys([*sc.initial, *(s.prop for e in sc.events for s in e.sets)]))
         missing = missing_properties(sc.aircraft, names, root)
@@ -162,15 +162,15 @@ class AircraftKind:
     def artefact_folder(self, scenario=None, root=None) -> str:
         """``aircraft/PROFILE``, below ``artefacts/``: an artefact is tuned on one aircraft
         (the scenario's; default c172x)."""
-        from ..paths import AIRCRAFT_NAME
-        from .profiles import canonical_name
+        from pitchlab.core.paths import AIRCRAFT_NAME
+        from pitchlab.plants.profiles import canonical_name
 
         return f"aircraft/{AIRCRAFT_NAME if scenario is None else canonical_name(scenario.aircraft, root)}"
 
     def on_aircraft(self, scenario, aircraft: str, root=None):
         """``scenario`` flown on the profile ``aircraft`` as a case of its own, ``CASE@PROFILE``
         (a campaign's ``--aircraft``)."""
-        from ..scenarios import with_aircraft
+        from pitchlab.flight.scenarios import with_aircraft
 
         sc = with_aircraft(scenario, aircraft, root)
         return replace(sc, case=f"{scenario.case}@{sc.aircraft}")
@@ -179,7 +179,7 @@ class AircraftKind:
         """(airframe, linearisation): JSBSim's FGLinearization at the scenario's trim
         (:func:`pitchlab.analysis.linearise.linearise`) and its longitudinal part from the servo
         angle (:func:`pitchlab.analysis.linearise.airframe`)."""
-        from ..analysis.linearise import airframe, linearise
+        from pitchlab.analysis.linearise import airframe, linearise
 
         lin = linearise(scenario, root, models)
         return airframe(lin), lin
@@ -191,8 +191,8 @@ class AircraftKind:
     def model_digest(self, scenario, root=None) -> str:
         """SHA-256 of what the aircraft flies: its profile folder and, for a stock model, the
         stock files (:func:`pitchlab.plants.attach.profile_digest`)."""
-        from .attach import profile_digest
-        from .profiles import load_profile
+        from pitchlab.plants.attach import profile_digest
+        from pitchlab.plants.profiles import load_profile
 
         return profile_digest(load_profile(scenario.aircraft, root))
 
@@ -210,7 +210,7 @@ PLANTS: dict = {"aircraft": AircraftKind(), "bench": BenchKind()}
 
 def plant_kind(name: str):
     """The kind of plant ``name``; PitchlabError naming the allowed ones."""
-    from ..errors import PitchlabError
+    from pitchlab.core.errors import PitchlabError
 
     try:
         return PLANTS[name]

@@ -4,7 +4,7 @@ At engagement the aircraft is put at its initial conditions, the profile's trim 
 the engine started, trimmed with ``simulation/do_simple_trim`` (the trim writes the trim path,
 ``fcs/pitch-trim-cmd-norm``), and the wing leveler engaged (the profile's
 ``roll_engage_property``). The servo's output then adds to the trim deflection through
-``pitchlab/servo/elevator-delta-rad``; the flight control system clips the sum to the
+``pitchlab/blocks/servo/elevator-delta-rad``; the flight control system clips the sum to the
 elevator's travel (the profile's; c172x: -28/+23 deg, Cessna 172P Information Manual).
 
 The servo feels the elevator's hinge moment, H = qbar S_e c_e Ch_delta delta, as a
@@ -18,15 +18,15 @@ import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from .. import jsbsim_properties as P
-from ..envelope import EnvelopeLimits
-from ..errors import PitchlabError
-from ..servo import ServoParams
-from ..units import DEG, FT, KT, PSF_TO_PA, RANKINE_TO_KELVIN
-from .base import PlantSample
-from .bench import BENCH
-from .jsbsim_model import ModelCache
-from .profiles import AircraftProfile, envelope_limits, hinge_params, load_profile
+from pitchlab.core import jsbsim_properties as P
+from pitchlab.flight.envelope import EnvelopeLimits
+from pitchlab.core.errors import PitchlabError
+from pitchlab.blocks.servo import ServoParams
+from pitchlab.core.units import DEG, FT, KT, PSF_TO_PA, RANKINE_TO_KELVIN
+from pitchlab.plants.base import PlantSample
+from pitchlab.plants.bench import BENCH
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.plants.profiles import AircraftProfile, envelope_limits, hinge_params, load_profile
 
 EXTRA_COLUMNS = ("elevator_deg", "cas_kts", "alpha_deg", "altitude_m", "load_factor_g", "phi_deg", "qbar_pa")
 COLUMN_PLACES = {"elevator_deg": 4, "cas_kts": 4, "alpha_deg": 4, "altitude_m": 3, "load_factor_g": 5, "phi_deg": 4,
@@ -122,7 +122,7 @@ class AircraftPlant:
                  limits: EnvelopeLimits | None = None, ic_overrides: tuple = ()):
         import jsbsim
 
-        self.FAILURES = (jsbsim.BaseError,)  # what pitchlab.run.simulate ends a run with status error on
+        self.FAILURES = (jsbsim.BaseError,)  # what pitchlab.flight.run.simulate ends a run with status error on
         self.profile = profile = load_profile(aircraft, root)
         aircraft = profile.name
         hinge = hinge_params(profile) if hinge is None else hinge

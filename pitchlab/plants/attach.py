@@ -34,11 +34,11 @@ import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from .. import jsbsim_properties as P
-from ..errors import PitchlabError
-from ..jsbsim_files import MAX_XML_BYTES, check_aircraft_file, parse_xml
-from ..units import DEG
-from .profiles import PROFILE_FILE, AircraftProfile
+from pitchlab.core import jsbsim_properties as P
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.jsbsim_files import MAX_XML_BYTES, check_aircraft_file, parse_xml
+from pitchlab.core.units import DEG
+from pitchlab.plants.profiles import PROFILE_FILE, AircraftProfile
 
 ATTACH_VERSION = "1"
 """Bumped when the generated files change: part of the sandbox digest."""

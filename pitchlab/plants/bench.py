@@ -6,23 +6,23 @@ thesis's PI cannot give Table 4.5's 4.5 % overshoot). Its ambient temperature is
 at the scenario's initial altitude.
 
 Calibration (the thesis gives no servo, transmitter or amplifier values): the motor is the
-Michigan Control Tutorials lab motor with a 100:1 gear (:class:`pitchlab.servo.ServoParams`),
+Michigan Control Tutorials lab motor with a 100:1 gear (:class:`pitchlab.blocks.servo.ServoParams`),
 Ktr = 0.1 V/deg and k1 = 10 are fixed, and the two remaining unknowns, the magnetic
 amplifier gain k2 and the load stiffness, are fitted so that PI with Table 4.1's gains
 gives Table 4.5's PI rise time (177.56 ms) and overshoot (4.479 %) on the 12.5 deg step;
-see :mod:`pitchlab.calibration` and docs/bench_calibration.md. Nothing else is fitted.
+see :mod:`pitchlab.tuning.calibration` and docs/bench_calibration.md. Nothing else is fitted.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..errors import PitchlabError
-from ..isa import isa_temperature_K
-from ..jsbsim_properties import SCENARIO_PROPERTIES
-from ..servo import ServoParams
-from ..transmitters import AmplifierParams, TransmitterParams
-from .base import PlantSample
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.isa import isa_temperature_K
+from pitchlab.core.jsbsim_properties import SCENARIO_PROPERTIES
+from pitchlab.blocks.servo import ServoParams
+from pitchlab.blocks.transmitters import AmplifierParams, TransmitterParams
+from pitchlab.plants.base import PlantSample
 
 EXTRA_COLUMNS: tuple[str, ...] = ()
 

@@ -8,7 +8,7 @@ shipped in the jsbsim wheel by path. The aircraft is named by its profile
 start-up banner and console chatter are silenced; it writes no output files.
 
 Aircraft and initial-conditions files are checked in Python first
-(:mod:`pitchlab.jsbsim_files`): JSBSim aborts the process on some faults in them. An error
+(:mod:`pitchlab.core.jsbsim_files`): JSBSim aborts the process on some faults in them. An error
 JSBSim does report (``jsbsim.BaseError``) becomes a PitchlabError with JSBSim's message.
 """
 
@@ -16,11 +16,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import PitchlabError
-from ..jsbsim_files import check_aircraft_file, check_initial_conditions
-from ..paths import AIRCRAFT_NAME, check_file_name, jsbsim_data_dir, project_root
-from .attach import model_location
-from .profiles import load_profile
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.jsbsim_files import check_aircraft_file, check_initial_conditions
+from pitchlab.core.paths import AIRCRAFT_NAME, check_file_name, jsbsim_data_dir, project_root
+from pitchlab.plants.attach import model_location
+from pitchlab.plants.profiles import load_profile
 
 
 def new_fdm(aircraft: str = AIRCRAFT_NAME, root: Path | None = None, dt_s: float = 1.0 / 120.0):
@@ -54,7 +54,7 @@ def load_initial_conditions(fdm, initialize: str, root: Path | None = None, airc
     """Load the initial conditions ``initialize`` into ``fdm``: the file the profile of
     ``aircraft`` maps that condition name to (:meth:`AircraftProfile.condition_file`), or
     ``<initialize>.xml`` in the model's folder; checked first
-    (:func:`pitchlab.jsbsim_files.check_initial_conditions`: JSBSim aborts on a bad one)."""
+    (:func:`pitchlab.core.jsbsim_files.check_initial_conditions`: JSBSim aborts on a bad one)."""
     import jsbsim
 
     check_file_name(initialize, "initial conditions")
@@ -78,7 +78,7 @@ _PROPERTY_PROBES: dict = {}
 
 
 def missing_properties(aircraft: str, names, root: Path | None = None) -> list[str]:
-    """The ``names`` (checked JSBSim property paths, :data:`pitchlab.jsbsim_properties.PROPERTY_NAME_PATTERN`)
+    """The ``names`` (checked JSBSim property paths, :data:`pitchlab.core.jsbsim_properties.PROPERTY_NAME_PATTERN`)
     that ``aircraft`` does not have, in the given order."""
     root = project_root() if root is None else root
     key = (str(root), aircraft)

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from ..errors import PitchlabError
-from ..paths import check_file_name, jsbsim_data_dir, project_root
-from ..units import DEG
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.paths import check_file_name, jsbsim_data_dir, project_root
+from pitchlab.core.units import DEG
 
 PROFILE_FILE = "pitchlab.toml"
 
@@ -351,15 +351,15 @@ def _load_cached(path: str, name: str, _mtime: int, _size: int) -> AircraftProfi
 
 def hinge_params(profile: AircraftProfile):
     """The profile's :class:`pitchlab.plants.aircraft.HingeParams`."""
-    from .aircraft import HingeParams
+    from pitchlab.plants.aircraft import HingeParams
 
     return HingeParams(area_m2=profile.elevator_area_m2.value, chord_m=profile.elevator_chord_m.value,
                        ch_delta_per_rad=profile.ch_delta_per_rad.value)
 
 
 def envelope_limits(profile: AircraftProfile):
-    """The profile's :class:`pitchlab.envelope.EnvelopeLimits`."""
-    from ..envelope import EnvelopeLimits
+    """The profile's :class:`pitchlab.flight.envelope.EnvelopeLimits`."""
+    from pitchlab.flight.envelope import EnvelopeLimits
 
     high, low = profile.load_factor_limits_g
     return EnvelopeLimits(alpha_stall_rad=profile.alpha_stall_rad.value, stall_speed_kcas=profile.stall_speed_kcas.value,

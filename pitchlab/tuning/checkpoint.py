@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import PitchlabError
-from ..report import write_json
+from pitchlab.core.errors import PitchlabError
+from pitchlab.outputs.flight_report import write_json
 
 FORMAT = "pitchlab-tune-checkpoint-1"
 

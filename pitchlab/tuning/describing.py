@@ -44,10 +44,10 @@ def describing_table(controllers, frequencies_hz=(0.3, 0.9, 1.5), amplitude_deg:
 
     import pandas as pd
 
-    from ..api import designed_controller
-    from ..plants.bench import BENCH
-    from ..plants.jsbsim_model import ModelCache
-    from ..scenarios import load_scenario
+    from pitchlab.api import designed_controller
+    from pitchlab.plants.bench import BENCH
+    from pitchlab.plants.jsbsim_model import ModelCache
+    from pitchlab.flight.scenarios import load_scenario
 
     sc = load_scenario(scenario, root)
     plant = sc.settings.get("plant", "aircraft")

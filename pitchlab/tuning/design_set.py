@@ -19,7 +19,7 @@ A design set is a TOML file; its held-out partner another, which it names::
     [[condition]]
     name = "step_80kcas"                   # unique; a file-safe label
     scenario = "thesis_12p5deg_aircraft"   # a scenario name or .xml file ...
-    set = { airspeed_kcas = 80 }           # ... at this sweep point (pitchlab.sweeps.PARAMETERS)
+    set = { airspeed_kcas = 80 }           # ... at this sweep point (pitchlab.flight.sweeps.PARAMETERS)
     weight = 1.0                           # > 0; enters the weighted mean
     seeds = [1, 2]                         # optional: this condition's own seeds
     aircraft = "c172x"                     # optional: an aircraft profile (aircraft/NAME/)
@@ -46,9 +46,9 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from ..errors import PitchlabError
-from ..paths import scenarios_dir
-from ..scenarios import Scenario, load_scenario
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.paths import scenarios_dir
+from pitchlab.flight.scenarios import Scenario, load_scenario
 
 SET_KEYS = {"description", "plant", "design", "seeds", "heldout", "constraints", "condition"}
 HELDOUT_KEYS = {"description", "seeds", "condition"}
@@ -189,7 +189,7 @@ def _weight(value, where: str) -> float:
 
 
 def _sweep_point(sweep: str, point, where: str, beside: Path, root: Path | None) -> Scenario:
-    from ..sweeps import load_sweep
+    from pitchlab.flight.sweeps import load_sweep
 
     path = _set_path(sweep, beside, root, "sweep")
     if not path.is_file():
@@ -206,9 +206,9 @@ def _sweep_point(sweep: str, point, where: str, beside: Path, root: Path | None)
 
 
 def _condition(table, index: int, where: str, default_seeds, default_plant, beside: Path, root) -> DesignCondition:
-    from ..plants import plant_kind
-    from ..settings import PLANTS
-    from ..sweeps import apply_parameter
+    from pitchlab.plants import plant_kind
+    from pitchlab.flight.settings import PLANTS
+    from pitchlab.flight.sweeps import apply_parameter
 
     if not isinstance(table, dict):
         raise PitchlabError(f"{where}: condition {index + 1} must be a table ([[condition]])")
@@ -250,8 +250,8 @@ def _condition(table, index: int, where: str, default_seeds, default_plant, besi
     if "aircraft" in table:
         if not getattr(kind, "has_aircraft", False):
             raise PitchlabError(f"{label}: aircraft = {table['aircraft']!r}, but the {plant} has no aircraft profiles")
-        from ..plants.profiles import available_profiles
-        from ..scenarios import with_aircraft
+        from pitchlab.plants.profiles import available_profiles
+        from pitchlab.flight.scenarios import with_aircraft
 
         profile = table["aircraft"]
         if not isinstance(profile, str) or profile not in available_profiles(root):
@@ -374,7 +374,7 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
                             "tunes one plant's controller")
     design_name = doc.get("design")
     if design_name is None:
-        from ..api import design_scenario_of
+        from pitchlab.api import design_scenario_of
 
         design = design_scenario_of(conditions[0].scenario, root)
     else:
@@ -387,7 +387,7 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
         raise PitchlabError(f"{where}: conditions on several aircraft ({', '.join(sorted(aircraft))}); an artefact "
                             "is tuned for one aircraft profile")
     if getattr(_plant_kind(plants), "has_aircraft", False) and design.aircraft not in aircraft:
-        from ..scenarios import with_aircraft
+        from pitchlab.flight.scenarios import with_aircraft
 
         design = with_aircraft(design, next(iter(aircraft)), root)
     constraints = _constraints(doc.get("constraints", {}), where)
@@ -396,7 +396,7 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
 
 
 def _plant_kind(plants: set):
-    from ..plants import plant_kind
+    from pitchlab.plants import plant_kind
 
     return plant_kind(next(iter(plants)))
 
@@ -404,8 +404,8 @@ def _plant_kind(plants: set):
 def check_flyable(conditions, root: Path | None = None, models=None) -> None:
     """PitchlabError naming the first condition whose plant cannot be engaged there (an
     aircraft that cannot trim at the condition); nothing is written."""
-    from ..plants import plant_kind
-    from ..plants.aircraft import TrimError
+    from pitchlab.plants import plant_kind
+    from pitchlab.plants.aircraft import TrimError
 
     for c in conditions:
         try:

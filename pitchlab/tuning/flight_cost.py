@@ -21,11 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..optimisers.executor import worker_context
-from ..optimisers.objectives import apply_factors
-from ..run import RunResult, simulate
-from ..scenarios import Scenario
-from ..settings import RunSettings
+from pitchlab.execution.pool import worker_context
+from pitchlab.optimisers.objectives import apply_factors
+from pitchlab.flight.run import RunResult, simulate
+from pitchlab.flight.scenarios import Scenario
+from pitchlab.flight.settings import RunSettings
 
 TROUBLE_COST = 1000.0
 EFFORT_WEIGHT = 0.1
@@ -63,7 +63,7 @@ class FlightObjective:
     """Mean flight cost over ``seeds`` of the controller ``spec0.from_vector(x * p0)``.
 
     Picklable: a process pool evaluates it in its workers, each with the JSBSim models its
-    initializer keeps (:func:`pitchlab.optimisers.executor.worker_context`, a ModelCache).
+    initializer keeps (:func:`pitchlab.execution.pool.worker_context`, a ModelCache).
     """
 
     scenario: Scenario
@@ -88,7 +88,7 @@ class FlightObjective:
         """Mean cost of ``spec`` over ``seeds`` (default: the objective's)."""
         from dataclasses import replace
 
-        from ..metrics import run_metrics
+        from pitchlab.flight.metrics import run_metrics
 
         models = worker_context()
         costs = []

@@ -4,9 +4,9 @@ Each executor has ``map(fn, items)`` returning the results in the order of ``ite
 search sees the same costs whichever flies them (:mod:`.set_objective`). One executor serves a
 whole tuning: its workers (and their JSBSim models) are started once.
 
-- ``local``: one worker, this process (:class:`~pitchlab.optimisers.executor.SerialExecutor`);
+- ``local``: one worker, this process (:class:`~pitchlab.execution.pool.SerialExecutor`);
   more, a pool of spawned processes with single-threaded BLAS
-  (:class:`~pitchlab.optimisers.executor.ProcessExecutor`), one flight per task.
+  (:class:`~pitchlab.execution.pool.ProcessExecutor`), one flight per task.
 - ``dask``: a ``distributed`` client on a ``LocalCluster`` of ``workers`` single-threaded
   processes, or on the scheduler at ``scheduler`` (TLS with ``security``: as campaigns,
   docs/campaigns.md). Every worker warms up as it joins the tuning (``client.run``); each flight
@@ -18,9 +18,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import PitchlabError
-from ..optimisers.executor import ProcessExecutor, SerialExecutor
-from .set_objective import warm_worker
+from pitchlab.core.errors import PitchlabError
+from pitchlab.execution.pool import ProcessExecutor, SerialExecutor
+from pitchlab.tuning.set_objective import warm_worker
 
 FLIGHT_EXECUTORS = ("local", "dask")
 
@@ -32,7 +32,7 @@ class DaskFlightExecutor:
 
     def __init__(self, workers: int = 2, scheduler: str | None = None, root: Path | None = None,
                  security: Path | None = None):
-        from ..campaign.executors import DaskExecutor
+        from pitchlab.campaign.executors import DaskExecutor
 
         self.workers = workers
         self._campaign = DaskExecutor(scheduler, workers, root, security=security)

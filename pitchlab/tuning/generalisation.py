@@ -22,15 +22,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import PitchlabError
-from .set_objective import FlightTask, fly_task
+from pitchlab.core.errors import PitchlabError
+from pitchlab.tuning.set_objective import FlightTask, fly_task
 
 SETS = ("heldout", "design")
 
 
 def _tasks(design_set, controllers, which: str, root, models) -> list[FlightTask]:
-    from ..api import designed_controller, drive_output_limit_v, resolve_settings
-    from ..controllers import controller_kind
+    from pitchlab.api import designed_controller, drive_output_limit_v, resolve_settings
+    from pitchlab.controllers import controller_kind
 
     conditions = design_set.heldout if which == "heldout" else design_set.conditions
     tasks = []
@@ -51,10 +51,10 @@ def generalisation_table(design_set, controllers, which: str = "heldout", execut
     """One row per controller and condition: ``ok_count``, ``seeds_count``, the mean over the
     seeds of ``final_10pct_max_error_deg`` and ``rmse_deg`` (NaN if a flight did not end ok),
     and ``status`` (the statuses other than ok, or ok)."""
-    from ..plants import plant_kind
-    from ..plants.jsbsim_model import ModelCache
-    from .design_set import load_design_set
-    from .flight_executors import make_flight_executor
+    from pitchlab.plants import plant_kind
+    from pitchlab.plants.jsbsim_model import ModelCache
+    from pitchlab.tuning.design_set import load_design_set
+    from pitchlab.tuning.flight_executors import make_flight_executor
 
     if which not in SETS:
         raise PitchlabError(f"--set {which}: allowed {', '.join(SETS)}")

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from .checkpoint import Checkpoint
-from .set_objective import DesignSetObjective, fly_task
+from pitchlab.tuning.checkpoint import Checkpoint
+from pitchlab.tuning.set_objective import DesignSetObjective, fly_task
 
 
 class GenerationEvaluator:

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import PitchlabError
+from pitchlab.core.errors import PitchlabError
 
 LEVEL_BEYOND = 4
 """The Level a candidate beyond Level 3 is counted as."""
@@ -130,8 +130,8 @@ class DesignPoint:
     def margins(self, spec) -> CandidateMargins:
         """The margins and Level of ``spec`` at this trim; never raises for a candidate that
         cannot be analysed (its fields are then NaN/None and ``note`` says why)."""
-        from ..analysis.analyse import closed_loop_short_period, handling_qualities
-        from ..analysis.frequency import margins
+        from pitchlab.analysis.analyse import closed_loop_short_period, handling_qualities
+        from pitchlab.analysis.frequency import margins
 
         try:
             small = self.kind.small_signal(spec)
@@ -156,9 +156,9 @@ class DesignPoint:
 def design_point(scenario, settings, spec0, kind, root=None, models=None) -> DesignPoint:
     """The :class:`DesignPoint` of ``scenario``'s trim (runs JSBSim's trim and linearisation
     once); PitchlabError (one line) when ``kind`` has no small-signal description."""
-    from ..analysis.analyse import frequency_grid
-    from ..analysis.model import linear_channel
-    from ..analysis.modes import longitudinal_modes
+    from pitchlab.analysis.analyse import frequency_grid
+    from pitchlab.analysis.model import linear_channel
+    from pitchlab.analysis.modes import longitudinal_modes
 
     kind.small_signal(spec0)  # refused here, before any flight, for a kind without one
     model = linear_channel(scenario, settings, spec0, root, models)
@@ -170,7 +170,7 @@ def check_constraints(kind, constraints, plant: str) -> None:
     """PitchlabError (one line, nothing flown or written) when ``constraints`` names a margin
     or Level that ``kind`` on ``plant`` cannot give: a kind whose parameters have no
     ``small_signal()``, or a Level on a plant without an airframe (the bench)."""
-    from ..plants import plant_kind
+    from pitchlab.plants import plant_kind
 
     if not constraints.needs_analysis:
         return

@@ -24,20 +24,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import __version__
-from ..api import drive_output_limit_v, resolve_settings
-from ..artefacts import FORMAT
-from ..controllers.styles import style_for
-from ..errors import PitchlabError
-from ..optimisers import MIN_POPULATION, OPTIMISERS
-from ..paths import portable_path, project_root
-from ..plants import plant_kind
-from .checkpoint import Checkpoint, checkpoint_name
-from .design_set import DesignSet, check_flyable, load_design_set
-from .flight_executors import check_executor, make_flight_executor
-from .generations import GenerationEvaluator
-from .margin_constraint import check_constraints, design_point, shortfalls
-from .set_objective import SET_OBJECTIVES, ConditionFlight, DesignSetObjective, combine, fly_task
+from pitchlab import __version__
+from pitchlab.api import drive_output_limit_v, resolve_settings
+from pitchlab.design.artefacts import FORMAT
+from pitchlab.controllers.styles import style_for
+from pitchlab.core.errors import PitchlabError
+from pitchlab.optimisers import MIN_POPULATION, OPTIMISERS
+from pitchlab.core.paths import portable_path, project_root
+from pitchlab.plants import plant_kind
+from pitchlab.tuning.checkpoint import Checkpoint, checkpoint_name
+from pitchlab.tuning.design_set import DesignSet, check_flyable, load_design_set
+from pitchlab.tuning.flight_executors import check_executor, make_flight_executor
+from pitchlab.tuning.generations import GenerationEvaluator
+from pitchlab.tuning.margin_constraint import check_constraints, design_point, shortfalls
+from pitchlab.tuning.set_objective import SET_OBJECTIVES, ConditionFlight, DesignSetObjective, combine, fly_task
 
 SIZE_OPTION = {"pso": "n_particles", "fpa": "n_flowers", "ga": "n_individuals"}
 """Each optimiser's population argument (``--population``)."""
@@ -66,7 +66,7 @@ class RobustOutcome:
 
 def variant_name(controller, optimiser: str) -> str:
     """The robust variant's name: the kind the registry makes for this tuning."""
-    from .tune import tunable_kind
+    from pitchlab.tuning.tune import tunable_kind
 
     return style_for(design_set=True).variant_name(tunable_kind(controller).name, optimiser)
 
@@ -82,7 +82,7 @@ def optimiser_options(optimiser: str, population: int | None, iterations: int | 
 def check_set_request(controller, optimiser: str, objective: str, population=None, iterations=None,
                       executor: str = "local", workers: int | None = 1, scheduler=None, security=None) -> None:
     """PitchlabError naming the option at fault (nothing flown or written)."""
-    from .tune import tunable_kind
+    from pitchlab.tuning.tune import tunable_kind
 
     tunable_kind(controller)
     if optimiser not in OPTIMISERS:
@@ -114,8 +114,8 @@ def tuning_identity(kind, optimiser: str, objective: str, seed: int, options: di
     condition's scenario file, weight and seeds, its constraints (envelope, margins, Level and
     their penalty), the fuzzy reading, and the code and aircraft
     that fly it. The executor and the worker count are not in it: they do not change a number."""
-    from ..campaign.plan import file_digest, tree_digest
-    from ..campaign.runner import _library_versions
+    from pitchlab.campaign.plan import file_digest, tree_digest
+    from pitchlab.campaign.runner import _library_versions
 
     root_ = project_root() if root is None else root
     conditions = [{"name": c.name, "file": portable_path(c.scenario.path, root), "sha256": file_digest(c.scenario.path),
@@ -158,7 +158,7 @@ def condition_table(conditions, outcomes: dict, references, constraints) -> pd.D
     flights that ended ok, the mean flight cost J, the relative cost R (against ``references``,
     the untuned controller's mean J there), the final-10 % maximum error (mean and worst over
     the seeds, deg) and the RMSE (mean, deg). ``outcomes[who]`` is the flights in task order."""
-    from .set_objective import relative_cost
+    from pitchlab.tuning.set_objective import relative_cost
 
     rows, k = [], 0
     for c, ref in zip(conditions, references):
@@ -225,9 +225,9 @@ def tune_over_set(controller, optimiser: str, design_set: str | Path | DesignSet
     flights : executor, optional
         An executor object with ``map`` instead of ``executor``/``workers`` (tests).
     """
-    from ..campaign.plan import file_digest
-    from ..plants.jsbsim_model import ModelCache
-    from .tune import base_spec, tunable_kind
+    from pitchlab.campaign.plan import file_digest
+    from pitchlab.plants.jsbsim_model import ModelCache
+    from pitchlab.tuning.tune import base_spec, tunable_kind
 
     check_set_request(controller, optimiser, objective, population, iterations, executor, workers, scheduler,
                       security)

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controllers import AnfisControllerParams, train_anfis
-from ..controllers.anfis import anfis_features, split_training_data
-from ..run import simulate
-from ..scenarios import Scenario
-from ..settings import RunSettings
+from pitchlab.controllers import AnfisControllerParams, train_anfis
+from pitchlab.controllers.anfis import anfis_features, split_training_data
+from pitchlab.flight.run import simulate
+from pitchlab.flight.scenarios import Scenario
+from pitchlab.flight.settings import RunSettings
 
 TEACHER = "fuzzy-pid"
 INPUTS = "e_de_i"

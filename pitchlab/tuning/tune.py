@@ -21,18 +21,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..api import drive_output_limit_v, resolve_settings, untuned_spec
-from ..artefacts import FORMAT, load_artefact
-from ..controllers import builtin_kinds, controller_kind
-from ..plants import plant_kind
-from ..errors import PitchlabError
-from ..optimisers import MIN_POPULATION, OPTIMISERS
-from ..optimisers.executor import make_executor
-from ..optimisers.objectives import FitObjective
-from ..plants.jsbsim_model import ModelCache
-from ..scenarios import Scenario, load_scenario
-from .flight_cost import FlightObjective
+from pitchlab import __version__
+from pitchlab.api import drive_output_limit_v, resolve_settings, untuned_spec
+from pitchlab.design.artefacts import FORMAT, load_artefact
+from pitchlab.controllers import builtin_kinds, controller_kind
+from pitchlab.plants import plant_kind
+from pitchlab.core.errors import PitchlabError
+from pitchlab.optimisers import MIN_POPULATION, OPTIMISERS
+from pitchlab.execution.pool import make_executor
+from pitchlab.optimisers.objectives import FitObjective
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.flight.scenarios import Scenario, load_scenario
+from pitchlab.tuning.flight_cost import FlightObjective
 
 TRAINING_SEEDS = (1, 2)
 HELDOUT_SEEDS = (101, 102, 103)
@@ -43,11 +43,11 @@ OBJECTIVES = ("flight", "fit")
 
 def _worker_init(plant: str, dt_s: float, root):
     """Once in each worker: its JSBSim models (a ModelCache), and the fuzzy gain surfaces."""
-    from ..controllers.fuzzy_pid import gain_surface
+    from pitchlab.controllers.fuzzy_pid import gain_surface
 
     gain_surface("pi")
     gain_surface("pid")
-    from ..plants import plant_kind
+    from pitchlab.plants import plant_kind
 
     return ModelCache(root) if plant_kind(plant).needs_models else None
 
@@ -120,7 +120,7 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
     limit = drive_output_limit_v(settings.plant, scenario=sc, root=root)
     flight = FlightObjective(sc, settings, spec0, TRAINING_SEEDS, limit)
     if objective == "fit":
-        from .training import teacher_data
+        from pitchlab.tuning.training import teacher_data
 
         teacher = untuned_spec(sc, settings, "fuzzy-pid", root)[0]
         data = teacher_data(sc, settings, teacher)

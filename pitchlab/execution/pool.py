@@ -1,0 +1,125 @@
+"""Where an optimiser's generations are evaluated: in this process, or in a pool of processes.
+
+Both executors take an ``initializer``: a picklable callable run once in each process that
+evaluates (the pool's workers, or this process for :class:`SerialExecutor`), whose return value
+:func:`worker_context` then gives back there. That is where a worker builds an expensive object
+once, such as its JSBSim instance::
+
+    def make_fdm(dt_s):              # module level, so it pickles
+        return new_fdm(dt_s=dt_s)
+
+    def flight_cost(x):              # module level too
+        fdm = worker_context()
+        ...
+
+    with ProcessExecutor(workers=2, initializer=make_fdm, initargs=(1 / 120,)) as ex:
+        result = pso(flight_cost, dim, bounds, seed=1, executor=ex)
+
+``map`` keeps the order of its items, so a deterministic objective gives the same results in
+either executor. The pool starts its workers with the ``spawn`` method (a fresh interpreter:
+no JSBSim or BLAS state inherited from the parent) and with ``OPENBLAS_NUM_THREADS``,
+``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS`` set to 1 (findings.md: a multithreaded OpenBLAS
+slowed small least-squares 20x when the other core was busy). Those variables are set in this
+process's environment while the pool is open, since spawned workers read them before any
+initializer could, and restored on :meth:`ProcessExecutor.close`. Scripts that use the pool
+need the usual ``if __name__ == "__main__":`` guard.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from concurrent.futures import ProcessPoolExecutor
+
+from pitchlab.core.blas import restore_environment, single_threaded_blas
+
+_context = None
+
+
+def worker_context():
+    """What the executor's initializer returned in this process (None without one)."""
+    return _context
+
+
+def _initialise(initializer, initargs, worker: bool = False) -> None:
+    global _context
+    if worker:  # Ctrl-C reaches the whole process group: the main process reports it, in one line
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _context = None if initializer is None else initializer(*initargs)
+
+
+class SerialExecutor:
+    """Evaluates in this process, in order. The initializer runs once, at construction."""
+
+    def __init__(self, initializer=None, initargs=()):
+        _initialise(initializer, tuple(initargs))
+
+    def map(self, fn, items) -> list:
+        return [fn(item) for item in items]
+
+    def close(self) -> None:
+        global _context
+        _context = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class ProcessExecutor:
+    """A pool of ``workers`` processes; each generation is one ``map`` over the pool.
+
+    Parameters
+    ----------
+    workers : int
+        Number of processes (default: the CPU count).
+    initializer, initargs
+        Run once in each worker; see the module docstring.
+    chunksize : int
+        Positions sent to a worker per task (1: best balance for costly objectives; raise it
+        for cheap ones, since each task costs about 1 ms of overhead, findings.md).
+    start_method : str
+        ``multiprocessing`` start method; ``spawn`` by default.
+    """
+
+    def __init__(self, workers: int | None = None, initializer=None, initargs=(), chunksize: int = 1,
+                 start_method: str = "spawn"):
+        workers = workers or os.cpu_count() or 1
+        if workers < 1 or chunksize < 1:
+            raise ValueError("workers and chunksize must be at least 1")
+        self.workers = int(workers)
+        self.chunksize = int(chunksize)
+        self._saved_env = single_threaded_blas()
+        try:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers,
+                                             mp_context=multiprocessing.get_context(start_method),
+                                             initializer=_initialise, initargs=(initializer, tuple(initargs), True))
+        except BaseException:
+            self._pool = None
+            restore_environment(self._saved_env)
+            raise
+
+    def map(self, fn, items) -> list:
+        return list(self._pool.map(fn, items, chunksize=self.chunksize))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+            restore_environment(self._saved_env)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def make_executor(workers: int | None, initializer=None, initargs=()):
+    """A :class:`SerialExecutor` for ``workers`` None, 0 or 1, else a :class:`ProcessExecutor`."""
+    if not workers or workers == 1:
+        return SerialExecutor(initializer, initargs)
+    return ProcessExecutor(workers, initializer, initargs)

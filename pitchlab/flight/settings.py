@@ -1,0 +1,104 @@
+"""Run settings a JSBSim script cannot hold: plant, controller, gyro preset and placement, seed, rates.
+
+Three layers, each overriding the one before: the defaults below, the scenario's
+``<pitchlab .../>`` element (attributes of the same names), and the command line.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+from pitchlab.controllers.fuzzy_pid import DEFAULT_READING
+from pitchlab.core.errors import PitchlabError
+
+from pitchlab.plants import PLANTS as _PLANT_KINDS
+
+PLANTS = tuple(_PLANT_KINDS)
+"""The plant names (keys of :data:`pitchlab.plants.PLANTS`, which knows what each is)."""
+PLACEMENTS = ("feedback", "reference")
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """What to fly a scenario with.
+
+    Attributes
+    ----------
+    plant : {"aircraft", "bench"}
+        Full JSBSim dynamics, or the thesis's servo-only loop.
+    controller : str
+        A controller kind's name (:data:`pitchlab.controllers.CONTROLLERS`, an entry point's) or
+        a user's controller reference, ``module:Class`` or ``file.py:Class``
+        (:func:`pitchlab.controllers.controller_kind`).
+    gyro_preset : str
+        A name from :data:`pitchlab.gyro.presets.GYRO_PRESETS`.
+    gyro_placement : {"feedback", "reference"} or None
+        None: ``feedback`` in the aircraft, ``reference`` (the thesis's) on the bench.
+    seed : int
+        Seeds every random draw of the run (gyro turn-on errors and noise).
+    controller_rate_hz : float or None
+        Controller update rate; None: every frame. Must divide the frame rate.
+    fuzzy_reading : str
+        How the untuned fuzzy controllers read their rule tables: a name from
+        :data:`pitchlab.controllers.fuzzy_pid.READINGS` (artefacts carry their own).
+    """
+
+    plant: str = "aircraft"
+    controller: str = "pid"
+    gyro_preset: str = "thesis"
+    gyro_placement: str | None = None
+    seed: int = 1
+    controller_rate_hz: float | None = None
+    fuzzy_reading: str = DEFAULT_READING
+
+    @property
+    def placement(self) -> str:
+        """The gyro placement in force."""
+        if self.gyro_placement is not None:
+            return self.gyro_placement
+        from pitchlab.plants import plant_kind
+
+        return plant_kind(self.plant).default_placement
+
+    def with_text_values(self, values: dict[str, str], source: str) -> "RunSettings":
+        """A copy with fields given as text (XML attributes, CLI options); errors name ``source``."""
+        from pitchlab.controllers import controller_kind
+        from pitchlab.controllers.fuzzy_pid import READINGS
+        from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
+
+        known = {f.name for f in fields(self)}
+        changes: dict = {}
+        for key, text in values.items():
+            if key not in known:
+                raise PitchlabError(f"{source}: unknown setting {key!r}; allowed: {', '.join(sorted(known))}")
+            text = str(text).strip()
+            if key == "seed":
+                try:
+                    value = int(text)
+                except ValueError:
+                    raise PitchlabError(f"{source}: seed = {text!r} is not a whole number") from None
+                if value < 0:
+                    raise PitchlabError(f"{source}: seed = {value} must not be negative")
+            elif key == "controller_rate_hz":
+                try:
+                    value = float(text)
+                except ValueError:
+                    raise PitchlabError(f"{source}: controller_rate_hz = {text!r} is not a number") from None
+                if not (math.isfinite(value) and value > 0):
+                    raise PitchlabError(f"{source}: controller_rate_hz = {text} must be a positive finite number")
+            elif key == "controller":
+                try:
+                    controller_kind(text)
+                except PitchlabError as exc:
+                    raise PitchlabError(f"{source}: {exc}") from None
+                value = text
+            else:
+                allowed = {"plant": PLANTS, "gyro_preset": tuple(PRESETS),
+                           "gyro_placement": PLACEMENTS, "fuzzy_reading": tuple(READINGS)}[key]
+                if text not in allowed:
+                    raise PitchlabError(f"{source}: unknown {key.replace('_', ' ')} {text!r}; "
+                                        f"allowed: {', '.join(allowed)}")
+                value = text
+            changes[key] = value
+        return replace(self, **changes)

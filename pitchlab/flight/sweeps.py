@@ -1,0 +1,185 @@
+"""Sweeps: one scenario flown at a range of conditions, declared in a TOML file.
+
+A sweep file in ``scenarios/`` (``NAME.toml``) names a base scenario, one swept parameter and
+its values, and optionally parameters held fixed at other values than the base's::
+
+    description = "Altitude (and so air temperature) from near sea level to 5000 m"
+    base = "thesis_12p5deg_aircraft"
+    parameter = "altitude_m"
+    values = [50, 1000, 2000, 3084, 4000, 5000]
+
+    [fixed]
+    airspeed_kcas = 90
+
+Each value gives one :class:`~pitchlab.flight.scenarios.Scenario` whose ``case`` is
+``NAME[parameter=value]`` and whose ``design_scenario`` is the base: the controllers keep the
+gains and artefacts of the nominal condition, so a sweep measures robustness, not retuning.
+
+Parameters (:data:`PARAMETERS`):
+
+- ``altitude_m``: entry altitude (JSBSim ``ic/h-sl-ft``); the air, and with the temperature
+  fault on the gyro, follow the standard atmosphere. On the bench, the ambient temperature.
+- ``airspeed_kcas``: entry calibrated airspeed (``ic/vc-kts``); aircraft only.
+- ``noise_scale``: multiplies every gyro noise amplitude once the noise fault is on
+  (``pitchlab/fault/noise-scale``; 1 is the preset's, the thesis's, severity).
+- ``turbulence_severity``: JSBSim's MIL-F-8785C turbulence (``atmosphere/turb-type`` 3) at this
+  probability-of-exceedance index (0-7); aircraft only. Seeded by the run's seed. The index sets
+  the intensity above 2000 ft above ground; below 1000 ft the model uses the wind speed at
+  20 ft instead (``atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps``, which a
+  scenario may set), so the index alone does little near the ground.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+from pitchlab.core import jsbsim_properties as props
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.paths import scenarios_dir
+from pitchlab.flight.scenarios import Scenario, load_scenario
+from pitchlab.core.units import FT
+
+PARAMETERS = {
+    "altitude_m": ("both", 0.0, 20000.0),
+    "airspeed_kcas": ("aircraft", 40.0, 200.0),
+    "noise_scale": ("both", 0.0, 100.0),
+    "turbulence_severity": ("aircraft", 0.0, 7.0),
+}
+"""Sweepable parameters: (plants it applies to, lowest and highest allowed value)."""
+
+_KEYS = {"description", "base", "parameter", "values", "fixed"}
+
+
+def available_sweeps(root: Path | None = None) -> list[str]:
+    """Names of the bundled sweep files (not the design sets beside them: :func:`is_sweep_file`)."""
+    folder = scenarios_dir(root)
+    return sorted(p.stem for p in folder.glob("*.toml") if is_sweep_file(p)) if folder.is_dir() else []
+
+
+def is_sweep_file(path: Path) -> bool:
+    """Whether a TOML file in ``scenarios/`` is a sweep: not a design or held-out set
+    (:mod:`pitchlab.tuning.design_set`, whose files have ``[[condition]]`` tables). A file
+    that does not parse counts as a sweep, so that loading it reports the error."""
+    from pitchlab.tuning.design_set import is_design_set
+
+    try:
+        return not is_design_set(tomllib.loads(Path(path).read_text()))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return True
+
+
+def _sweep_path(name_or_path: str, root: Path | None) -> Path | None:
+    path = Path(name_or_path)
+    if path.suffix == ".toml":
+        if not path.is_file():
+            raise PitchlabError(f"sweep file not found: {path}")
+        return path
+    candidate = scenarios_dir(root) / f"{name_or_path}.toml"
+    return candidate if candidate.is_file() else None
+
+
+def _format_value(value: float) -> str:
+    return f"{value:g}"
+
+
+def apply_parameter(sc: Scenario, name: str, value: float, where: str) -> Scenario:
+    """``sc`` with the sweep parameter ``name`` set to ``value``."""
+    if name not in PARAMETERS:
+        raise PitchlabError(f"{where}: unknown parameter {name!r}; allowed: {', '.join(PARAMETERS)}")
+    plants, low, high = PARAMETERS[name]
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
+        raise PitchlabError(f"{where}: {name} = {value!r} is not a finite number")
+    if not low <= value <= high:
+        raise PitchlabError(f"{where}: {name} = {value:g} is outside [{low:g}, {high:g}]")
+    value = float(value)
+    initial = dict(sc.initial)
+    overrides = dict(sc.ic_overrides)
+    if name == "altitude_m":
+        overrides[props.IC_ALTITUDE_FT] = value / FT
+        sc = replace(sc, initial_altitude_m=value)
+    elif name == "airspeed_kcas":
+        overrides[props.IC_CAS_KTS] = value
+    elif name == "noise_scale":
+        initial[props.FAULT_NOISE_SCALE] = value
+    elif name == "turbulence_severity":
+        initial[props.TURBULENCE_TYPE] = 3.0 if value > 0 else 0.0
+        initial[props.TURBULENCE_SEVERITY] = value
+    return replace(sc, initial=initial, ic_overrides=tuple(sorted(overrides.items())))
+
+
+def parameter_plants(name: str) -> str:
+    """``"both"`` or ``"aircraft"``: where a parameter has a meaning."""
+    return PARAMETERS[name][0]
+
+
+def load_sweep(path: Path, root: Path | None = None) -> list[Scenario]:
+    """The scenarios of a sweep file, one per value, in the file's order."""
+    where = str(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise PitchlabError(f"{where}: malformed TOML: {exc}") from None
+    unknown = set(doc) - _KEYS
+    if not is_sweep_file(path):
+        raise PitchlabError(f"{where}: a design set (pitchlab tune --design-set), not a sweep")
+    if unknown:
+        raise PitchlabError(f"{where}: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(sorted(_KEYS))}")
+    for key in ("base", "parameter", "values"):
+        if key not in doc:
+            raise PitchlabError(f"{where}: {key} is missing")
+    if not isinstance(doc["base"], str):
+        raise PitchlabError(f"{where}: base = {doc['base']!r} must name a scenario")
+    parameter = doc["parameter"]
+    if not isinstance(parameter, str) or parameter not in PARAMETERS:
+        raise PitchlabError(f"{where}: parameter = {parameter!r}; allowed: {', '.join(PARAMETERS)}")
+    values = doc["values"]
+    if not isinstance(values, list) or not values:
+        raise PitchlabError(f"{where}: values must be a non-empty list of numbers")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise PitchlabError(f"{where}: values: {v!r} is not a number")
+    if len({float(v) for v in values if isinstance(v, (int, float))}) != len(values):
+        raise PitchlabError(f"{where}: values must be distinct numbers")
+    fixed = doc.get("fixed", {})
+    if not isinstance(fixed, dict):
+        raise PitchlabError(f"{where}: [fixed] must be a table of parameter = value")
+    if parameter in fixed:
+        raise PitchlabError(f"{where}: {parameter} is both swept and fixed")
+    base_path = Path(doc["base"])
+    if not base_path.is_absolute() and base_path.suffix == ".xml":
+        base_path = path.parent / base_path
+    try:
+        base = load_scenario(str(base_path) if base_path.suffix == ".xml" else doc["base"], root)
+    except PitchlabError as exc:
+        raise PitchlabError(f"{where}: base: {exc}") from None
+    for name, value in fixed.items():
+        base = apply_parameter(base, name, value, f"{where}: [fixed]")
+    description = str(doc.get("description", "")).strip()
+    out = []
+    for value in values:
+        sc = apply_parameter(base, parameter, value, where)
+        label = _format_value(float(value))
+        design = base.design_scenario if base.design_scenario != base.name else str(base.path)
+        out.append(replace(sc, case=f"{path.stem}[{parameter}={label}]", design_scenario=design,
+                           description=description or sc.description))
+    return out
+
+
+def load_scenarios(name_or_path: str, root: Path | None = None) -> list[Scenario]:
+    """A scenario name or file (one scenario), or a sweep name or ``.toml`` file (several)."""
+    sweep = _sweep_path(name_or_path, root)
+    if sweep is not None:
+        return load_sweep(sweep, root)
+    return [load_scenario(name_or_path, root)]
+
+
+def check_plant(sc: Scenario, plant: str, root: Path | None = None) -> None:
+    """Refuse a scenario the plant cannot fly (its kind's ``check_scenario``: on the aircraft a
+    property the model does not have, looked up in a loaded model; on the bench a JSBSim-only
+    one). Checked before anything is designed, flown or written."""
+    from pitchlab.plants import plant_kind
+
+    plant_kind(plant).check_scenario(sc, root)
