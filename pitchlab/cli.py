@@ -415,7 +415,7 @@ def cmd_tune(args, argv=None) -> int:
         args.objective = "flight"
     from pitchlab.api import resolve_settings
     from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-    from pitchlab.outputs.flight_report import write_json
+    from pitchlab.core.files import write_json
     from pitchlab.flight.scenarios import load_scenario
     from pitchlab.tuning.tune import check_request, tunable_kind, tune
     from pitchlab.tuning.report import convergence_files, write_convergence
@@ -464,7 +464,7 @@ def cmd_tune_set(args, argv=None) -> int:
     """``pitchlab tune --design-set``: a robust variant (pitchlab.tuning.robust)."""
     from pitchlab.outputs.outdir import OutputFolder, check_output_dir
     from pitchlab.core.progress import ProgressLine
-    from pitchlab.outputs.flight_report import write_json
+    from pitchlab.core.files import write_json
     from pitchlab.tuning.checkpoint import checkpoint_name
     from pitchlab.tuning.design_set import load_design_set
     from pitchlab.tuning.report import set_files, write_convergence, write_set_tables
@@ -551,7 +551,7 @@ def _default_iterations(optimiser: str) -> int | None:
 def cmd_train_anfis(args, argv=None) -> int:
     from pitchlab import api
     from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-    from pitchlab.outputs.flight_report import write_json
+    from pitchlab.core.files import write_json
     from pitchlab.flight.scenarios import load_scenario
     from pitchlab.tuning.training import TEACHER
     from pitchlab.tuning.report import write_training_data

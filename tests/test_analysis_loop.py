@@ -18,7 +18,7 @@ from pitchlab.controllers.anfis import AnfisControllerParams, AnfisParams  # noq
 from pitchlab.controllers.fuzzy_pid import FuzzyPIDParams, mamdani_gain_factors  # noqa: E402
 from pitchlab.controllers.pid import PIDGains  # noqa: E402
 from pitchlab.core.errors import PitchlabError  # noqa: E402
-from pitchlab.gyro.model import make_gyro  # noqa: E402
+from pitchlab.gyro.presets import make_gyro  # noqa: E402
 from pitchlab.plants.bench import BENCH, BenchParams  # noqa: E402
 from pitchlab.blocks.servo import DCServo, ServoParams, state_space  # noqa: E402
 

@@ -4,7 +4,7 @@ import numpy as np
 
 from pitchlab.flight.channel import PitchChannel
 from pitchlab.controllers import PIDGains
-from pitchlab.gyro.model import make_gyro
+from pitchlab.gyro.presets import make_gyro
 from pitchlab.plants.bench import BENCH
 from pitchlab.blocks.servo import DCServo
 from pitchlab.blocks.transmitters import ServoAmplifier, Transmitter

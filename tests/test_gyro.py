@@ -106,7 +106,8 @@ def test_noise_only_while_switched_on_and_seeded():
 
 
 def test_one_gyro_preset_registry_serves_the_channel_and_the_mems_tools():
-    from pitchlab.gyro.model import BEHAVIOURAL, make_gyro
+    from pitchlab.gyro.model import BEHAVIOURAL
+    from pitchlab.gyro.presets import make_gyro
     from pitchlab.gyro.presets import GYRO_PRESETS, gyro_preset
     from pitchlab.gyro.mems.presets import PRESET_NAMES, make_physical_gyro, physical_params
     from pitchlab.flight.settings import RunSettings

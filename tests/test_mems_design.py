@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from pitchlab.gyro.mems.design import (DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN, derive_design, design_rules,
+from pitchlab.gyro.mems.lumped import design_rules
+from pitchlab.gyro.mems.design import (DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN, derive_design,
                                   fixed_guided_stiffness, in_plane_second_moment_m4, operating_frequency_rad_s,
                                   out_of_plane_second_moment_m4, plate_side_m, spring_stiffnesses_T0,
                                   u_turn_stiffness)

@@ -21,7 +21,7 @@ from pitchlab.core.errors import PitchlabError
 from pitchlab.outputs.history import (KEY_COLUMNS, export_campaign, history_columns, history_mat, history_parquet,
                              read_history, run_filter)
 from pitchlab.flight.metrics import run_metric_sets
-from pitchlab.outputs.flight_report import _jsonable
+from pitchlab.core.files import _jsonable
 
 SCENARIOS = ["thesis_12p5deg_bench", "thesis_12p5deg_aircraft"]
 CONTROLLERS = ("pi", "pid")

@@ -140,7 +140,7 @@ def summary_text(a) -> str:
 
 def write_analysis_files(a, folder: Path, command: str = "") -> list[Path]:
     """Write the analysis's files into ``folder`` (a staging folder); returns their paths."""
-    from pitchlab.outputs.flight_report import write_json
+    from pitchlab.core.files import write_json
     from pitchlab.analysis.figures import bode_figure, handling_figure, nichols_figure
 
     folder = Path(folder)

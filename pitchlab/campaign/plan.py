@@ -28,6 +28,7 @@ from pitchlab.controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, contr
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import Scenario
 from pitchlab.flight.settings import PLANTS, RunSettings
+from pitchlab.core.identity import file_digest, tree_digest  # noqa: F401 - re-exported
 
 CONDITIONS = ("faulted", "fault-free")
 """Every case is flown with its faults and, as the baseline, without them."""
@@ -174,19 +175,3 @@ def plan_runs(cases: list[tuple[str, Scenario]], controllers: tuple[str, ...], s
                     tasks.append(RunTask(run_id(plant, sc.case, controller, condition, k), plant, sc.case,
                                          controller, condition, k, flown[condition], settings, spec))
     return tasks
-
-
-def file_digest(path: Path) -> str:
-    """SHA-256 of a file's bytes, for a campaign's identity."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def tree_digest(folder: Path, pattern: str) -> str:
-    """SHA-256 of the names and bytes of every file under ``folder`` matching ``pattern``."""
-    h = hashlib.sha256()
-    folder = Path(folder)
-    for path in sorted(folder.rglob(pattern)):
-        if "__pycache__" in path.parts or not path.is_file():
-            continue
-        h.update(path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()

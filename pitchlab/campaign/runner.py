@@ -202,27 +202,14 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
                 if path.is_file():
                     artefacts[portable_path(path, root)] = file_digest(path)
     artefacts = dict(sorted(artefacts.items()))
-    code = tree_digest(Path(__file__).resolve().parent.parent, "*.py")
+    code = code_digest()
     models = dict(sorted(models.items()))
     users = {k.name: k.as_dict() for k in kinds if k.source.reference is not None}
     return {"cases": scen, "controllers": [k.name for k in kinds], **({"controller_sources": users} if users else {}),
             "seeds": seeds, "seed": seed,
             "gyro_preset": gyro_preset, "artefacts": artefacts, "pitchlab_version": __version__,
-            "code_sha256": code, "aircraft_sha256": models, "libraries": _library_versions(),
+            "code_sha256": code, "aircraft_sha256": models, "libraries": library_versions(),
             "noise": noise, "fuzzy_reading": fuzzy_reading}
-
-
-def _library_versions() -> dict:
-    """Versions of what else shapes a run's numbers and files (JSBSim ships its engines)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {}
-    for name in ("jsbsim", "numpy", "scipy", "pandas", "pyarrow"):
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = None
-    return out
 
 
 def aircraft_variants(cases, aircraft) -> dict[str, tuple[str, str]]:

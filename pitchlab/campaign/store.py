@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
-from pitchlab.outputs.flight_report import atomic_write, write_json
+from pitchlab.core.files import atomic_write, write_json
 
 MANIFEST = "campaign.json"
 RUNS = "runs"

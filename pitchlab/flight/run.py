@@ -27,7 +27,7 @@ from pitchlab.controllers.bus import AIR_DATA_SIGNALS, SIGNALS, MeasurementBus, 
 from pitchlab.controllers.registry import kind_of_spec
 from pitchlab.flight.envelope import ERROR, OK, EnvelopeLimits, EnvelopeMonitor
 from pitchlab.core.errors import PitchlabError
-from pitchlab.gyro.model import make_gyro
+from pitchlab.gyro.presets import make_gyro
 from pitchlab.plants import plant_kind
 from pitchlab.plants.aircraft import TrimError
 from pitchlab.plants.bench import BENCH, BenchParams

@@ -41,13 +41,14 @@ import math
 import os
 import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.core.errors import PitchlabError
-from pitchlab.core.jsbsim_files import check_aircraft_file, check_initial_conditions, parse_xml
+from pitchlab.core.jsbsim_files import parse_xml
 from pitchlab.core.paths import AIRCRAFT_NAME, check_file_name, scenarios_dir
+from pitchlab.plants.conditions import initial_altitude_m, with_aircraft  # noqa: F401 - re-exported
 
 _CONDITION_OPS = {"ge": True, ">=": True, "gt": False, ">": False}
 _ACTIONS = {"FG_STEP": "step", "FG_RAMP": "ramp", "FG_EXP": "exp"}
@@ -273,34 +274,6 @@ def _parse_set(el: ET.Element, where: str) -> SetAction:
     if action != "FG_STEP":
         tc = _number(el.get("tc"), where, f"<set name={name!r}> tc", positive=True)
     return SetAction(prop=name, value=value, delta=kind == "FG_DELTA", action=_ACTIONS[action], tc_s=tc)
-
-
-def initial_altitude_m(aircraft: str, initialize: str, root: Path | None = None) -> float:
-    """The altitude an initial-conditions file sets, m, once the aircraft's profile and the
-    file its condition ``initialize`` maps to are checked
-    (:func:`pitchlab.core.jsbsim_files.check_initial_conditions`)."""
-    from pitchlab.plants.profiles import load_profile
-
-    check_file_name(initialize, "<use initialize=...>")
-    profile = load_profile(aircraft, root)
-    if profile.model_file is not None:
-        check_aircraft_file(profile.folder / profile.model_file)
-    return check_initial_conditions(profile.condition_file(initialize))
-
-
-def with_aircraft(sc: "Scenario", aircraft: str, root: Path | None = None) -> "Scenario":
-    """``sc`` flown on the aircraft profile ``aircraft`` (a name or alias, validated): the same
-    condition name, resolved to that aircraft's own condition."""
-    from pitchlab.plants.profiles import canonical_name
-
-    name = canonical_name(aircraft, root)
-    try:
-        altitude = initial_altitude_m(name, sc.initialize, root)
-    except PitchlabError as exc:
-        raise PitchlabError(f"--aircraft {aircraft}: {exc}") from None
-    if any(k == props.IC_ALTITUDE_FT for k, _ in sc.ic_overrides):
-        altitude = sc.initial_altitude_m
-    return replace(sc, aircraft=name, initial_altitude_m=altitude)
 
 
 def _check_values(initial: dict, events, where: str) -> None:

@@ -1,1 +1,12 @@
-"""gyro"""
+"""The MEMS vibratory gyroscope of the thesis's Chapter 3, as the channel flies it.
+
+- :mod:`.mems`: the physics (3-DoF design, lumped and full models, the reduced in-loop model,
+  characterisation);
+- :mod:`.model`: the behavioural reference gyro (:class:`~.model.MemsGyro`);
+- :mod:`.presets`: the one registry of presets (:data:`~.presets.GYRO_PRESETS`) and
+  :func:`~.presets.make_gyro`, where the run loop gets its gyro.
+"""
+
+from pitchlab.gyro.presets import GYRO_PRESETS, make_gyro
+
+__all__ = ["GYRO_PRESETS", "make_gyro"]

@@ -313,13 +313,6 @@ class MemsGyro:
         return y
 
 
-def preset(name: str) -> GyroParams:
-    """The behavioural parameters of the preset called ``name``; KeyError lists the known ones."""
-    from pitchlab.gyro.presets import gyro_preset
-
-    return gyro_preset(name).behavioural()
-
-
 def with_overrides(params: GyroParams, **changes) -> GyroParams:
     """A copy of ``params`` with some fields changed (validated)."""
     new = replace(params, **changes)
@@ -327,12 +320,3 @@ def with_overrides(params: GyroParams, **changes) -> GyroParams:
     return new
 
 
-def make_gyro(preset_name: str, seed: int = 0):
-    """The in-loop gyro of a preset: the one place the run loop gets its gyro from.
-
-    Since the physical model (:mod:`pitchlab.gyro.mems`) this is the reduced 3-DoF model of the
-    preset's design; :class:`MemsGyro` stays as the behavioural reference.
-    """
-    from pitchlab.gyro.presets import gyro_preset
-
-    return gyro_preset(preset_name).make(seed)

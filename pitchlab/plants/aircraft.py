@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 from pitchlab.core import jsbsim_properties as P
@@ -27,6 +27,7 @@ from pitchlab.plants.base import PlantSample
 from pitchlab.plants.bench import BENCH
 from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.plants.profiles import AircraftProfile, envelope_limits, hinge_params, load_profile
+from pitchlab.plants.hinge import HingeParams  # noqa: F401 - re-exported
 
 EXTRA_COLUMNS = ("elevator_deg", "cas_kts", "alpha_deg", "altitude_m", "load_factor_g", "phi_deg", "qbar_pa")
 COLUMN_PLACES = {"elevator_deg": 4, "cas_kts": 4, "alpha_deg": 4, "altitude_m": 3, "load_factor_g": 5, "phi_deg": 4,
@@ -36,32 +37,6 @@ COLUMN_PLACES = {"elevator_deg": 4, "cas_kts": 4, "alpha_deg": 4, "altitude_m": 
 ELEVATOR_TRAVEL_DEG = (-28.0, 23.0)
 """c172x's elevator travel, JSBSim sign (trailing edge down positive): 28 deg up, 23 deg down
 (its profile's ``[elevator] travel_deg``; other aircraft take theirs from their profile)."""
-
-
-@dataclass(frozen=True)
-class HingeParams:
-    """Elevator hinge moment, H = qbar * area * chord * Ch_delta * delta.
-
-    Attributes
-    ----------
-    area_m2 : float
-        Elevator area: 45 % of c172x's 21.9 ft^2 horizontal tail (an assumption; the
-        model states only the tail's area).
-    chord_m : float
-        Elevator chord: 45 % of the tail's mean chord (21.9 ft^2 over an 11.3 ft span,
-        0.59 m).
-    ch_delta_per_rad : float
-        Hinge-moment derivative, 1/rad: -0.3, typical of a horn-balanced plain elevator
-        (Roskam, Airplane Design Part VI, sec. 10.4: -0.2 to -0.6 for plain flaps).
-    """
-
-    area_m2: float = 0.916
-    chord_m: float = 0.27
-    ch_delta_per_rad: float = -0.3
-
-    def stiffness(self, qbar_pa: float) -> float:
-        """Restoring stiffness at the elevator, N m/rad."""
-        return qbar_pa * self.area_m2 * self.chord_m * abs(self.ch_delta_per_rad)
 
 
 HINGE = HingeParams()

@@ -25,6 +25,7 @@ from pathlib import Path
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import check_file_name, jsbsim_data_dir, project_root
 from pitchlab.core.units import DEG
+from pitchlab.plants.hinge import HingeParams
 
 PROFILE_FILE = "pitchlab.toml"
 
@@ -351,8 +352,6 @@ def _load_cached(path: str, name: str, _mtime: int, _size: int) -> AircraftProfi
 
 def hinge_params(profile: AircraftProfile):
     """The profile's :class:`pitchlab.plants.aircraft.HingeParams`."""
-    from pitchlab.plants.aircraft import HingeParams
-
     return HingeParams(area_m2=profile.elevator_area_m2.value, chord_m=profile.elevator_chord_m.value,
                        ch_delta_per_rad=profile.ch_delta_per_rad.value)
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from pitchlab.core.errors import PitchlabError
-from pitchlab.outputs.flight_report import write_json
+from pitchlab.core.files import write_json
 
 FORMAT = "pitchlab-tune-checkpoint-1"
 

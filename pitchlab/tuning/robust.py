@@ -115,7 +115,6 @@ def tuning_identity(kind, optimiser: str, objective: str, seed: int, options: di
     their penalty), the fuzzy reading, and the code and aircraft
     that fly it. The executor and the worker count are not in it: they do not change a number."""
     from pitchlab.campaign.plan import file_digest, tree_digest
-    from pitchlab.campaign.runner import _library_versions
 
     root_ = project_root() if root is None else root
     conditions = [{"name": c.name, "file": portable_path(c.scenario.path, root), "sha256": file_digest(c.scenario.path),
@@ -138,8 +137,8 @@ def tuning_identity(kind, optimiser: str, objective: str, seed: int, options: di
                            "envelope_penalty": ds.constraints.envelope_penalty,
                            "margin_constraints": ds.constraints.margin_dict(), "conditions": conditions},
             "base_artefact": base_artefact, "fuzzy_reading": fuzzy_reading, "pitchlab_version": __version__,
-            "code_sha256": tree_digest(Path(__file__).resolve().parent.parent, "*.py"),
-            "aircraft_sha256": dict(sorted(models.items())), "libraries": _library_versions()}
+            "code_sha256": code_digest(),
+            "aircraft_sha256": dict(sorted(models.items())), "libraries": library_versions()}
 
 
 def _first_trouble(objective: DesignSetObjective, outcomes) -> str | None:

@@ -48,7 +48,7 @@ The default design is findings.md's derived set ("Gyroscope numbers"), re-derive
 - quality factors in air: drive 40, sense 20; in vacuum about 2000 (findings.md);
 - drive force amplitude 2.0 uN (findings.md).
 
-Design rules (checked by :func:`design_rules`):
+Design rules (checked by :func:`pitchlab.gyro.mems.lumped.design_rules`):
 
 1. the sense resonance sits at the flat point of the 2-DoF drive:
    ``sqrt(k2y / m2) = sqrt((k2x + ka) / (m2 + mf))``;
@@ -317,36 +317,3 @@ pair has equal masses, the symmetric case of :func:`derive_design`, like the def
 drive pair (3 ug and 3 ug)."""
 
 
-def design_rules(design: GyroDesign, flat_band: float = 0.05) -> list[tuple[str, float, bool]]:
-    """The design rules of the module docstring: ``(rule, value, satisfied)`` for each.
-
-    Values are relative mismatches (rules 1-2), the flat region's half-width margin around
-    the 1-DoF resonance (rule 3, fraction of f0; satisfied when positive), the stiffness
-    ratio (rule 4) and the lowest mode in Hz (rule 5).
-    """
-    from pitchlab.gyro.mems.lumped import flat_region, lumped_model, mode_frequencies_Hz  # local: lumped imports design
-
-    k = spring_stiffnesses_T0(design)
-    m1, mf, m2 = design.m1_kg, design.mf_kg, design.m2_kg
-    rules = []
-    if design.topology == "2dof-drive":
-        w1 = math.sqrt(k["k2y"] / m2)
-        w_flat = math.sqrt((k["k2x"] + k["ka"]) / (m2 + mf))
-        rules.append(("sense at the drive flat point", w1 / w_flat - 1.0, abs(w1 / w_flat - 1.0) < 1e-3))
-        a, b = (k["k1x"] + k["k2x"]) / m1, (k["k2x"] + k["ka"]) / (m2 + mf)
-    else:
-        w1 = math.sqrt(k["k1x"] / (m1 + mf))
-        w_flat = math.sqrt((k["k2y"] + k["ka"]) / m2)
-        rules.append(("drive at the sense flat point", w1 / w_flat - 1.0, abs(w1 / w_flat - 1.0) < 1e-3))
-        a, b = (k["k1y"] + k["k2y"]) / m1, (k["k2y"] + k["ka"]) / m2
-    rules.append(("flattest 2-DoF response", a / b - 1.0, abs(a / b - 1.0) < 1e-3))
-    model = lumped_model(design)
-    low, _, high = flat_region(model, band=flat_band)
-    f1 = w1 / (2.0 * math.pi)
-    margin = min(f1 - low, high - f1) / f1
-    rules.append((f"1-DoF resonance inside the +-{flat_band:.0%} flat region", margin, margin > 0.0))
-    ratio = (design.thickness_m / design.flexure_width_m) ** 2
-    rules.append(("out-of-plane / in-plane stiffness (t/w)^2", ratio, ratio >= 25.0))
-    lowest = float(min(mode_frequencies_Hz(model)))
-    rules.append(("lowest mode, Hz", lowest, lowest > 1000.0))
-    return rules

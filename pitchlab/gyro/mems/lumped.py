@@ -296,3 +296,36 @@ def flat_region(model: LumpedModel, band: float = 0.05) -> tuple[float, float, f
     low = brentq(lambda f: amp(f) - level, f_lo * 1.0001, f_flat, xtol=1e-9 * f_lo)
     high = brentq(lambda f: amp(f) - level, f_flat, f_hi * 0.9999, xtol=1e-9 * f_lo)
     return float(low), f_flat, float(high)
+
+
+def design_rules(design: GyroDesign, flat_band: float = 0.05) -> list[tuple[str, float, bool]]:
+    """The design rules of the module docstring: ``(rule, value, satisfied)`` for each.
+
+    Values are relative mismatches (rules 1-2), the flat region's half-width margin around
+    the 1-DoF resonance (rule 3, fraction of f0; satisfied when positive), the stiffness
+    ratio (rule 4) and the lowest mode in Hz (rule 5).
+    """
+    k = spring_stiffnesses_T0(design)
+    m1, mf, m2 = design.m1_kg, design.mf_kg, design.m2_kg
+    rules = []
+    if design.topology == "2dof-drive":
+        w1 = math.sqrt(k["k2y"] / m2)
+        w_flat = math.sqrt((k["k2x"] + k["ka"]) / (m2 + mf))
+        rules.append(("sense at the drive flat point", w1 / w_flat - 1.0, abs(w1 / w_flat - 1.0) < 1e-3))
+        a, b = (k["k1x"] + k["k2x"]) / m1, (k["k2x"] + k["ka"]) / (m2 + mf)
+    else:
+        w1 = math.sqrt(k["k1x"] / (m1 + mf))
+        w_flat = math.sqrt((k["k2y"] + k["ka"]) / m2)
+        rules.append(("drive at the sense flat point", w1 / w_flat - 1.0, abs(w1 / w_flat - 1.0) < 1e-3))
+        a, b = (k["k1y"] + k["k2y"]) / m1, (k["k2y"] + k["ka"]) / m2
+    rules.append(("flattest 2-DoF response", a / b - 1.0, abs(a / b - 1.0) < 1e-3))
+    model = lumped_model(design)
+    low, _, high = flat_region(model, band=flat_band)
+    f1 = w1 / (2.0 * math.pi)
+    margin = min(f1 - low, high - f1) / f1
+    rules.append((f"1-DoF resonance inside the +-{flat_band:.0%} flat region", margin, margin > 0.0))
+    ratio = (design.thickness_m / design.flexure_width_m) ** 2
+    rules.append(("out-of-plane / in-plane stiffness (t/w)^2", ratio, ratio >= 25.0))
+    lowest = float(min(mode_frequencies_Hz(model)))
+    rules.append(("lowest mode, Hz", lowest, lowest > 1000.0))
+    return rules

@@ -52,7 +52,6 @@ from scipy.linalg import solve_continuous_lyapunov
 from scipy.optimize import brentq
 from scipy.special import erf
 
-from pitchlab.gyro.presets import GYRO_PRESETS
 from pitchlab.core.isa import isa_temperature_K
 from pitchlab.core.units import DEG, DEG_PER_HOUR
 from pitchlab.gyro.mems.design import DEFAULT_DESIGN, GyroDesign
@@ -82,8 +81,6 @@ DATASHEET_BIAS_DPH = 56.18
 DATASHEET_WHITE_DPH_RTHZ = 13.72
 """Table 2.1: noise floor, deg/h/sqrt(Hz)."""
 
-PRESET_NAMES = tuple(GYRO_PRESETS)
-"""The preset names, from the one registry (:data:`pitchlab.gyro.presets.GYRO_PRESETS`)."""
 
 
 # -- solvers --------------------------------------------------------------------------------
@@ -216,14 +213,17 @@ def _ideal() -> PhysicalParams:
 
 
 _BUILDERS = {"thesis": _thesis, "datasheet": _datasheet, "ideal": _ideal}
-"""How each preset of :data:`pitchlab.gyro.presets.GYRO_PRESETS` is solved."""
+"""How each preset of :data:`pitchlab.gyro.presets.GYRO_PRESETS` is solved (the registry
+checks at import that it names each of these, and only these)."""
+PRESET_NAMES = tuple(_BUILDERS)
+"""The presets this module solves."""
 
 
 @lru_cache(maxsize=None)
 def physical_params(preset_name: str) -> PhysicalParams:
     """The parameter set of a preset (solved once per process, deterministically)."""
-    if preset_name not in GYRO_PRESETS:
-        raise KeyError(f"unknown gyro preset {preset_name!r}; known: {', '.join(GYRO_PRESETS)}")
+    if preset_name not in _BUILDERS:
+        raise KeyError(f"unknown gyro preset {preset_name!r}; known: {', '.join(_BUILDERS)}")
     return _BUILDERS[preset_name]()
 
 
@@ -233,5 +233,5 @@ def _device(preset_name: str) -> Device:
 
 
 def make_physical_gyro(preset_name: str, seed: int = 0) -> ReducedGyro:
-    """The in-loop physical gyro of a preset: the drop-in for :func:`pitchlab.gyro.model.make_gyro`."""
+    """The in-loop physical gyro of a preset: the drop-in for :func:`pitchlab.gyro.presets.make_gyro`."""
     return ReducedGyro(physical_params(preset_name), seed=seed, device=_device(preset_name))
