@@ -25,7 +25,7 @@ Two more things are measured at the trim for the loop's linear model (:mod:`.loo
   the frame's integration is ``x[k+1] = x[k] + dt sum_j beta_j f[k-j]`` with
   ``f[k] = f(x[k], u[k])`` and ``u[k]`` the input set *before the previous* ``run()``: an
   elevator change shows in the states one frame after it is written (measured: q does not move
-  in the first frame after a step of ``pitchlab/blocks/servo/elevator-delta-rad``, and moves by
+  in the first frame after a step of ``pitchlab/servo/elevator-delta-rad``, and moves by
   ``dt * dq'/d(delta)`` in the second).
 
 Analysis needs python-control (``pip install control``); it is imported when called.

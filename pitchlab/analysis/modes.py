@@ -5,7 +5,7 @@ linearisation's A (:data:`LONGITUDINAL_STATES`, picked by name) and names the os
 pairs: the fastest is the short period, the slowest the phugoid.
 
 :func:`doublet_modes` checks them against the nonlinear model: the trimmed aircraft is flown
-open loop (wing leveler on) through an elevator doublet on ``pitchlab/blocks/servo/elevator-delta-rad``,
+open loop (wing leveler on) through an elevator doublet on ``pitchlab/servo/elevator-delta-rad``,
 and damped sinusoids are fitted to the pitch rate just after the doublet (short period) and to
 the pitch attitude over the following minutes (phugoid).
 """

@@ -7,7 +7,7 @@ are data, in ``aircraft/NAME/pitchlab.toml``. Units are JSBSim's (ft, kt, deg R,
 """
 
 # -- pitchlab's interface nodes -------------------------------------------------------------
-SERVO_ELEVATOR_DELTA_RAD = "pitchlab/blocks/servo/elevator-delta-rad"
+SERVO_ELEVATOR_DELTA_RAD = "pitchlab/servo/elevator-delta-rad"
 """Written: servo deflection about the trim deflection, rad, JSBSim sign (positive nose down)."""
 CMD_THETA_DEG = "pitchlab/cmd/theta-deg"
 """Scenario: pitch attitude command, deg."""

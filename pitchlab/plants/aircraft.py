@@ -4,7 +4,7 @@ At engagement the aircraft is put at its initial conditions, the profile's trim 
 the engine started, trimmed with ``simulation/do_simple_trim`` (the trim writes the trim path,
 ``fcs/pitch-trim-cmd-norm``), and the wing leveler engaged (the profile's
 ``roll_engage_property``). The servo's output then adds to the trim deflection through
-``pitchlab/blocks/servo/elevator-delta-rad``; the flight control system clips the sum to the
+``pitchlab/servo/elevator-delta-rad``; the flight control system clips the sum to the
 elevator's travel (the profile's; c172x: -28/+23 deg, Cessna 172P Information Manual).
 
 The servo feels the elevator's hinge moment, H = qbar S_e c_e Ch_delta delta, as a
