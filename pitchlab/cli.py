@@ -44,6 +44,42 @@ from pitchlab.core.blas import default_single_threaded
 default_single_threaded()  # before numpy loads (pitchlab.core.blas)
 
 from pitchlab.core.errors import PitchlabError  # noqa: E402
+from pitchlab.design.artefacts import default_artefact_path, load_artefact, FORMAT
+from pitchlab.campaign.plan import DEFAULT_NOISE, NOISE_MODES, parse_controllers
+from pitchlab.campaign.claims import CLAIMS_METRIC_SET
+from pitchlab.controllers import CONTROLLERS, controller_kind
+from pitchlab.controllers.fuzzy_pid import READINGS
+from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
+from pitchlab.flight.metrics import METRIC_SETS
+from pitchlab.outputs.flight_report import SUMMARY_METRIC_SET, RESULT_FILES, flight_metric_sets, summary_text, write_flight_files
+from pitchlab.flight.settings import PLACEMENTS, PLANTS
+from pitchlab import __version__, api
+from pitchlab.optimisers import OPTIMISERS
+from pitchlab.tuning.set_objective import SET_OBJECTIVES
+from pitchlab.tuning.tune import BOUNDS, OBJECTIVES, check_request, tunable_kind, tune
+from pitchlab.outputs.history import HISTORY_FILES, HISTORY_FORMATS
+from pitchlab.outputs.outdir import OutputFolder, check_output_dir
+from pitchlab.core.progress import ProgressLine
+from pitchlab.flight.scenarios import load_scenario, with_aircraft, available_scenarios
+from pitchlab.analysis.report import ALL_FILES, write_analysis_files
+from pitchlab.analysis.report import summary_text as analysis_summary
+from pitchlab.analysis.analyse import analyse
+from pitchlab.api import resolve_settings
+from pitchlab.core.files import write_json
+from pitchlab.tuning.report import convergence_files, write_convergence, set_files, write_set_tables, write_training_data
+from pitchlab.tuning.checkpoint import checkpoint_name
+from pitchlab.tuning.design_set import load_design_set, available_design_sets
+from pitchlab.tuning.robust import check_set_request, optimiser_options, tune_over_set, variant_name
+from pitchlab.tuning.margin_constraint import check_constraints
+from pitchlab.tuning.training import TEACHER, EPOCHS, teacher_data, train_controller
+from pitchlab.plants import plant_kind
+from pitchlab.analysis.characterise import run_characterisation
+from pitchlab.campaign import THESIS_SCENARIOS, compare
+from pitchlab.campaign.export import export_campaign
+from pitchlab.flight.sweeps import available_sweeps, load_sweep
+from pitchlab.core.paths import scenarios_dir
+from pitchlab.controllers.loading import entry_point_names
+from pitchlab.plants.profiles import available_profiles, load_profile
 
 DEFAULT_SCENARIO = "thesis_12p5deg_aircraft"
 EXIT_TROUBLE = 1
@@ -89,17 +125,6 @@ def _add_flight_options(parser, verb: str, presets, placements) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from pitchlab.campaign.plan import DEFAULT_NOISE, NOISE_MODES
-    from pitchlab.campaign.claims import CLAIMS_METRIC_SET
-    from pitchlab.controllers import CONTROLLERS
-    from pitchlab.controllers.fuzzy_pid import READINGS
-    from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
-    from pitchlab.flight.metrics import METRIC_SETS
-    from pitchlab.outputs.flight_report import SUMMARY_METRIC_SET
-    from pitchlab.flight.settings import PLACEMENTS, PLANTS
-
-    from pitchlab import __version__
-
     parser = _Parser(prog="pitchlab", description="Aircraft pitch-autopilot testbed (the thesis's channel in JSBSim).")
     parser.add_argument("--version", action="version", version=f"pitchlab {__version__}",
                         help="print pitchlab's version and exit")
@@ -124,10 +149,6 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--history-format", type=_history_formats, default=("csv",), metavar="csv,parquet,mat",
                      help="the history's formats, comma-separated: history.csv is always written, history.parquet "
                           "and history.mat as asked (default csv)")
-
-    from pitchlab.optimisers import OPTIMISERS
-    from pitchlab.tuning.set_objective import SET_OBJECTIVES
-    from pitchlab.tuning.tune import BOUNDS, OBJECTIVES
 
     tune = sub.add_parser("tune", help="tune fuzzy-PI, fuzzy-PID or ANFIS with PSO, FPA or GA")
     tune.add_argument("--controller", required=True, metavar="NAME|module:Class|file.py:Class",
@@ -276,12 +297,6 @@ def _zn_progress(progress):
 
 
 def cmd_fly(args) -> int:
-    from pitchlab import api
-    from pitchlab.controllers import controller_kind
-    from pitchlab.outputs.history import HISTORY_FILES, HISTORY_FORMATS
-    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-    from pitchlab.outputs.flight_report import RESULT_FILES, flight_metric_sets, summary_text, write_flight_files
-
     scenario, settings = _flight_condition(args)
     kind = controller_kind(settings.controller)
     out = args.out or Path("results") / f"{scenario.name}-{kind.name}-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
@@ -289,11 +304,8 @@ def cmd_fly(args) -> int:
     check_output_dir(out, args.force, files)  # every check before anything is made
     params = None
     if args.params is not None:
-        from pitchlab.design.artefacts import load_artefact
-
         params = load_artefact(args.params, controller=kind.name, kind=kind).path
     api.design_scenario_of(scenario)  # a design scenario that cannot load is refused now
-    from pitchlab.core.progress import ProgressLine
 
     with OutputFolder(out, args.force, files) as folder:
         with ProgressLine(sys.stderr) as progress:
@@ -311,9 +323,6 @@ def cmd_fly(args) -> int:
 
 def _flight_condition(args):
     """The scenario (on ``--aircraft`` if given) and its settings from ``fly``'s or ``analyse``'s options."""
-    from pitchlab import api
-    from pitchlab.flight.scenarios import load_scenario
-
     scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
     settings = api.resolve_settings(scenario, plant=args.plant, controller=args.controller,
                                     gyro_preset=args.gyro_preset, gyro_placement=args.gyro_placement,
@@ -335,11 +344,6 @@ def _band(text: str) -> tuple[float, float]:
 
 
 def cmd_analyse(args, argv=None) -> int:
-    from pitchlab import api
-    from pitchlab.analysis.report import ALL_FILES, summary_text, write_analysis_files
-    from pitchlab.controllers import controller_kind
-    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-
     scenario, settings = _flight_condition(args)
     kind = controller_kind(settings.controller)
     out = args.out or Path("results") / (f"analyse-{scenario.name}-{kind.name}-{settings.plant}"
@@ -347,12 +351,8 @@ def cmd_analyse(args, argv=None) -> int:
     check_output_dir(out, args.force, ALL_FILES)  # every check before anything is made
     params = None
     if args.params is not None:
-        from pitchlab.design.artefacts import load_artefact
-
         params = load_artefact(args.params, controller=kind.name, kind=kind).path
     api.design_scenario_of(scenario)
-    from pitchlab.analysis.analyse import analyse
-    from pitchlab.core.progress import ProgressLine
 
     with OutputFolder(out, args.force, ALL_FILES) as folder:
         with ProgressLine(sys.stderr) as progress:
@@ -373,7 +373,6 @@ def _on_aircraft(scenario, aircraft: str | None):
     """``scenario`` on the aircraft profile ``aircraft`` (``--aircraft``; None: its own)."""
     if aircraft is None:
         return scenario
-    from pitchlab.flight.scenarios import with_aircraft
 
     return with_aircraft(scenario, aircraft)
 
@@ -407,18 +406,11 @@ def cmd_tune(args, argv=None) -> int:
         if value is not None:
             raise PitchlabError(f"{option} needs --design-set (a single-scenario tuning flies on --workers "
                                 "local processes)")
-    from pitchlab.tuning.set_objective import SET_OBJECTIVES
 
     if args.objective in SET_OBJECTIVES:
         raise PitchlabError(f"--objective {args.objective} needs --design-set (it combines a design set's conditions)")
     if args.objective is None:
         args.objective = "flight"
-    from pitchlab.api import resolve_settings
-    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-    from pitchlab.core.files import write_json
-    from pitchlab.flight.scenarios import load_scenario
-    from pitchlab.tuning.tune import check_request, tunable_kind, tune
-    from pitchlab.tuning.report import convergence_files, write_convergence
 
     check_request(args.controller, args.optimiser, args.objective, args.workers, args.population, args.iterations)
     scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
@@ -428,8 +420,6 @@ def cmd_tune(args, argv=None) -> int:
     out = args.out or Path("results") / f"tune-{name}-{plant}{_aircraft_suffix(scenario, args.aircraft)}"
     files = convergence_files(name)
     check_output_dir(out, args.force, files)  # every check before anything is made
-
-    from pitchlab.core.progress import ProgressLine
 
     total = args.iterations or _default_iterations(args.optimiser)
     stage = f"{name} on the {plant}"
@@ -462,14 +452,6 @@ def cmd_tune(args, argv=None) -> int:
 
 def cmd_tune_set(args, argv=None) -> int:
     """``pitchlab tune --design-set``: a robust variant (pitchlab.tuning.robust)."""
-    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-    from pitchlab.core.progress import ProgressLine
-    from pitchlab.core.files import write_json
-    from pitchlab.tuning.checkpoint import checkpoint_name
-    from pitchlab.tuning.design_set import load_design_set
-    from pitchlab.tuning.report import set_files, write_convergence, write_set_tables
-    from pitchlab.tuning.robust import check_set_request, optimiser_options, tune_over_set, variant_name
-
     objective = args.objective or "mean"
     if args.aircraft is not None:
         raise PitchlabError("--aircraft does not apply with --design-set: each condition names its aircraft "
@@ -477,8 +459,6 @@ def cmd_tune_set(args, argv=None) -> int:
     check_set_request(args.controller, args.optimiser, objective, args.population, args.iterations,
                       args.executor or "local", args.workers, args.scheduler, args.scheduler_security)
     design_set = load_design_set(args.design_set, plant=args.plant)
-    from pitchlab.tuning.margin_constraint import check_constraints
-    from pitchlab.tuning.tune import tunable_kind
 
     check_constraints(tunable_kind(args.controller), design_set.constraints, design_set.plant)
     name = variant_name(args.controller, args.optimiser)
@@ -542,27 +522,17 @@ def _default_iterations(optimiser: str) -> int | None:
     """The iterations ``optimiser`` runs when ``--iterations`` is not given (its default)."""
     import inspect
 
-    from pitchlab.optimisers import OPTIMISERS
-
     default = inspect.signature(OPTIMISERS[optimiser]).parameters.get("iterations")
     return default.default if default is not None and isinstance(default.default, int) else None
 
 
 def cmd_train_anfis(args, argv=None) -> int:
-    from pitchlab import api
-    from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-    from pitchlab.core.files import write_json
-    from pitchlab.flight.scenarios import load_scenario
-    from pitchlab.tuning.training import TEACHER
-    from pitchlab.tuning.report import write_training_data
-
     scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
     settings = api.resolve_settings(scenario, plant=args.plant, controller="fuzzy-pid",
                                     fuzzy_reading=args.fuzzy_reading)
     out = args.out or Path("results") / f"train-anfis-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
     files = ("anfis.json", "anfis_training_data.csv")
     check_output_dir(out, args.force, files)  # every check before anything is made
-    from pitchlab.core.progress import ProgressLine
 
     with OutputFolder(out, args.force, files) as folder:
         with ProgressLine(sys.stderr) as progress:
@@ -587,11 +557,6 @@ for an ETA)."""
 def _train_anfis(args, argv, scenario, settings, progress=None):
     """(the ANFIS artefact, the teacher's training data) of ``train-anfis``; ``progress`` a
     :class:`pitchlab.core.progress.ProgressLine` or None."""
-    from pitchlab import api
-    from pitchlab.design.artefacts import FORMAT
-    from pitchlab.plants import plant_kind
-    from pitchlab.tuning.training import EPOCHS, TEACHER, teacher_data, train_controller
-
     def step(n):
         if progress is not None:
             detail = TRAIN_STEPS[n - 1] + (f" ({EPOCHS} epochs)" if n == 3 else f" ({TEACHER})")
@@ -621,10 +586,6 @@ def _train_anfis(args, argv, scenario, settings, progress=None):
 
 
 def cmd_gyro(args) -> int:
-    from pitchlab.gyro.mems.characterise import run_characterisation
-
-    from pitchlab.core.progress import ProgressLine
-
     with ProgressLine(sys.stderr) as progress:
         summary = run_characterisation(str(args.design) if args.design else None, args.out, force=args.force,
                                        progress=lambda stage, f: progress.fraction("gyro characterise", f,
@@ -635,13 +596,9 @@ def cmd_gyro(args) -> int:
 
 
 def cmd_compare(args, argv=None) -> int:
-    from pitchlab.campaign import THESIS_SCENARIOS, compare
-    from pitchlab.campaign.plan import parse_controllers
-
     controllers = parse_controllers(args.controllers)
     if args.workers is not None and args.workers < 1:
         raise PitchlabError(f"--workers {args.workers}: must be at least 1")
-    from pitchlab.core.progress import ProgressLine
 
     command = "pitchlab " + " ".join(sys.argv[1:] if argv is None else argv)
     with ProgressLine(sys.stderr) as line:
@@ -678,8 +635,6 @@ def _campaign_progress(line):
 
 
 def cmd_export(args) -> int:
-    from pitchlab.outputs.history import export_campaign
-
     paths = export_campaign(args.campaign, args.format, args.runs, args.out, args.force)
     where = paths[0].parent if paths else args.out
     print(f"exported {len(paths)} file{'s' if len(paths) != 1 else ''} ({args.format}) into {where}")
@@ -688,8 +643,6 @@ def cmd_export(args) -> int:
 
 def _history_formats(text: str) -> tuple[str, ...]:
     """``fly --history-format``: a comma-separated list of :data:`pitchlab.outputs.history.HISTORY_FORMATS`."""
-    from pitchlab.outputs.history import HISTORY_FORMATS
-
     names = [n.strip() for n in text.split(",") if n.strip()]
     unknown = [n for n in names if n not in HISTORY_FORMATS]
     if unknown or not names:
@@ -699,15 +652,6 @@ def _history_formats(text: str) -> tuple[str, ...]:
 
 
 def cmd_list(args) -> int:
-    from pitchlab.controllers import CONTROLLERS
-    from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
-    from pitchlab.flight.scenarios import available_scenarios, load_scenario
-    from pitchlab.flight.settings import PLANTS
-
-    from pitchlab.flight.sweeps import available_sweeps, load_sweep
-    from pitchlab.core.paths import scenarios_dir
-    from pitchlab.tuning.design_set import available_design_sets, load_design_set
-
     def sweep_line(name):
         points = load_sweep(scenarios_dir() / f"{name}.toml")
         return f"{len(points)} points: {points[0].description}"
@@ -726,13 +670,11 @@ def cmd_list(args) -> int:
                 print(f"  {name:28s} {line(name)}")
             except PitchlabError as exc:
                 print(f"  {name:28s} (does not load: {exc})")
-    from pitchlab.controllers.loading import entry_point_names
 
     print("controllers (or a user's: module:Class, file.py:Class):")
     for name in CONTROLLERS + entry_point_names():
         print(f"  {name:28s} {_artefact_note(name)}".rstrip())
     print("plants:      " + ", ".join(PLANTS))
-    from pitchlab.plants.profiles import available_profiles, load_profile
 
     print("aircraft (--aircraft):")
     for name in available_profiles():
@@ -747,9 +689,6 @@ def cmd_list(args) -> int:
 def _artefact_note(name: str) -> str:
     """For ``pitchlab list``: whether controller ``name`` flies from an artefact, and whether one
     is shipped for the bench and for the default aircraft."""
-    from pitchlab.controllers import controller_kind
-    from pitchlab.flight.settings import PLANTS
-
     try:
         kind = controller_kind(name)
     except PitchlabError as exc:
@@ -759,7 +698,7 @@ def _artefact_note(name: str) -> str:
     shipped, missing = [], []
     for plant in PLANTS:
         try:
-            (shipped if kind.artefact_path(plant, None, None).is_file() else missing).append(plant)
+            (shipped if default_artefact_path(kind.name, plant, None, None).is_file() else missing).append(plant)
         except (PitchlabError, OSError):
             missing.append(plant)
     label = {"aircraft": "default aircraft"}

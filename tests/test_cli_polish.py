@@ -13,6 +13,7 @@ import pytest
 import pitchlab
 from pitchlab import cli
 from pitchlab.core.progress import LOG_INTERVAL_S, ProgressLine, format_duration
+from pitchlab.design.artefacts import default_artefact_path
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -200,7 +201,7 @@ def test_list_marks_controllers_that_need_an_artefact(capsys):
         assert "needs an artefact" not in lines[name]
     for name in ("anfis", "fuzzy-pi-pso", "fuzzy-pi-ga", "anfis-ga"):
         kind = controller_kind(name)
-        shipped = [kind.artefact_path(p, None, None).is_file() for p in ("bench", "aircraft")]
+        shipped = [default_artefact_path(kind.name, p, None, None).is_file() for p in ("bench", "aircraft")]
         assert "needs an artefact" in lines[name]
         if not any(shipped):
             assert lines[name].endswith("(needs an artefact: none shipped)")

@@ -193,7 +193,7 @@ def test_a_servo_held_at_its_stop_ends_a_bench_run_diverged():
 
 
 def test_the_stop_hold_counts_only_an_unbroken_hold():
-    from pitchlab.flight.envelope import EnvelopeMonitor
+    from pitchlab.plants.envelope import EnvelopeMonitor
 
     monitor = EnvelopeMonitor(dt_s=0.01)
     for k in range(100):                      # 0.3 s at the stop, a frame off, 0.3 s again

@@ -24,11 +24,17 @@ import numpy as np
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.analysis import handling
-from pitchlab.analysis.excitation import design
+from pitchlab.analysis.excitation import design, NYQUIST_FRACTION
 from pitchlab.analysis.frequency import Margins, closed_loop_bandwidth, margins
 from pitchlab.analysis.identify import Identified
 from pitchlab.analysis.injection import COMMAND, SERVO, check_small_signal, fly_injection, identified
 from pitchlab.analysis.model import ChannelModel, linear_channel
+from pitchlab.analysis.modes import SHORT_PERIOD, Mode, doublet_modes, longitudinal_modes
+from pitchlab.design.controllers import designed_controller, resolve_settings
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.flight.scenarios import Scenario, load_scenario
+from pitchlab.plants import plant_kind
+from pitchlab.controllers.registry import kind_of_spec
 
 AGREEMENT_BAND_RAD_S = (0.3, 10.0)
 """Where the identified broken loop is compared with the linear one (issue 13's band)."""
@@ -106,8 +112,6 @@ def frequency_grid(dt: float, points: int = GRID_POINTS) -> np.ndarray:
 def default_band(m: Margins, dt: float, controller_every: int = 1) -> tuple[float, float]:
     """The identification band: a decade below the gain crossover (at most 0.3 rad/s) to five
     times it (at least 20 rad/s), capped below what the frame rate allows."""
-    from pitchlab.analysis.excitation import NYQUIST_FRACTION
-
     wc = m.gain_crossover if math.isfinite(m.gain_crossover) else 1.0
     top = 0.99 * NYQUIST_FRACTION * math.pi / (dt * controller_every)
     return min(0.25, wc / 10.0), min(max(20.0, 5.0 * wc), top)
@@ -154,8 +158,6 @@ def _injection_amplitude(model: ChannelModel, x, where: str, target_rad: float) 
 def closed_loop_short_period(model: ChannelModel, airframe_sp):
     """The closed loop's oscillatory pole pair nearest (in log frequency) the airframe's short
     period, as a Mode (source ``closed loop``); None when there is none."""
-    from pitchlab.analysis.modes import SHORT_PERIOD, Mode
-
     poles = model.channel.closed_loop_poles()
     pairs = [p for p in poles if p.imag > 1e-6 and abs(p) < 0.5 * math.pi / model.channel.dt]
     if not pairs:
@@ -259,10 +261,6 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         that takes the run out of the trim's neighbourhood, a controller without a small-signal
         description.
     """
-    from pitchlab.api import designed_controller, resolve_settings
-    from pitchlab.plants.jsbsim_model import ModelCache
-    from pitchlab.flight.scenarios import Scenario, load_scenario
-
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
@@ -271,7 +269,6 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         raise PitchlabError(f"flight-phase category {category!r}: allowed {', '.join(handling.CATEGORIES)}")
     if not (math.isfinite(injection_deg) and injection_deg > 0):
         raise PitchlabError(f"injection {injection_deg!r} deg: must be a positive number")
-    from pitchlab.plants import plant_kind
 
     if models is None and plant_kind(settings.plant).needs_models:
         models = ModelCache(root)
@@ -280,7 +277,6 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         zn = lambda n, kc: report(f"Ziegler-Nichols trial {n}, Kc {kc:.3g}", 0.0)  # noqa: E731
         gains, _, _ = designed_controller(sc, settings.plant, settings.controller, root, models, zn, params_file,
                                           settings.fuzzy_reading)
-    from pitchlab.controllers.registry import kind_of_spec
 
     kind = kind_of_spec(gains, settings.controller)
     report("linearising", 0.0)
@@ -297,8 +293,6 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
     report("linearising", 1.0)
     lin = model.linearisation
     if lin is not None:
-        from pitchlab.analysis.modes import doublet_modes, longitudinal_modes
-
         result.modes = list(longitudinal_modes(lin))
         if doublet:
             report("doublet", 0.0)

@@ -27,6 +27,7 @@ from pitchlab.flight.channel import PitchChannel
 from pitchlab.core.errors import PitchlabError
 from pitchlab.analysis.excitation import Multisine
 from pitchlab.analysis.identify import Identified, broken_loop, identify
+from pitchlab.flight.run import simulate
 
 SERVO, COMMAND = "servo input", "attitude command"
 """Where an excitation is injected."""
@@ -115,8 +116,6 @@ def hold_scenario(scenario, frames: int):
 def fly_injection(scenario, settings, spec, excitation: Multisine, where: str, root=None, models=None,
                   progress=None) -> InjectionRun:
     """Fly ``excitation`` injected at ``where`` with the controller ``spec`` about the trim."""
-    from pitchlab.flight.run import simulate
-
     r = excitation.signal()
     run = simulate(hold_scenario(scenario, excitation.frames), settings, spec, root=root, models=models,
                    progress=progress, channel_wrapper=lambda ch: InjectedChannel(ch, r, where))

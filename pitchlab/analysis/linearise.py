@@ -42,6 +42,11 @@ import numpy as np
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.settings import RunSettings
 from pitchlab.core.units import FT
+from pitchlab.core import jsbsim_properties as P
+from pitchlab.flight.run import make_plant
+from pitchlab.plants.base import TrimError
+from pitchlab.analysis.loop import Airframe
+from pitchlab.analysis.modes import longitudinal_states
 
 SI_UNITS = {"ft/s": (FT, "m/s"), "ft": (FT, "m"), "rev/min": (2.0 * math.pi / 60.0, "rad/s")}
 """JSBSim unit -> (factor to SI, SI unit); other units (rad, rad/s, norm) are kept."""
@@ -130,8 +135,6 @@ rectangular Euler, trapezoidal, Adams-Bashforth 2, 3, 4 (JSBSim's FGPropagate::I
 
 def integrator_coefficients(fdm, state_names) -> dict:
     """State name -> its integration coefficients (:data:`INTEGRATOR_COEFFICIENTS`) in ``fdm``."""
-    from pitchlab.core import jsbsim_properties as P
-
     groups = {group: int(round(fdm[name])) for group, name in P.INTEGRATOR_PROPERTIES.items()}
     out = {}
     for name in state_names:
@@ -146,8 +149,6 @@ def integrator_coefficients(fdm, state_names) -> dict:
 def elevator_gain(plant, step: float = 1e-3) -> float:
     """d(elevator rad)/d(DeCmd) at the engaged ``plant``'s trim: a central difference with JSBSim's
     integration suspended (the model is evaluated, no time passes); the command is restored."""
-    from pitchlab.core import jsbsim_properties as P
-
     fdm = plant.fdm
     elevator = plant.profile.elevator_property
     c0 = fdm[P.ELEVATOR_CMD_NORM]
@@ -197,10 +198,6 @@ def linearise(scenario, root: Path | None = None, models=None) -> Linearisation:
     import control
     import jsbsim
 
-    from pitchlab.flight.run import make_plant
-
-    from pitchlab.plants.aircraft import TrimError
-
     plant = make_plant(scenario, RunSettings(plant="aircraft"), root, models)
     try:
         plant.engage()
@@ -237,9 +234,6 @@ def airframe(lin: Linearisation, states=None):
     (default :func:`.modes.longitudinal_states`), the ``DeCmd`` column divided by
     ``elevator_rad_per_cmd`` and negated (the servo's angle is positive nose up, JSBSim's
     elevator positive trailing edge down), and each state's integrator."""
-    from pitchlab.analysis.loop import Airframe
-    from pitchlab.analysis.modes import longitudinal_states
-
     states = longitudinal_states(lin) if states is None else tuple(states)
     if not math.isfinite(lin.elevator_rad_per_cmd) or lin.elevator_rad_per_cmd == 0.0:
         raise PitchlabError("the linearisation has no elevator gain (DeCmd to the elevator): it cannot drive the servo")
@@ -248,3 +242,10 @@ def airframe(lin: Linearisation, states=None):
     b = -np.asarray(lin.system.B)[idx, de] / lin.elevator_rad_per_cmd
     return Airframe(a=lin.subsystem(states), b=b, theta_index=states.index("Theta"), q_index=states.index("Q"),
                     integrators=tuple(lin.integrators.get(s, (1.0,)) for s in states), state_names=states)
+
+
+def linear_airframe(scenario, root: Path | None = None, models=None) -> tuple:
+    """(airframe, linearisation) at the scenario's trim: :func:`linearise` and its longitudinal
+    part from the servo angle (:func:`airframe`); what a plant kind's ``linear_airframe`` is given."""
+    lin = linearise(scenario, root, models)
+    return airframe(lin), lin

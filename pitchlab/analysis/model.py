@@ -20,6 +20,11 @@ from pitchlab.core.errors import PitchlabError
 from pitchlab.plants import plant_kind
 from pitchlab.blocks.servo import state_space
 from pitchlab.analysis.loop import LinearChannel
+from pitchlab.analysis.linearise import linear_airframe
+from pitchlab.plants.bench import BENCH
+from pitchlab.plants.base import TrimError
+from pitchlab.flight.run import make_channel, make_plant, controller_every
+from pitchlab.core.units import DEG
 
 
 @dataclass(frozen=True)
@@ -58,11 +63,7 @@ def linear_channel(scenario, settings, spec, root=None, models=None, airframe=No
     without a small-signal description. ``airframe``: ``(airframe, linearisation)`` already made
     for this scenario (default: the plant kind's :meth:`linear_airframe`); ``bench``: the bench's
     :class:`~pitchlab.plants.bench.BenchParams` (default the fitted ones)."""
-    from pitchlab.plants.bench import BENCH
-
     bench = BENCH if bench is None else bench
-    from pitchlab.plants.aircraft import TrimError
-    from pitchlab.flight.run import make_channel, make_plant, controller_every
 
     kind = plant_kind(settings.plant)
     plant = make_plant(scenario, settings, root, models, bench)
@@ -71,7 +72,6 @@ def linear_channel(scenario, settings, spec, root=None, models=None, airframe=No
         theta0 = plant.engage(settings.seed)
     except (TrimError, *failures) as exc:
         raise PitchlabError(f"{scenario.path}: {' '.join(str(exc).split())}") from None
-    from pitchlab.core.units import DEG
 
     trim = dict(getattr(plant, "trim", None) or {"theta_deg": theta0 / DEG})
     travel = tuple(plant.servo_travel_deg())
@@ -82,7 +82,7 @@ def linear_channel(scenario, settings, spec, root=None, models=None, airframe=No
         raise PitchlabError(f"gyro {type(channel.gyro).__name__} gives no small-signal model")
     servo = channel.servo
     a, b, _ = state_space(servo.params, servo.load_stiffness)
-    airframe, lin = kind.linear_airframe(scenario, root, models) if airframe is None else airframe
+    airframe, lin = kind.linear_airframe(scenario, linear_airframe, root, models) if airframe is None else airframe
     linear = LinearChannel(
         dt=scenario.dt_s, servo_a=a, servo_b=b, gear_ratio=servo.params.gear_ratio, gyro=gyro_model(),
         placement=channel.placement, ktr_pitch_v_per_rad=channel.pitch_transmitter.gain_v_per_rad,

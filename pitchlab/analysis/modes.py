@@ -22,6 +22,7 @@ from pitchlab.core import jsbsim_properties as P
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.settings import RunSettings
 from pitchlab.core.units import DEG
+from pitchlab.flight.run import make_plant
 
 LONGITUDINAL_STATES = ("Vt", "Alpha", "Theta", "Q", "Alt")
 """The longitudinal states, JSBSim's FGLinearization names: airspeed, angle of attack, pitch
@@ -153,8 +154,6 @@ def fly_doublet(scenario, doublet: Doublet = Doublet(), duration_s: float = 120.
         Indexed by ``time_s``: ``q_rad_s``, ``theta_rad``, ``delta_rad`` (the doublet, JSBSim
         sign), one row a frame (the scenario's dt) after the frame's step.
     """
-    from pitchlab.flight.run import make_plant
-
     plant = make_plant(scenario, RunSettings(plant="aircraft"), root, models)
     plant.engage()
     fdm = plant.fdm

@@ -13,6 +13,8 @@ import numpy as np
 import pandas as pd
 
 from pitchlab.analysis.frequency import gain_db, phase_deg
+from pitchlab.core.files import write_json
+from pitchlab.analysis.figures import bode_figure, handling_figure, nichols_figure
 
 MODES_FILE, MARGINS_FILE, FREQUENCY_FILE = "modes.csv", "margins.json", "frequency_response.csv"
 BODE_FILE, NICHOLS_FILE, HANDLING_FILE = "bode.png", "nichols.png", "handling_qualities.png"
@@ -140,9 +142,6 @@ def summary_text(a) -> str:
 
 def write_analysis_files(a, folder: Path, command: str = "") -> list[Path]:
     """Write the analysis's files into ``folder`` (a staging folder); returns their paths."""
-    from pitchlab.core.files import write_json
-    from pitchlab.analysis.figures import bode_figure, handling_figure, nichols_figure
-
     folder = Path(folder)
     has_airframe = a.handling is not None
     paths = []

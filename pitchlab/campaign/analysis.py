@@ -17,6 +17,13 @@ import html
 import math
 
 import pandas as pd
+from pitchlab.analysis.linearise import linear_airframe
+from pitchlab.analysis.analyse import analyse
+from pitchlab.controllers import controller_kind
+from pitchlab.plants import plant_kind
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.analysis.figures import handling_figure
+from pitchlab.campaign.figures import controller_styles, render
 
 ANALYSIS_FILE = "analysis.csv"
 COLUMNS = ("plant", "case", "controller", "small_signal_exact", "gain_margin_db", "phase_crossover_rad_s",
@@ -29,11 +36,6 @@ COLUMNS = ("plant", "case", "controller", "small_signal_exact", "gain_margin_db"
 def analysis_table(cases, controllers, specs: dict, root=None) -> pd.DataFrame:
     """The linear analysis of every (plant, case) and controller reference (``specs``: (plant,
     case, controller name) -> parameters). Runs JSBSim: call it isolated."""
-    from pitchlab.analysis.analyse import analyse
-    from pitchlab.controllers import controller_kind
-    from pitchlab.plants import plant_kind
-    from pitchlab.plants.jsbsim_model import ModelCache
-
     models = ModelCache(root)
     rows = []
     for plant, sc in cases:
@@ -44,7 +46,7 @@ def analysis_table(cases, controllers, specs: dict, root=None) -> pd.DataFrame:
             if spec is None:
                 continue
             if airframe is None:
-                airframe = plant_kind(plant).linear_airframe(sc, root, models)
+                airframe = plant_kind(plant).linear_airframe(sc, linear_airframe, root, models)
             a = analyse(sc, reference, plant, gains=spec, identify=False, doublet=False, root=root, models=models,
                         airframe=airframe)
             m = a.margins
@@ -79,9 +81,6 @@ HEAD = (("controller", "controller"), ("GM dB", "gain_margin_db"), ("w_pc rad/s"
 
 def criterion_charts(table: pd.DataFrame) -> dict:
     """(plant, case) -> PNG of the criterion charts with every controller's point (aircraft cases)."""
-    from pitchlab.analysis.figures import handling_figure
-    from pitchlab.campaign.figures import controller_styles, render
-
     out = {}
     styles = controller_styles(table["controller"].unique()) if len(table) else {}
     for (plant, case), part in table.groupby(["plant", "case"], sort=False):

@@ -20,10 +20,9 @@ from __future__ import annotations
 import hashlib
 import re
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 from pitchlab.core import jsbsim_properties as props
-from pitchlab.api import resolve_settings
+from pitchlab.design.controllers import resolve_settings
 from pitchlab.controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, controller_kind
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import Scenario

@@ -35,9 +35,12 @@ from pitchlab.campaign.across import across_html, across_markdown, claims_across
 from pitchlab.campaign.claims import CLAIMS_METRIC_SET
 from pitchlab.campaign.executors import make_executor
 from pitchlab.campaign.markdown import results_markdown
-from pitchlab.campaign.plan import ALL_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id, tree_digest
+from pitchlab.campaign.plan import ALL_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id
 from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.tables import metrics_table, runs_of, summary_table, to_csv_text
+from pitchlab.core.identity import code_digest, library_versions
+from pitchlab.design.artefacts import default_artefact_path
+from pitchlab.design.controllers import design_scenario_of, designed_controller
 
 THESIS_SCENARIOS = ("thesis_12p5deg_bench", "thesis_33deg_bench", "thesis_12p5deg_aircraft", "thesis_33deg_aircraft")
 """``pitchlab compare`` with no scenario: the thesis's two cases on both plants."""
@@ -96,7 +99,7 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
 
     ``aircraft`` (profile names): each case of a plant that flies aircraft becomes one case per
     profile, ``CASE@PROFILE`` (:meth:`~pitchlab.plants.base.PlantKind.on_aircraft`)."""
-    from pitchlab.api import resolve_settings
+    from pitchlab.design.controllers import resolve_settings
 
     problems, cases = [], []
     if plant is not None and plant not in PLANTS:
@@ -143,17 +146,13 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
                  fuzzy_reading: str | None = None) -> dict:
     """The parameters each controller flies on each case, from the case's design scenario
     (``fuzzy_reading``: None, each design scenario's)."""
-    from pitchlab import api
-
-    from pitchlab.controllers import controller_kind
-
     models = models or ModelCache(root)
     designs: dict = {}
     specs: dict = {}
     announced: set = set()
     problems: list[str] = []
     for plant, sc in cases:
-        design = api.design_scenario_of(sc, root)
+        design = design_scenario_of(sc, root)
         for reference in controllers:
             c = controller_kind(reference).name
             key = (plant, str(design.path), design.aircraft, c)  # a design per aircraft profile
@@ -163,7 +162,7 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
                     where = f"{plant}, {design.aircraft}" if plant_kind(plant).has_aircraft else plant
                     progress(f"designing the controllers on {design.name} ({where})")
                 try:
-                    designs[key] = api.designed_controller(sc, plant, reference, root, models,
+                    designs[key] = designed_controller(sc, plant, reference, root, models,
                                                            fuzzy_reading=fuzzy_reading)[0]
                 except PitchlabError as exc:
                     designs[key] = None
@@ -198,7 +197,7 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
     for plant, sc in cases:
         for kind in kinds:
             if kind.needs_artefact:
-                path = kind.artefact_path(plant, root_, sc)
+                path = default_artefact_path(kind.name, plant, root_, sc)
                 if path.is_file():
                     artefacts[portable_path(path, root)] = file_digest(path)
     artefacts = dict(sorted(artefacts.items()))

@@ -56,6 +56,8 @@ import numpy as np
 
 from pitchlab.controllers.pid import PIDGains, limit_with_conditional_integration
 from pitchlab.controllers.kinds import GROUP_BASE, ControllerKind, _pid_text
+from pitchlab.core.errors import PitchlabError
+from pitchlab.controllers.small_signal import SmallSignal, partial, solve_root
 
 INPUT_MODES = {"e_ie": ("error_v", "error_integral_v_s"), "e_de": ("error_v", "error_rate_v_per_s"),
                "e_de_i": ("error_v", "error_rate_v_per_s")}
@@ -546,9 +548,6 @@ class AnfisControllerParams:
 
         PitchlabError when no such steady point is found (the FIS cannot hold that output).
         """
-        from pitchlab.core.errors import PitchlabError
-        from pitchlab.controllers.small_signal import SmallSignal, partial, solve_root
-
         ctl = AnfisController(self)
         f = ctl.fis_output
         h = 1e-6

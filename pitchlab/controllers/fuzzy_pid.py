@@ -45,6 +45,7 @@ import numpy as np
 
 from pitchlab.controllers.pid import PIDGains, limit_with_conditional_integration
 from pitchlab.controllers.kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
+from pitchlab.controllers.small_signal import SmallSignal, partial
 
 INPUT_TERMS = ("NB", "NM", "NS", "Z", "PS", "PM", "PB")
 """Sets of the error and the error rate, in order."""
@@ -515,8 +516,6 @@ class FuzzyPIDParams:
         rest (:meth:`gains_at_rest`): to first order a fuzzy-PID about its set point is a PID.
         The scheduling acts only at finite amplitude.
         """
-        from pitchlab.controllers.small_signal import SmallSignal, partial
-
         surface = gain_surface(self.variant, orientation=self.reading.orientation)
         per_sample = self.reading.error_rate == "per_sample"
         maps = {g: self.reading.gain_map(self.variant, g) for g in self.gains}

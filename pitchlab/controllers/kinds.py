@@ -26,9 +26,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
+from typing import Protocol
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.controllers.styles import SINGLE_CASE
+from pitchlab.controllers.bus import SIGNALS
 
 THESIS_OPTIMISERS = ("pso", "fpa")
 """The optimisers of the thesis's Chapter 5 (Tables 5.1/5.2); GA is the appendix's option."""
@@ -128,12 +130,6 @@ class ControllerKind:
                                 "linearised (docs/analysis.md)")
         return method()
 
-    def artefact_path(self, plant: str, root: Path | None = None, scenario=None) -> Path:
-        """Where the shipped artefact of this kind on ``plant`` (``scenario``'s aircraft) lives."""
-        from pitchlab.design.artefacts import default_artefact_path
-
-        return default_artefact_path(self.name, plant, root, scenario)
-
     def tuned_base(self):
         """For a tuned variant, the kind it tunes; else None."""
         return None
@@ -168,8 +164,6 @@ class TunedKind(ControllerKind):
     needs_artefact = True
 
     def __init__(self, base: ControllerKind, optimiser: str, rank: int = 200, style=None):
-        from pitchlab.controllers.styles import SINGLE_CASE
-
         self.base = base
         self.optimiser = optimiser
         self.style = SINGLE_CASE if style is None else style
@@ -218,7 +212,6 @@ class UserKind(ControllerKind):
         self.group = str(getattr(cls, "group", GROUP_OTHER))
         self.signals = tuple(getattr(cls, "signals", ()))
         self.source = source
-        from pitchlab.controllers.bus import SIGNALS
 
         unknown = [s for s in self.signals if s not in SIGNALS]
         if unknown:
@@ -255,6 +248,34 @@ class UserKind(ControllerKind):
         return spec
 
 
+class DesignContext(Protocol):
+    """What a kind's :meth:`ControllerKind.design` may ask of the plant it designs for (the design
+    layer's :class:`pitchlab.design.context.DesignContext` is the implementation).
+
+    Attributes
+    ----------
+    plant : str
+        The plant's name.
+    fuzzy_reading : str
+        How the rule tables are read (:data:`pitchlab.controllers.fuzzy_pid.READINGS`).
+    drive_output_limit_v : float
+        The controller output, V, at which the servo drive saturates.
+    transmitter_gain_v_per_rad : float
+        The pitch and follow-up transmitters' gain, V/rad.
+    """
+
+    plant: str
+    fuzzy_reading: str
+    drive_output_limit_v: float
+    transmitter_gain_v_per_rad: float
+
+    def pid_gains(self, variant: str = "pid"):
+        """The plant's untuned PI (``"pi"``) or PID (``"pid"``) gains."""
+
+    def trim(self) -> dict:
+        """The plant's trim at the scenario's initial conditions."""
+
+
 def check_spec(kind: ControllerKind, spec) -> None:
     """PitchlabError unless ``spec`` has ``build`` and ``as_dict``."""
     for method in ("build", "as_dict"):
@@ -262,77 +283,3 @@ def check_spec(kind: ControllerKind, spec) -> None:
             raise PitchlabError(f"controller {kind.name}: its parameters ({type(spec).__name__}) lack {method}()")
 
 
-class DesignContext:
-    """What a kind designs its untuned parameters from: the plant a scenario flies.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The design scenario.
-    settings : RunSettings
-        Its settings (plant, fuzzy reading, ...).
-    root, models, progress :
-        Project root, JSBSim model cache, Ziegler-Nichols progress callback.
-
-    Attributes
-    ----------
-    ultimate_gain : UltimateGain or None
-        The Ziegler-Nichols search behind :meth:`pid_gains`, once called on an aircraft.
-    """
-
-    def __init__(self, scenario, settings, root: Path | None = None, models=None, progress=None):
-        self.scenario = scenario
-        self.settings = settings
-        self.root = root
-        self.models = models
-        self.progress = progress
-        self.ultimate_gain = None
-        self._gains: dict = {}
-        self._trim = None
-
-    @property
-    def plant(self) -> str:
-        """The plant's name."""
-        return self.settings.plant
-
-    @property
-    def fuzzy_reading(self) -> str:
-        return self.settings.fuzzy_reading
-
-    @property
-    def drive_output_limit_v(self) -> float:
-        """The controller output (V) at which the servo drive saturates."""
-        from pitchlab.api import drive_output_limit_v
-
-        return drive_output_limit_v(self.settings.plant, scenario=self.scenario, root=self.root)
-
-    @property
-    def transmitter_gain_v_per_rad(self) -> float:
-        """The pitch and follow-up transmitters' gain, V/rad: V_e = this x (theta_ref - theta_meas)."""
-        from pitchlab.plants.bench import BENCH
-        from pitchlab.core.units import DEG
-
-        return BENCH.transmitter.ktr_v_per_deg / DEG
-
-    def pid_gains(self, variant: str = "pid"):
-        """The plant's untuned PI (``"pi"``) or PID (``"pid"``) gains (:class:`.pid.PIDGains`):
-        Table 4.1 on the bench, Ziegler-Nichols in the aircraft (searched once per context)."""
-        if variant not in ("pi", "pid"):
-            raise ValueError(f"pid_gains variant {variant!r}: allowed pi, pid")
-        if variant not in self._gains:
-            from pitchlab.api import pid_gains
-
-            gains, ultimate = pid_gains(self.scenario, self.settings, variant, self.root, self.models, self.progress)
-            self._gains[variant] = gains
-            if ultimate is not None:
-                self.ultimate_gain = ultimate
-        return self._gains[variant]
-
-    def trim(self) -> dict:
-        """The plant's trim at the scenario's initial conditions (``theta_deg`` and, in an
-        aircraft, ``qbar_pa``, ``cas_kts``, ``alpha_deg``, ``altitude_m`` ...)."""
-        if self._trim is None:
-            from pitchlab.api import plant_trim
-
-            self._trim = plant_trim(self.scenario, self.settings, self.root, self.models)
-        return dict(self._trim)

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass, asdict
 
 from pitchlab.controllers.kinds import GROUP_BASE, ControllerKind, DesignContext, _pid_text
+from pitchlab.controllers.small_signal import SmallSignal
 
 
 @dataclass(frozen=True)
@@ -61,8 +62,6 @@ class PIDGains:
     def small_signal(self):
         """The controller itself as a :class:`.small_signal.SmallSignal` (exact: the law is linear
         inside its output limit, about any point where the limit is not reached)."""
-        from pitchlab.controllers.small_signal import SmallSignal
-
         return SmallSignal(self.kp, self.ki, self.kd, self.derivative_filter_s, exact=True,
                            operating_point={"error_v": 0.0, "output_v": 0.0},
                            note="PI/PID: the law itself (inside its output limit)")

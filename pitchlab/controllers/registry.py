@@ -13,23 +13,26 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+from pathlib import Path
 from functools import lru_cache
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.controllers.kinds import GROUP_BASE, GROUP_OPTIMISED, THESIS_OPTIMISERS, ControllerKind, ControllerSource, TunedKind, UserKind
 from pitchlab.controllers.styles import TUNING_STYLES
 from pitchlab.controllers.loading import entry_point_kind, entry_point_names, is_reference, load_reference, loaded_kind
+from pitchlab.optimisers import OPTIMISERS
+
+PACKAGE = __name__.rpartition(".")[0]
+PACKAGE_DIR = Path(__file__).resolve().parent
+"""The controllers package, whose every module's ``KINDS`` are the built-in kinds."""
 
 
 @lru_cache(maxsize=1)
 def builtin_kinds() -> dict[str, ControllerKind]:
     """Every built-in kind by name, in listing order (the thesis's tables' order)."""
-    from pitchlab import controllers
-    from pitchlab.optimisers import OPTIMISERS
-
     found: list[ControllerKind] = []
-    for info in pkgutil.iter_modules(controllers.__path__):
-        module = importlib.import_module(f"{controllers.__name__}.{info.name}")
+    for info in pkgutil.iter_modules([str(PACKAGE_DIR)]):  # every module of this package, by name
+        module = importlib.import_module(f"{PACKAGE}.{info.name}")
         found.extend(getattr(module, "KINDS", ()))
     found.sort(key=lambda k: (k.rank, k.name))
     kinds = {k.name: k for k in found}

@@ -30,7 +30,7 @@ SCENARIO_PROPERTIES = {
 """The nodes a scenario drives, with their values before any event."""
 
 SCENARIO_PROPERTY_RANGES = {
-    CMD_THETA_DEG: (-80.0, 80.0, "deg"),  # the envelope's attitude limit (pitchlab.flight.envelope)
+    CMD_THETA_DEG: (-80.0, 80.0, "deg"),  # the envelope's attitude limit (pitchlab.plants.envelope)
     FAULT_TEMPERATURE_ON: (0.0, 1.0, ""),
     FAULT_TEMPERATURE_OFFSET_K: (-100.0, 100.0, "K"),  # keeps the gyro within about 170-400 K
     FAULT_NOISE_ON: (0.0, 1.0, ""),

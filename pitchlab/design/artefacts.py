@@ -18,6 +18,10 @@ from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import project_root
+from pitchlab.plants import plant_kind
+from pitchlab.controllers.registry import builtin_kinds, controller_kind
+from pitchlab.optimisers import OPTIMISERS
+from pitchlab.controllers.styles import TUNING_STYLES
 
 FORMAT = "pitchlab-artefact-1"
 REQUIRED = ("format", "controller", "plant", "params")
@@ -30,8 +34,6 @@ def artefacts_dir(root: Path | None = None) -> Path:
 def default_artefact_path(controller: str, plant: str, root: Path | None = None, scenario=None) -> Path:
     """Where the shipped artefact of ``controller`` on ``plant`` (and ``scenario``'s aircraft:
     ``artefacts/aircraft/PROFILE/``) lives."""
-    from pitchlab.plants import plant_kind
-
     return artefacts_dir(root) / plant_kind(plant).artefact_folder(scenario, root) / f"{controller}.json"
 
 
@@ -67,9 +69,6 @@ def load_artefact(path: Path, controller: str | None = None, plant: str | None =
     :class:`~pitchlab.controllers.kinds.ControllerKind`, default the built-in one the artefact
     names) reads its parameters.
     """
-    from pitchlab.controllers.registry import builtin_kinds, controller_kind
-    from pitchlab.optimisers import OPTIMISERS
-
     path = Path(path)
     if not path.is_file():
         hint = ""
@@ -93,7 +92,6 @@ def load_artefact(path: Path, controller: str | None = None, plant: str | None =
             raise PitchlabError(f"{path}: unknown controller {data['controller']!r}; a user's controller's "
                                 "artefact is flown with --controller module:Class or file.py:Class")
         kind = controller_kind(data["controller"])
-    from pitchlab.controllers.styles import TUNING_STYLES
 
     variants = {controller} | ({st.variant_name(controller, o) for o in OPTIMISERS for st in TUNING_STYLES}
                                if user else set())

@@ -30,6 +30,7 @@ from pitchlab.blocks.block import Block
 from pitchlab.gyro.model import MemsGyro
 from pitchlab.blocks.servo import DCServo
 from pitchlab.blocks.transmitters import ServoAmplifier, Transmitter
+from pitchlab.controllers.bus import MeasurementBus
 
 PLACEMENTS = ("feedback", "reference")
 
@@ -70,8 +71,6 @@ class PitchChannel:
         self.controller_every = int(controller_every)
         binds = callable(getattr(controller, "bind", None))
         if binds and bus is None:
-            from pitchlab.controllers.bus import MeasurementBus
-
             bus = MeasurementBus()
         self.bus = bus if binds else None
         self.reset()

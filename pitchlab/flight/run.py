@@ -25,11 +25,11 @@ from pitchlab.core import jsbsim_properties as P
 from pitchlab.flight.channel import PitchChannel
 from pitchlab.controllers.bus import AIR_DATA_SIGNALS, SIGNALS, MeasurementBus, unavailable_signals
 from pitchlab.controllers.registry import kind_of_spec
-from pitchlab.flight.envelope import ERROR, OK, EnvelopeLimits, EnvelopeMonitor
+from pitchlab.plants.envelope import ERROR, OK, EnvelopeLimits, EnvelopeMonitor
 from pitchlab.core.errors import PitchlabError
 from pitchlab.gyro.presets import make_gyro
 from pitchlab.plants import plant_kind
-from pitchlab.plants.aircraft import TrimError
+from pitchlab.plants.base import TrimError
 from pitchlab.plants.bench import BENCH, BenchParams
 from pitchlab.core.paths import portable_path
 from pitchlab.flight.scenarios import Scenario, max_frames

@@ -49,6 +49,7 @@ from pitchlab.core.errors import PitchlabError
 from pitchlab.core.jsbsim_files import parse_xml
 from pitchlab.core.paths import AIRCRAFT_NAME, check_file_name, scenarios_dir
 from pitchlab.plants.conditions import initial_altitude_m, with_aircraft  # noqa: F401 - re-exported
+from pitchlab.plants.profiles import canonical_name
 
 _CONDITION_OPS = {"ge": True, ">=": True, "gt": False, ">": False}
 _ACTIONS = {"FG_STEP": "step", "FG_RAMP": "ramp", "FG_EXP": "exp"}
@@ -322,8 +323,6 @@ def load_scenario(name_or_path: str, root: Path | None = None) -> Scenario:
     for attr, name in (("aircraft", aircraft), ("initialize", initialize)):
         check_file_name(name, f"{where}: <use {attr}=...>")
     try:
-        from pitchlab.plants.profiles import canonical_name
-
         aircraft = canonical_name(aircraft, root)
         altitude = initial_altitude_m(aircraft, initialize, root)
     except PitchlabError as exc:

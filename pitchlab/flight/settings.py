@@ -9,10 +9,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from pitchlab.controllers.fuzzy_pid import DEFAULT_READING
+from pitchlab.controllers.fuzzy_pid import DEFAULT_READING, READINGS
 from pitchlab.core.errors import PitchlabError
 
-from pitchlab.plants import PLANTS as _PLANT_KINDS
+from pitchlab.plants import PLANTS as _PLANT_KINDS, plant_kind
+from pitchlab.controllers import controller_kind
+from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
 
 PLANTS = tuple(_PLANT_KINDS)
 """The plant names (keys of :data:`pitchlab.plants.PLANTS`, which knows what each is)."""
@@ -57,16 +59,11 @@ class RunSettings:
         """The gyro placement in force."""
         if self.gyro_placement is not None:
             return self.gyro_placement
-        from pitchlab.plants import plant_kind
 
         return plant_kind(self.plant).default_placement
 
     def with_text_values(self, values: dict[str, str], source: str) -> "RunSettings":
         """A copy with fields given as text (XML attributes, CLI options); errors name ``source``."""
-        from pitchlab.controllers import controller_kind
-        from pitchlab.controllers.fuzzy_pid import READINGS
-        from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
-
         known = {f.name for f in fields(self)}
         changes: dict = {}
         for key, text in values.items():

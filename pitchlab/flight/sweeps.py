@@ -41,6 +41,7 @@ from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import scenarios_dir
 from pitchlab.flight.scenarios import Scenario, load_scenario
 from pitchlab.core.units import FT
+from pitchlab.plants import plant_kind
 
 PARAMETERS = {
     "altitude_m": ("both", 0.0, 20000.0),
@@ -63,8 +64,6 @@ def is_sweep_file(path: Path) -> bool:
     """Whether a TOML file in ``scenarios/`` is a sweep: not a design or held-out set
     (:mod:`pitchlab.tuning.design_set`, whose files have ``[[condition]]`` tables). A file
     that does not parse counts as a sweep, so that loading it reports the error."""
-    from pitchlab.tuning.design_set import is_design_set
-
     try:
         return not is_design_set(tomllib.loads(Path(path).read_text()))
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
@@ -180,6 +179,13 @@ def check_plant(sc: Scenario, plant: str, root: Path | None = None) -> None:
     """Refuse a scenario the plant cannot fly (its kind's ``check_scenario``: on the aircraft a
     property the model does not have, looked up in a loaded model; on the bench a JSBSim-only
     one). Checked before anything is designed, flown or written."""
-    from pitchlab.plants import plant_kind
-
     plant_kind(plant).check_scenario(sc, root)
+
+
+DESIGN_SET_MARK = "condition"
+"""A TOML file with ``[[condition]]`` tables is a design or held-out set, not a sweep."""
+
+
+def is_design_set(doc: dict) -> bool:
+    """Whether a parsed TOML document is a design or held-out set (not a sweep)."""
+    return DESIGN_SET_MARK in doc

@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from pitchlab.plants import PLANTS, plant_kind
 
 METADATA_KEY = b"pitchlab.history"
 """The Parquet key-value metadata entry of an encoded history (JSON: :func:`encode`'s ``meta``)."""
@@ -59,8 +60,6 @@ LIMIT = 2 ** 52
 
 def resolutions() -> dict[str, int]:
     """Decimal places of every quantised history column, the channel's and every plant's."""
-    from pitchlab.plants import PLANTS, plant_kind
-
     places = dict(CHANNEL_PLACES)
     for plant in PLANTS:
         places.update(plant_kind(plant).column_places)

@@ -10,8 +10,19 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from pitchlab.plants.base import Plant, PlantKind, PlantSample
-from pitchlab.plants.bench import BENCH, BenchParams
+from pitchlab.plants.base import Plant, PlantKind, PlantSample, TrimError
+from pitchlab.plants.bench import BENCH, BenchParams, BenchPlant
+from pitchlab.controllers.pid import TABLE_4_1
+from pitchlab.core import jsbsim_properties as props
+from pitchlab.core.errors import PitchlabError
+from pitchlab.plants.aircraft import EXTRA_COLUMNS, COLUMN_PLACES, AircraftPlant, profile_servo_params
+from pitchlab.core.paths import AIRCRAFT_NAME
+from pitchlab.plants.profiles import load_profile, canonical_name
+from pitchlab.controllers import TABLE_4_1_PI
+from pitchlab.controllers.ziegler_nichols import ziegler_nichols_gains
+from pitchlab.plants.jsbsim_model import ModelCache, missing_properties
+from pitchlab.plants.conditions import with_aircraft
+from pitchlab.plants.attach import profile_digest
 
 
 class BenchKind:
@@ -30,8 +41,6 @@ class BenchKind:
     """(column, label, axis label) of the response plot's three plant panels."""
 
     def build(self, scenario, root=None, models=None, bench: BenchParams = BENCH):
-        from pitchlab.plants.bench import BenchPlant
-
         return BenchPlant(bench, scenario.initial_altitude_m, scenario.dt_s)
 
     def servo_and_load(self, plant, bench: BenchParams = BENCH):
@@ -43,17 +52,12 @@ class BenchKind:
     def drive_output_limit_v(self, scenario=None, root=None, bench: BenchParams = BENCH) -> float:
         return _drive_limit(self.servo_params(scenario, root, bench), bench)
 
-    def untuned_gains(self, scenario, settings, kind: str, root=None, models=None, progress=None):
-        """Table 4.1's PI or PID (the thesis's Ziegler-Nichols result on its servo)."""
-        from pitchlab.controllers.pid import TABLE_4_1
-
+    def untuned_gains(self, scenario, settings, kind: str, search, root=None, models=None):
+        """Table 4.1's PI or PID (the thesis's Ziegler-Nichols result on its servo; ``search`` is not flown)."""
         return replace(TABLE_4_1[kind], output_limit_v=self.drive_output_limit_v(scenario, root)), None
 
     def check_scenario(self, sc, root=None) -> None:
         """Refuse a scenario that sets a JSBSim-only property or moves the entry airspeed."""
-        from pitchlab.core import jsbsim_properties as props
-        from pitchlab.core.errors import PitchlabError
-
         jsbsim_only = sorted(name for name in sc.initial if name not in props.SCENARIO_PROPERTIES)
         jsbsim_only += sorted({s.prop for e in sc.events for s in e.sets if s.prop not in props.SCENARIO_PROPERTIES})
         if sc.ic_overrides and any(name != props.IC_ALTITUDE_FT for name, _ in sc.ic_overrides):
@@ -65,9 +69,9 @@ class BenchKind:
     def model_digest(self, scenario, root=None) -> str | None:
         return None
 
-    def linear_airframe(self, scenario, root=None, models=None) -> tuple:
+    def linear_airframe(self, scenario, linearise, root=None, models=None) -> tuple:
         """(airframe, linearisation) for :mod:`pitchlab.analysis.loop`: none on the bench, whose
-        attitude is the servo's angle."""
+        attitude is the servo's angle (``linearise`` is not called)."""
         return None, None
 
     def artefact_folder(self, scenario=None, root=None) -> str:
@@ -91,50 +95,31 @@ class AircraftKind:
 
     @property
     def extra_columns(self) -> tuple:
-        from pitchlab.plants.aircraft import EXTRA_COLUMNS
-
         return EXTRA_COLUMNS
 
     @property
     def column_places(self) -> dict:
-        from pitchlab.plants.aircraft import COLUMN_PLACES
-
         return COLUMN_PLACES
 
     def build(self, scenario, root=None, models=None, bench: BenchParams = BENCH):
-        from pitchlab.plants.aircraft import AircraftPlant
-
         return AircraftPlant(scenario.aircraft, scenario.initialize, scenario.dt_s, root=root, models=models,
                              ic_overrides=scenario.ic_overrides)
 
     def servo_and_load(self, plant, bench: BenchParams = BENCH):
-        from pitchlab.plants.aircraft import profile_servo_params
-
         low, high = plant.servo_travel_deg()
         params = replace(profile_servo_params(plant.profile, bench), travel_min_deg=low, travel_max_deg=high)
         return params, plant.sample().load_stiffness
 
     def servo_params(self, scenario=None, root=None, bench: BenchParams = BENCH):
-        from pitchlab.core.paths import AIRCRAFT_NAME
-        from pitchlab.plants.aircraft import profile_servo_params
-        from pitchlab.plants.profiles import load_profile
-
         name = AIRCRAFT_NAME if scenario is None else scenario.aircraft
         return profile_servo_params(load_profile(name, root), bench)
 
     def drive_output_limit_v(self, scenario=None, root=None, bench: BenchParams = BENCH) -> float:
         return _drive_limit(self.servo_params(scenario, root, bench), bench)
 
-    def untuned_gains(self, scenario, settings, kind: str, root=None, models=None, progress=None):
-        """Ziegler-Nichols gains from the automated ultimate-gain search on the scenario's own
-        trimmed condition; an aircraft that cannot trim there is refused first, in one line."""
-        from pitchlab.api import aircraft_ultimate_gain
-        from pitchlab.controllers import TABLE_4_1_PI
-        from pitchlab.core.errors import PitchlabError
-        from pitchlab.controllers.ziegler_nichols import ziegler_nichols_gains
-        from pitchlab.plants.aircraft import TrimError
-        from pitchlab.plants.jsbsim_model import ModelCache
-
+    def untuned_gains(self, scenario, settings, kind: str, search, root=None, models=None):
+        """Ziegler-Nichols gains from ``search()``, the design layer's ultimate-gain search flown on the
+        scenario's own trimmed condition; an aircraft that cannot trim there is refused first, in one line."""
         models = models if models is not None else ModelCache(root)
         try:
             self.build(scenario, root, models).engage(0)
@@ -142,7 +127,7 @@ class AircraftKind:
             raise PitchlabError(f"{scenario.path}: {exc}") from None
         limit = self.drive_output_limit_v(scenario, root)
         try:
-            ultimate = aircraft_ultimate_gain(scenario, settings, root, models, progress)
+            ultimate = search()
         except ValueError as exc:
             raise PitchlabError(f"{scenario.path}: Ziegler-Nichols search failed: {exc}") from None
         return ziegler_nichols_gains(ultimate, kind, replace(TABLE_4_1_PI, output_limit_v=limit)), ultimate
@@ -150,9 +135,6 @@ class AircraftKind:
     def check_scenario(self, sc, root=None) -> None:
         """Refuse a scenario that sets a property the aircraft does not have (looked up in a
         loaded model)."""
-        from pitchlab.core.errors import PitchlabError
-        from pitchlab.plants.jsbsim_model import missing_properties
-
         names = list(dict.fromkeys([*sc.initial, *(s.prop for e in sc.events for s in e.sets)]))
         missing = missing_properties(sc.aircraft, names, root)
         if missing:
@@ -162,27 +144,19 @@ class AircraftKind:
     def artefact_folder(self, scenario=None, root=None) -> str:
         """``aircraft/PROFILE``, below ``artefacts/``: an artefact is tuned on one aircraft
         (the scenario's; default c172x)."""
-        from pitchlab.core.paths import AIRCRAFT_NAME
-        from pitchlab.plants.profiles import canonical_name
-
         return f"aircraft/{AIRCRAFT_NAME if scenario is None else canonical_name(scenario.aircraft, root)}"
 
     def on_aircraft(self, scenario, aircraft: str, root=None):
         """``scenario`` flown on the profile ``aircraft`` as a case of its own, ``CASE@PROFILE``
         (a campaign's ``--aircraft``)."""
-        from pitchlab.flight.scenarios import with_aircraft
-
         sc = with_aircraft(scenario, aircraft, root)
         return replace(sc, case=f"{scenario.case}@{sc.aircraft}")
 
-    def linear_airframe(self, scenario, root=None, models=None) -> tuple:
-        """(airframe, linearisation): JSBSim's FGLinearization at the scenario's trim
-        (:func:`pitchlab.analysis.linearise.linearise`) and its longitudinal part from the servo
-        angle (:func:`pitchlab.analysis.linearise.airframe`)."""
-        from pitchlab.analysis.linearise import airframe, linearise
-
-        lin = linearise(scenario, root, models)
-        return airframe(lin), lin
+    def linear_airframe(self, scenario, linearise, root=None, models=None) -> tuple:
+        """(airframe, linearisation): ``linearise(scenario, root, models)``, the analysis layer's
+        JSBSim FGLinearization at the scenario's trim and its longitudinal part from the servo
+        angle (:func:`pitchlab.analysis.linearise.linear_airframe`)."""
+        return linearise(scenario, root, models)
 
     def artefact_tags(self, scenario) -> dict:
         """An artefact records the aircraft profile it was made on."""
@@ -191,9 +165,6 @@ class AircraftKind:
     def model_digest(self, scenario, root=None) -> str:
         """SHA-256 of what the aircraft flies: its profile folder and, for a stock model, the
         stock files (:func:`pitchlab.plants.attach.profile_digest`)."""
-        from pitchlab.plants.attach import profile_digest
-        from pitchlab.plants.profiles import load_profile
-
         return profile_digest(load_profile(scenario.aircraft, root))
 
 
@@ -210,8 +181,6 @@ PLANTS: dict = {"aircraft": AircraftKind(), "bench": BenchKind()}
 
 def plant_kind(name: str):
     """The kind of plant ``name``; PitchlabError naming the allowed ones."""
-    from pitchlab.core.errors import PitchlabError
-
     try:
         return PLANTS[name]
     except KeyError:

@@ -19,11 +19,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from pitchlab.core import jsbsim_properties as P
-from pitchlab.flight.envelope import EnvelopeLimits
+from pitchlab.plants.envelope import EnvelopeLimits
 from pitchlab.core.errors import PitchlabError
 from pitchlab.blocks.servo import ServoParams
 from pitchlab.core.units import DEG, FT, KT, PSF_TO_PA, RANKINE_TO_KELVIN
-from pitchlab.plants.base import PlantSample
+from pitchlab.plants.base import PlantSample, TrimError  # noqa: F401 - TrimError re-exported
 from pitchlab.plants.bench import BENCH
 from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.plants.profiles import AircraftProfile, envelope_limits, hinge_params, load_profile
@@ -272,6 +272,3 @@ class AircraftPlant:
         envelope.check_aircraft(self._sample.theta_rad, phi, alpha, vc, nz, self._h_agl() * FT, elevator,
                                 self._travel_rad)
 
-
-class TrimError(Exception):
-    """JSBSim could not trim the initial conditions."""

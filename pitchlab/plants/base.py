@@ -11,6 +11,10 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 
+class TrimError(Exception):
+    """The plant could not trim the initial conditions (JSBSim's trim failed)."""
+
+
 @dataclass(slots=True)
 class PlantSample:
     """What the plant shows the loop after a step. SI units.
@@ -40,9 +44,18 @@ class Plant(Protocol):
     frame_dt_s: float
     AIR_DATA: tuple
     """Names of the air-data signals :meth:`air_data` gives (may be empty)."""
+    FAILURES: tuple
+    """Exception types of the plant's own that end a run with status ``error`` (JSBSim's)."""
+    limits: object
+    """The envelope limits (:class:`pitchlab.plants.envelope.EnvelopeLimits`), or None for the defaults."""
+    trim: dict
+    """The trim found by :meth:`engage` (``theta_deg``, ``qbar_pa``, ...); empty where there is none."""
+    stop_hold_limit_s: float
+    """How long the servo may hold a travel stop before the run ends, s (``math.inf``: no limit)."""
 
     def engage(self, seed: int = 0) -> float:
-        """Trim and fix the initial state; return the initial attitude, rad."""
+        """Trim and fix the initial state; return the initial attitude, rad (:class:`TrimError` if
+        it cannot trim)."""
 
     def node(self, name: str) -> tuple[Callable[[], float], Callable[[float], None]]:
         """Getter and setter of a named property; PitchlabError if the plant has none such."""
@@ -84,6 +97,8 @@ class PlantKind(Protocol):
     """Decimal places the campaign store keeps of each of ``extra_columns`` (docs/campaigns.md)."""
     plot_panels: tuple
     """(column, label, axis label) of the response plot's three plant panels."""
+    has_aircraft: bool
+    """Whether its scenarios fly an aircraft profile, so that ``--aircraft`` can move them to another."""
 
     def build(self, scenario, root=None, models=None, bench=None) -> Plant:
         """The plant for ``scenario``."""
@@ -97,11 +112,27 @@ class PlantKind(Protocol):
     def drive_output_limit_v(self, scenario=None, root=None, bench=None) -> float:
         """The controller output, V, at which the servo drive saturates."""
 
-    def untuned_gains(self, scenario, settings, kind: str, root=None, models=None, progress=None) -> tuple:
-        """(PI or PID gains, the Ziegler-Nichols search behind them or None)."""
+    def untuned_gains(self, scenario, settings, kind: str, search, root=None, models=None) -> tuple:
+        """(PI or PID gains, the Ziegler-Nichols search behind them or None). ``search()`` flies the
+        design layer's ultimate-gain search on the scenario (:mod:`pitchlab.design.ultimate_gain`),
+        for a kind that designs by flying."""
 
     def check_scenario(self, scenario, root=None) -> None:
         """PitchlabError for a scenario this plant cannot fly."""
 
     def model_digest(self, scenario, root=None) -> str | None:
         """Digest of the model files a campaign's identity covers (None: no files)."""
+
+    def on_aircraft(self, scenario, aircraft: str, root=None):
+        """``scenario`` flown on the profile ``aircraft`` as a case of its own (only where
+        :attr:`has_aircraft`)."""
+
+    def linear_airframe(self, scenario, linearise, root=None, models=None) -> tuple:
+        """(airframe, linearisation) for the analysis, or (None, None) where the plant has no
+        airframe; ``linearise(scenario, root, models)`` is the analysis layer's JSBSim linearisation."""
+
+    def artefact_folder(self, scenario=None, root=None) -> str:
+        """Where this plant's shipped artefacts live, below ``artefacts/``."""
+
+    def artefact_tags(self, scenario) -> dict:
+        """What an artefact made on this plant records of it beyond the plant's name."""

@@ -88,6 +88,12 @@ class BenchPlant:
     AIR_DATA = ()
     """The bench has no air data."""
     stop_hold_limit_s = STOP_HOLD_LIMIT_S
+    FAILURES: tuple = ()
+    """No error of the bench's own ends a run (its numerics are checked by the envelope monitor)."""
+    limits = None
+    """The run's default envelope limits (the bench has no airframe)."""
+    trim: dict = {}
+    """The bench has no trim beyond its initial attitude."""
 
     def __init__(self, params: BenchParams, altitude_m: float, dt_s: float):
         self.params = params

@@ -26,6 +26,7 @@ from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import check_file_name, jsbsim_data_dir, project_root
 from pitchlab.core.units import DEG
 from pitchlab.plants.hinge import HingeParams
+from pitchlab.plants.envelope import EnvelopeLimits
 
 PROFILE_FILE = "pitchlab.toml"
 
@@ -357,9 +358,7 @@ def hinge_params(profile: AircraftProfile):
 
 
 def envelope_limits(profile: AircraftProfile):
-    """The profile's :class:`pitchlab.flight.envelope.EnvelopeLimits`."""
-    from pitchlab.flight.envelope import EnvelopeLimits
-
+    """The profile's :class:`pitchlab.plants.envelope.EnvelopeLimits`."""
     high, low = profile.load_factor_limits_g
     return EnvelopeLimits(alpha_stall_rad=profile.alpha_stall_rad.value, stall_speed_kcas=profile.stall_speed_kcas.value,
                           load_factor_max_g=high, load_factor_min_g=low,

@@ -28,11 +28,14 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from pitchlab.controllers import controller_kind
-from pitchlab.controllers.fuzzy_pid import RISE_TIME_TABLE_4_5_S
-from pitchlab.flight.metrics import HISTOGRAM_BINS, run_metric_sets
+from pitchlab.controllers.fuzzy_pid import RISE_TIME_TABLE_4_5_S, DEFAULT_READING, ERROR_RATES, INPUT_SCALINGS, ORIENTATIONS, OUTPUT_READINGS, FuzzyReading, reading_named
+from pitchlab.flight.metrics import HISTOGRAM_BINS, run_metric_sets, run_metrics
 from pitchlab.plants.bench import BENCH, BenchParams
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.flight.settings import RunSettings
+from pitchlab.flight.run import simulate
+from pitchlab.design.plant import drive_output_limit_v
+from pitchlab.controllers.pid import TABLE_4_1
 
 CASES = {"12p5deg": "thesis_12p5deg_bench", "33deg": "thesis_33deg_bench"}
 """The two amplitude cases and their bench scenarios."""
@@ -76,8 +79,6 @@ class BenchFigures:
 def bench_figures(bench: BenchParams, controller: str, case: str, spec=None) -> BenchFigures:
     """Fly ``controller`` (Table 4.1 gains for pi/pid, else ``spec``) on the bench case and measure
     its fault-free step window."""
-    from pitchlab.flight.run import simulate
-
     scenario = load_scenario(CASES[case])
     if spec is None:
         spec = bench_spec(controller, bench)
@@ -208,20 +209,14 @@ class _BenchDesign:
     plant = "bench"
 
     def __init__(self, bench: BenchParams, reading: str | None = None):
-        from pitchlab.controllers.fuzzy_pid import DEFAULT_READING
-
         self.bench = bench
         self.fuzzy_reading = reading or DEFAULT_READING
 
     @property
     def drive_output_limit_v(self) -> float:
-        from pitchlab.api import drive_output_limit_v
-
         return drive_output_limit_v("bench", self.bench)
 
     def pid_gains(self, variant: str = "pid"):
-        from pitchlab.controllers.pid import TABLE_4_1
-
         return replace(TABLE_4_1[variant], output_limit_v=self.drive_output_limit_v)
 
 
@@ -293,9 +288,6 @@ def reading_scores(bench: BenchParams = BENCH) -> list[dict]:
     """
     from itertools import product
 
-    from pitchlab.controllers.fuzzy_pid import (ERROR_RATES, INPUT_SCALINGS, ORIENTATIONS, OUTPUT_READINGS,
-                                        FuzzyReading)
-
     rows = []
     for combo in product(OUTPUT_READINGS, ORIENTATIONS, INPUT_SCALINGS, ERROR_RATES):
         reading = FuzzyReading(*combo)
@@ -345,8 +337,6 @@ def fit_scaling(reading=None, bench: BenchParams = BENCH) -> tuple[float, float,
     (default: normalised, rows_e, filtered). Nelder-Mead in log space from four starts (MATLAB's
     overshoot is quantised, so the cost has plateaus): (fraction, time, cost)."""
     from scipy.optimize import minimize
-
-    from pitchlab.controllers.fuzzy_pid import FuzzyReading
 
     reading = reading or FuzzyReading("normalised", "rows_e", "drive", "filtered")
     specs = {c: bench_spec(c, bench, reading) for c in ("fuzzy-pi", "fuzzy-pid")}
@@ -476,8 +466,6 @@ def fuzzy_pid_search(bench: BenchParams = BENCH, seed: int = 1, popsize: int = 1
     ``cases``), "figures": {case: MATLAB metrics, both cases}, "evaluations": int}``."""
     from scipy.optimize import differential_evolution
 
-    from pitchlab.controllers.fuzzy_pid import reading_named
-
     reading = replace(reading_named("normalised"), orientation=orientation)
     base = bench_spec("fuzzy-pid", bench, reading)
     names = tuple(FUZZY_PID_SEARCH_BOUNDS)
@@ -531,9 +519,6 @@ def rmse_rows(readings=("normalised", "normalised-drive", "factor", "zti"), seed
     controllers on both bench cases, the mean over ``seeds``, each seed the same noise at both
     amplitudes (``compare --noise shared``), for PI/PID and the fuzzy controllers under each
     reading; against Table 4.5's RMSE read as a percentage of the step."""
-    from pitchlab.flight.metrics import run_metrics
-    from pitchlab.flight.run import simulate
-
     rows = []
     for controller in ("pi", "pid", "fuzzy-pi", "fuzzy-pid"):
         for reading in (readings if controller_kind(controller).reads_rule_tables else (None,)):

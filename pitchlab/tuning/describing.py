@@ -14,6 +14,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pitchlab.design.controllers import designed_controller
+from pitchlab.plants.bench import BENCH
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.flight.scenarios import load_scenario
 
 
 def describing_gain(spec, amplitude_v: float, frequency_hz: float, dt_s: float = 1.0 / 120.0, cycles: int = 12,
@@ -43,11 +47,6 @@ def describing_table(controllers, frequencies_hz=(0.3, 0.9, 1.5), amplitude_deg:
     import cmath
 
     import pandas as pd
-
-    from pitchlab.api import designed_controller
-    from pitchlab.plants.bench import BENCH
-    from pitchlab.plants.jsbsim_model import ModelCache
-    from pitchlab.flight.scenarios import load_scenario
 
     sc = load_scenario(scenario, root)
     plant = sc.settings.get("plant", "aircraft")

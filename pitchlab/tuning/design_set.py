@@ -48,13 +48,17 @@ from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import scenarios_dir
-from pitchlab.flight.scenarios import Scenario, load_scenario
+from pitchlab.flight.scenarios import Scenario, load_scenario, with_aircraft
+from pitchlab.flight.sweeps import DESIGN_SET_MARK as MARK, is_design_set, load_sweep, apply_parameter
+from pitchlab.plants import plant_kind
+from pitchlab.flight.settings import PLANTS
+from pitchlab.plants.profiles import available_profiles
+from pitchlab.design.controllers import design_scenario_of
+from pitchlab.plants.base import TrimError
 
 SET_KEYS = {"description", "plant", "design", "seeds", "heldout", "constraints", "condition"}
 HELDOUT_KEYS = {"description", "seeds", "condition"}
 CONDITION_KEYS = {"name", "scenario", "sweep", "point", "set", "weight", "seeds", "aircraft"}
-MARK = "condition"
-"""A TOML file with ``[[condition]]`` tables is a design or held-out set, not a sweep."""
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.=+-]*")
 
 
@@ -189,8 +193,6 @@ def _weight(value, where: str) -> float:
 
 
 def _sweep_point(sweep: str, point, where: str, beside: Path, root: Path | None) -> Scenario:
-    from pitchlab.flight.sweeps import load_sweep
-
     path = _set_path(sweep, beside, root, "sweep")
     if not path.is_file():
         raise PitchlabError(f"{where}: unknown sweep {sweep!r} ({path} does not exist)")
@@ -206,10 +208,6 @@ def _sweep_point(sweep: str, point, where: str, beside: Path, root: Path | None)
 
 
 def _condition(table, index: int, where: str, default_seeds, default_plant, beside: Path, root) -> DesignCondition:
-    from pitchlab.plants import plant_kind
-    from pitchlab.flight.settings import PLANTS
-    from pitchlab.flight.sweeps import apply_parameter
-
     if not isinstance(table, dict):
         raise PitchlabError(f"{where}: condition {index + 1} must be a table ([[condition]])")
     name = table.get("name")
@@ -250,8 +248,6 @@ def _condition(table, index: int, where: str, default_seeds, default_plant, besi
     if "aircraft" in table:
         if not getattr(kind, "has_aircraft", False):
             raise PitchlabError(f"{label}: aircraft = {table['aircraft']!r}, but the {plant} has no aircraft profiles")
-        from pitchlab.plants.profiles import available_profiles
-        from pitchlab.flight.scenarios import with_aircraft
 
         profile = table["aircraft"]
         if not isinstance(profile, str) or profile not in available_profiles(root):
@@ -331,11 +327,6 @@ def available_design_sets(root: Path | None = None) -> list[str]:
     return out
 
 
-def is_design_set(doc: dict) -> bool:
-    """Whether a parsed TOML document is a design or held-out set (not a sweep)."""
-    return MARK in doc
-
-
 def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: str | None = None) -> DesignSet:
     """Read and check a design set and its held-out partner (PitchlabError, one line).
 
@@ -374,8 +365,6 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
                             "tunes one plant's controller")
     design_name = doc.get("design")
     if design_name is None:
-        from pitchlab.api import design_scenario_of
-
         design = design_scenario_of(conditions[0].scenario, root)
     else:
         try:
@@ -387,8 +376,6 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
         raise PitchlabError(f"{where}: conditions on several aircraft ({', '.join(sorted(aircraft))}); an artefact "
                             "is tuned for one aircraft profile")
     if getattr(_plant_kind(plants), "has_aircraft", False) and design.aircraft not in aircraft:
-        from pitchlab.flight.scenarios import with_aircraft
-
         design = with_aircraft(design, next(iter(aircraft)), root)
     constraints = _constraints(doc.get("constraints", {}), where)
     return DesignSet(path, str(doc.get("description", "")).strip(), design, plants.pop(), conditions, heldout,
@@ -396,17 +383,12 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
 
 
 def _plant_kind(plants: set):
-    from pitchlab.plants import plant_kind
-
     return plant_kind(next(iter(plants)))
 
 
 def check_flyable(conditions, root: Path | None = None, models=None) -> None:
     """PitchlabError naming the first condition whose plant cannot be engaged there (an
     aircraft that cannot trim at the condition); nothing is written."""
-    from pitchlab.plants import plant_kind
-    from pitchlab.plants.aircraft import TrimError
-
     for c in conditions:
         try:
             plant_kind(c.plant).build(c.scenario, root, models).engage(0)

@@ -26,6 +26,7 @@ from pitchlab.optimisers.objectives import apply_factors
 from pitchlab.flight.run import RunResult, simulate
 from pitchlab.flight.scenarios import Scenario
 from pitchlab.flight.settings import RunSettings
+from pitchlab.flight.metrics import run_metrics
 
 TROUBLE_COST = 1000.0
 EFFORT_WEIGHT = 0.1
@@ -87,8 +88,6 @@ class FlightObjective:
     def cost_of(self, spec, seeds=None) -> float:
         """Mean cost of ``spec`` over ``seeds`` (default: the objective's)."""
         from dataclasses import replace
-
-        from pitchlab.flight.metrics import run_metrics
 
         models = worker_context()
         costs = []

@@ -29,7 +29,8 @@ SETS = ("heldout", "design")
 
 
 def _tasks(design_set, controllers, which: str, root, models) -> list[FlightTask]:
-    from pitchlab.api import designed_controller, drive_output_limit_v, resolve_settings
+    from pitchlab.design.controllers import designed_controller, resolve_settings
+    from pitchlab.design.plant import drive_output_limit_v
     from pitchlab.controllers import controller_kind
 
     conditions = design_set.heldout if which == "heldout" else design_set.conditions

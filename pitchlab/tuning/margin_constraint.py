@@ -32,6 +32,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.analysis.analyse import closed_loop_short_period, handling_qualities, frequency_grid
+from pitchlab.analysis.frequency import margins
+from pitchlab.analysis.model import linear_channel
+from pitchlab.analysis.modes import longitudinal_modes
+from pitchlab.plants import plant_kind
 
 LEVEL_BEYOND = 4
 """The Level a candidate beyond Level 3 is counted as."""
@@ -130,9 +135,6 @@ class DesignPoint:
     def margins(self, spec) -> CandidateMargins:
         """The margins and Level of ``spec`` at this trim; never raises for a candidate that
         cannot be analysed (its fields are then NaN/None and ``note`` says why)."""
-        from pitchlab.analysis.analyse import closed_loop_short_period, handling_qualities
-        from pitchlab.analysis.frequency import margins
-
         try:
             small = self.kind.small_signal(spec)
             channel = replace(self.model.channel, controller=small)
@@ -156,10 +158,6 @@ class DesignPoint:
 def design_point(scenario, settings, spec0, kind, root=None, models=None) -> DesignPoint:
     """The :class:`DesignPoint` of ``scenario``'s trim (runs JSBSim's trim and linearisation
     once); PitchlabError (one line) when ``kind`` has no small-signal description."""
-    from pitchlab.analysis.analyse import frequency_grid
-    from pitchlab.analysis.model import linear_channel
-    from pitchlab.analysis.modes import longitudinal_modes
-
     kind.small_signal(spec0)  # refused here, before any flight, for a kind without one
     model = linear_channel(scenario, settings, spec0, root, models)
     modes = tuple(longitudinal_modes(model.linearisation)) if model.linearisation is not None else ()
@@ -170,8 +168,6 @@ def check_constraints(kind, constraints, plant: str) -> None:
     """PitchlabError (one line, nothing flown or written) when ``constraints`` names a margin
     or Level that ``kind`` on ``plant`` cannot give: a kind whose parameters have no
     ``small_signal()``, or a Level on a plant without an airframe (the bench)."""
-    from pitchlab.plants import plant_kind
-
     if not constraints.needs_analysis:
         return
     named = [k for k, v in constraints.margin_dict().items() if v is not None and k != "margin_penalty"]

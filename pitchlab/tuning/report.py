@@ -7,6 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from pitchlab.outputs.flight_report import atomic_write, write_history
+from pitchlab.controllers.anfis import INPUT_MODES
 
 
 def convergence_files(name: str) -> tuple[str, str, str]:
@@ -58,8 +59,6 @@ def write_set_tables(out: Path, name: str, outcome) -> None:
 def write_training_data(path: Path, data) -> None:
     """The ANFIS training set as CSV: its two inputs, named as :data:`INPUT_MODES` names them,
     and the FIS's target: the teacher's output, less its integral term for ``e_de_i``."""
-    from pitchlab.controllers.anfis import INPUT_MODES
-
     first, second = INPUT_MODES[data.inputs_mode]
     target = "teacher_output_less_integral_v" if data.inputs_mode == "e_de_i" else "teacher_output_v"
     frame = pd.DataFrame({first: data.inputs[:, 0], second: data.inputs[:, 1], target: data.target})

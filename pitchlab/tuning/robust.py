@@ -25,7 +25,8 @@ import numpy as np
 import pandas as pd
 
 from pitchlab import __version__
-from pitchlab.api import drive_output_limit_v, resolve_settings
+from pitchlab.design.plant import drive_output_limit_v
+from pitchlab.design.controllers import resolve_settings
 from pitchlab.design.artefacts import FORMAT
 from pitchlab.controllers.styles import style_for
 from pitchlab.core.errors import PitchlabError
@@ -38,6 +39,8 @@ from pitchlab.tuning.flight_executors import check_executor, make_flight_executo
 from pitchlab.tuning.generations import GenerationEvaluator
 from pitchlab.tuning.margin_constraint import check_constraints, design_point, shortfalls
 from pitchlab.tuning.set_objective import SET_OBJECTIVES, ConditionFlight, DesignSetObjective, combine, fly_task
+from pitchlab.core.identity import code_digest, library_versions
+from pitchlab.design.artefacts import default_artefact_path
 
 SIZE_OPTION = {"pso": "n_particles", "fpa": "n_flowers", "ga": "n_individuals"}
 """Each optimiser's population argument (``--population``)."""
@@ -114,7 +117,7 @@ def tuning_identity(kind, optimiser: str, objective: str, seed: int, options: di
     condition's scenario file, weight and seeds, its constraints (envelope, margins, Level and
     their penalty), the fuzzy reading, and the code and aircraft
     that fly it. The executor and the worker count are not in it: they do not change a number."""
-    from pitchlab.campaign.plan import file_digest, tree_digest
+    from pitchlab.core.identity import file_digest
 
     root_ = project_root() if root is None else root
     conditions = [{"name": c.name, "file": portable_path(c.scenario.path, root), "sha256": file_digest(c.scenario.path),
@@ -128,7 +131,7 @@ def tuning_identity(kind, optimiser: str, objective: str, seed: int, options: di
             models[sc.aircraft] = digest
     base_artefact = None
     if kind.needs_artefact:
-        path = kind.artefact_path(ds.plant, root_, ds.design_scenario)
+        path = default_artefact_path(kind.name, ds.plant, root_, ds.design_scenario)
         base_artefact = {"file": portable_path(path, root), "sha256": file_digest(path) if path.is_file() else None}
     return {"controller": kind.name, "optimiser": optimiser, "objective": objective, "seed": seed,
             "options": options, "plant": ds.plant,
@@ -224,7 +227,7 @@ def tune_over_set(controller, optimiser: str, design_set: str | Path | DesignSet
     flights : executor, optional
         An executor object with ``map`` instead of ``executor``/``workers`` (tests).
     """
-    from pitchlab.campaign.plan import file_digest
+    from pitchlab.core.identity import file_digest
     from pitchlab.plants.jsbsim_model import ModelCache
     from pitchlab.tuning.tune import base_spec, tunable_kind
 

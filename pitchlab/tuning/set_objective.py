@@ -44,6 +44,11 @@ from pitchlab.flight.settings import RunSettings
 from pitchlab.tuning.design_set import Constraints
 from pitchlab.tuning.flight_cost import flight_cost
 from pitchlab.tuning.margin_constraint import CandidateMargins, DesignPoint, margin_penalty
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.controllers.fuzzy_pid import gain_surface
+from pitchlab.flight.metrics import run_metrics
+from pitchlab.plants import plant_kind
+from pitchlab.flight.run import simulate
 
 SET_OBJECTIVES = ("mean", "worst")
 """How a design set's conditions make one cost (``--objective``)."""
@@ -55,7 +60,6 @@ _models_root = None
 def task_models(root: Path | None = None):
     """This process's JSBSim model cache (made on first use, kept for later tasks)."""
     global _models, _models_root
-    from pitchlab.plants.jsbsim_model import ModelCache
 
     if _models is None or root != _models_root:
         _models, _models_root = ModelCache(root), root
@@ -64,8 +68,6 @@ def task_models(root: Path | None = None):
 
 def warm_worker(root: Path | None = None) -> None:
     """A pool initializer: the model cache and the fuzzy gain surfaces, once per process."""
-    from pitchlab.controllers.fuzzy_pid import gain_surface
-
     gain_surface("pi")
     gain_surface("pid")
     task_models(root)
@@ -89,10 +91,6 @@ class FlightTask:
 def fly_task(task: FlightTask) -> dict:
     """Fly ``task`` and return ``cost`` (J), ``ok``, ``status``, ``done`` (fraction of the run
     flown), ``final_10pct_max_error_deg`` and ``rmse_deg`` (NaN when the run did not end ok)."""
-    from pitchlab.flight.metrics import run_metrics
-    from pitchlab.plants import plant_kind
-    from pitchlab.flight.run import simulate
-
     models = task_models(task.root) if plant_kind(task.settings.plant).needs_models else None
     result = simulate(task.scenario, task.settings, task.spec, root=task.root, models=models)
     result.meta["planned_end_s"] = task.scenario.end_s

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from pitchlab import __version__
-from pitchlab.api import drive_output_limit_v, resolve_settings, untuned_spec
+from pitchlab.design.plant import drive_output_limit_v
+from pitchlab.design.controllers import resolve_settings, untuned_spec
 from pitchlab.design.artefacts import FORMAT, load_artefact
 from pitchlab.controllers import builtin_kinds, controller_kind
 from pitchlab.plants import plant_kind
@@ -33,6 +34,7 @@ from pitchlab.optimisers.objectives import FitObjective
 from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.flight.scenarios import Scenario, load_scenario
 from pitchlab.tuning.flight_cost import FlightObjective
+from pitchlab.design.artefacts import default_artefact_path
 
 TRAINING_SEEDS = (1, 2)
 HELDOUT_SEEDS = (101, 102, 103)
@@ -75,7 +77,7 @@ def base_spec(scenario: Scenario, settings, base, root=None):
     (ANFIS: its training), else its design on the plant."""
     kind = controller_kind(base)
     if kind.needs_artefact:
-        return load_artefact(kind.artefact_path(settings.plant, root, scenario), controller=kind.name, plant=settings.plant,
+        return load_artefact(default_artefact_path(kind.name, settings.plant, root, scenario), controller=kind.name, plant=settings.plant,
                              kind=kind).spec
     return untuned_spec(scenario, settings, kind, root)[0]
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pitchlab.core.units import DEG
-from pitchlab.gyro.mems.design import GyroDesign
+from pitchlab.gyro.mems.design import GyroDesign, drive_frequency_rad_s
 from pitchlab.gyro.mems.faults import Faults
 from pitchlab.gyro.mems.lumped import LumpedModel, lumped_model
 from pitchlab.gyro.mems.readout import OutputStage, Readout
@@ -204,7 +204,6 @@ class OperatingPoint:
 
 
 def _drive_frequency(design: GyroDesign) -> float:
-    from pitchlab.gyro.mems.design import drive_frequency_rad_s
     return drive_frequency_rad_s(design)
 
 

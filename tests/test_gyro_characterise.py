@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from pitchlab.core.errors import PitchlabError
-from pitchlab.gyro.mems.characterise import (RESULT_FILES, _csv_bytes, _write_atomic, frequency_study, load_design,
+from pitchlab.analysis.characterise import (RESULT_FILES, _csv_bytes, _write_atomic, frequency_study, load_design,
                                         run_characterisation)
 from pitchlab.gyro.mems.design import DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN
 from pitchlab.gyro.mems.device import Device

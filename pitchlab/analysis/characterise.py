@@ -44,7 +44,7 @@ from pitchlab.gyro.mems import allan
 from pitchlab.gyro.mems.design import DEFAULT_DESIGN, SENSE_TOPOLOGY_DESIGN, GyroDesign, plate_side_m
 from pitchlab.gyro.mems.device import Device, PhysicalParams
 from pitchlab.gyro.mems.fullsim import simulate, step_input
-from pitchlab.gyro.mems.lumped import flat_region, mode_frequencies_Hz, phasor_response, t_matrix_response
+from pitchlab.gyro.mems.lumped import flat_region, mode_frequencies_Hz, phasor_response, t_matrix_response, lumped_model
 from pitchlab.gyro.mems.presets import (DATASHEET_WHITE_DPH_RTHZ, THESIS_NOISE_BAND, THESIS_TEMPERATURE_K, physical_params)
 from pitchlab.gyro.mems.reduced import ReducedGyro
 
@@ -122,7 +122,6 @@ def _check_usable(design: GyroDesign) -> None:
         raise ValueError("quality factors must exceed 0.5 (underdamped modes)")
     if abs(design.kE_per_K) * 200.0 >= 1.0:
         raise ValueError(f"kE_per_K = {design.kE_per_K} would make E(T) vanish within 200 K")
-    from pitchlab.gyro.mems.lumped import lumped_model
     model = lumped_model(design)
     try:
         flat_region(model)
