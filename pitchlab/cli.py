@@ -364,7 +364,7 @@ def cmd_analyse(args, argv=None) -> int:
                              params_file=params, progress=_stage_progress(progress))
             progress.show("writing", "writing the files and figures")
         paths = folder.commit(lambda stage: write_analysis_files(result, stage, _command_line(argv)))
-    print(summary_text(result))
+    print(analysis_summary(result))
     print(f"  wrote         {', '.join(str(p) for p in paths)}")
     return 0
 
