@@ -16,6 +16,10 @@ handling qualities) :mod:`pitchlab.analysis.analyse`'s.
 
 __version__ = "0.1.0"
 
+from pitchlab import moved as _moved
+
+_moved.install()  # the flat layout's module names stay importable (pitchlab/moved.py)
+
 _LAZY = {
     "fly": "pitchlab.api",
     "Flight": "pitchlab.api",

@@ -7,6 +7,7 @@
   :func:`~.presets.make_gyro`, where the run loop gets its gyro.
 """
 
-from pitchlab.gyro.presets import GYRO_PRESETS, make_gyro
+from pitchlab.gyro.model import BEHAVIOURAL, GyroParams, MemsGyro
+from pitchlab.gyro.presets import GYRO_PRESETS, gyro_preset, make_gyro
 
-__all__ = ["GYRO_PRESETS", "make_gyro"]
+__all__ = ["BEHAVIOURAL", "GYRO_PRESETS", "GyroParams", "MemsGyro", "gyro_preset", "make_gyro"]
