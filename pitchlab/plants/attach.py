@@ -66,8 +66,9 @@ def _files_digest(h, folder: Path) -> None:
 
 def profile_digest(profile: AircraftProfile) -> str:
     """SHA-256 of what the aircraft flies: the profile folder's files (profile, IC files, an own
-    model), and for a stock model the stock folder's files and this module's version."""
-    h = hashlib.sha256(ATTACH_VERSION.encode() + Path(__file__).read_bytes())
+    model), and for a stock model the stock folder's files and this module's version, with the
+    property names it writes into the built model (a renamed property must rebuild it)."""
+    h = hashlib.sha256(ATTACH_VERSION.encode() + Path(__file__).read_bytes() + Path(P.__file__).read_bytes())
     _files_digest(h, profile.folder)
     stock = profile.stock_dir()
     if stock is not None:
