@@ -66,6 +66,43 @@ def _short(value) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _is_cost(value) -> bool:
+    """A stored cost: a real number (not a bool) or null (a non-finite cost)."""
+    return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value))
+
+
+def _shape_problem(generations) -> str | None:
+    """What is wrong with a checkpoint's ``generations`` (None: the shape :meth:`Checkpoint.add`
+    writes), checked whole before any of it is used."""
+    if not isinstance(generations, list):
+        return "generations is not a list"
+    size = None
+    for k, record in enumerate(generations):
+        where = f"generation {k}"
+        if not isinstance(record, dict):
+            return f"{where} is not a table"
+        if record.get("generation") != k or isinstance(record.get("generation"), bool):
+            return f"{where} is numbered {record.get('generation')!r}"
+        digest = record.get("positions_sha256")
+        if not (isinstance(digest, str) and len(digest) == 64 and all(c in "0123456789abcdef" for c in digest)):
+            return f"{where}: positions_sha256 is not a SHA-256"
+        costs = record.get("costs")
+        if not isinstance(costs, list) or not costs or not all(_is_cost(c) for c in costs):
+            return f"{where}: costs is not a non-empty list of numbers"
+        if size is not None and len(costs) != size:
+            return f"{where}: {len(costs)} costs where the first generation has {size}"
+        size = len(costs)
+        rows = record.get("condition_costs")
+        if not isinstance(rows, list) or len(rows) != len(costs) or not all(
+                r is None or (isinstance(r, list) and all(_is_cost(v) for v in r)) for r in rows):
+            return f"{where}: condition_costs is not one list of numbers (or null) per candidate"
+        margins = record.get("margins")
+        if margins is not None and (not isinstance(margins, list) or len(margins) != len(costs)
+                                    or not all(m is None or isinstance(m, dict) for m in margins)):
+            return f"{where}: margins is not one table (or null) per candidate"
+    return None
+
+
 class Checkpoint:
     """The checkpoint file at ``path`` for a tuning of ``identity`` (module docstring); ``path``
     None keeps it in memory only."""
@@ -91,7 +128,12 @@ class Checkpoint:
             what = first_difference(held.get("identity"), self.identity)
             raise PitchlabError(f"{self.path} is the checkpoint of a different command ({what}); rerun that "
                                 "command to resume it, or choose another --out")
-        self.generations = list(held.get("generations", []))
+        generations = held.get("generations", [])
+        problem = _shape_problem(generations)
+        if problem is not None:
+            raise PitchlabError(f"{self.path}: a damaged tuning checkpoint ({problem}); remove it to start over, "
+                                "or choose another --out")
+        self.generations = list(generations)
         return self
 
     def stored(self, generation: int, positions) -> list[float] | None:
