@@ -17,25 +17,67 @@ result.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import inspect
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from pitchlab.analysis.analyse import Analysis, analyse
+from pitchlab.analysis.characterise import run_characterisation
+from pitchlab.analysis.report import ALL_FILES as ANALYSIS_FILES
+from pitchlab.analysis.report import summary_text as analysis_summary_text
+from pitchlab.analysis.report import write_analysis_files
+from pitchlab.campaign import THESIS_SCENARIOS, CampaignResult
+from pitchlab.campaign import compare as _compare
+from pitchlab.campaign.claims import CLAIMS_METRIC_SET
+from pitchlab.campaign.export import export_campaign
+from pitchlab.campaign.plan import DEFAULT_NOISE, NOISE_MODES, parse_controllers
+from pitchlab.controllers import CONTROLLERS, controller_kind
+from pitchlab.controllers.fuzzy_pid import READINGS
+from pitchlab.controllers.loading import entry_point_names
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.controllers.ziegler_nichols import UltimateGain
-from pitchlab.core.paths import portable_path
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.files import write_json
+from pitchlab.core.paths import portable_path, scenarios_dir
+from pitchlab.design.artefacts import Artefact, default_artefact_path, load_artefact
 from pitchlab.design.controllers import (controller_gains, design_scenario_of, designed_controller,
                                          resolve_settings, untuned_spec)
 from pitchlab.design.plant import drive_output_limit_v, pid_gains, plant_trim
 from pitchlab.design.ultimate_gain import (ZN_PROBE_DURATION_S, ZN_PROBE_SKIP_S, ZN_PROBE_STEP_DEG,
                                            aircraft_ultimate_gain, probe_scenario)
-from pitchlab.flight.metrics import run_metrics
+from pitchlab.flight.metrics import METRIC_SETS, run_metrics
 from pitchlab.flight.run import RunResult, simulate
-from pitchlab.flight.scenarios import Scenario, load_scenario
-from pitchlab.flight.settings import RunSettings
+from pitchlab.flight.scenarios import Scenario, available_scenarios, load_scenario
+from pitchlab.flight.settings import PLACEMENTS, PLANTS, RunSettings
+from pitchlab.flight.sweeps import available_sweeps, load_sweep
+from pitchlab.gyro.presets import GYRO_PRESETS
+from pitchlab.optimisers import OPTIMISERS
+from pitchlab.outputs.flight_report import (SUMMARY_METRIC_SET, every_flight_file, flight_metric_sets,
+                                            summary_text, write_flight_files)
+from pitchlab.outputs.history import HISTORY_FORMATS
+from pitchlab.outputs.outdir import OutputFolder, check_output_dir
 from pitchlab.plants.conditions import with_aircraft
+from pitchlab.plants.profiles import available_profiles, load_profile
+from pitchlab.tuning.checkpoint import checkpoint_name
+from pitchlab.tuning.design_set import DesignSet, available_design_sets, load_design_set
+from pitchlab.tuning.margin_constraint import check_constraints
+from pitchlab.tuning.report import (convergence_files, set_files, write_convergence, write_set_tables,
+                                    write_training_data)
+from pitchlab.tuning.robust import RobustOutcome, check_set_request, optimiser_options, variant_name
+from pitchlab.tuning.robust import tune_over_set as _tune_over_set
+from pitchlab.tuning.set_objective import SET_OBJECTIVES
+from pitchlab.tuning.training import EPOCHS, TEACHER, TRAIN_STEPS, train_anfis_artefact
+from pitchlab.tuning.tune import BOUNDS, OBJECTIVES, TuneOutcome, check_request, tunable_kind
+from pitchlab.tuning.tune import tune as _tune
 
-__all__ = ["fly", "Flight", "resolve_settings", "design_scenario_of", "designed_controller", "controller_gains",
+__all__ = ["fly", "Flight", "fly_to_folder", "FlightFiles", "analyse_to_folder", "AnalysisFiles", "tune",
+           "TuneFiles", "tune_over_set", "TuneSetFiles", "train_anfis", "AnfisFiles", "characterise_gyro",
+           "compare", "export", "list_entries", "Listing", "default_iterations", "CHOICES",
+           "CONTROLLERS", "READINGS", "GYRO_PRESETS", "METRIC_SETS", "SUMMARY_METRIC_SET", "CLAIMS_METRIC_SET",
+           "PLACEMENTS", "PLANTS", "OPTIMISERS", "SET_OBJECTIVES", "BOUNDS", "OBJECTIVES", "HISTORY_FORMATS",
+           "NOISE_MODES", "DEFAULT_NOISE", "THESIS_SCENARIOS", "TEACHER", "EPOCHS", "TRAIN_STEPS",
+           "resolve_settings", "design_scenario_of", "designed_controller", "controller_gains",
            "untuned_spec", "pid_gains", "plant_trim", "drive_output_limit_v", "aircraft_ultimate_gain",
            "probe_scenario", "ZN_PROBE_STEP_DEG", "ZN_PROBE_DURATION_S", "ZN_PROBE_SKIP_S"]
 
@@ -79,19 +121,620 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | N
     length is not known in advance), ``"Ziegler-Nichols trial N, Kc X"`` with 0.0 (the CLI shows
     the trial count and the time spent, :mod:`pitchlab.core.progress`).
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
-    if aircraft is not None:
-        sc = with_aircraft(sc, aircraft, root)
+    sc = _scenario(scenario, aircraft, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
                                 fuzzy_reading=fuzzy_reading)
-    ultimate = artefact = None
+    return _fly_resolved(sc, settings, gains=gains, params_file=params_file, root=root, models=models,
+                         progress=progress)
+
+
+def _scenario(scenario: str | Scenario, aircraft: str | None = None, root: Path | None = None) -> Scenario:
+    """``scenario`` (a name, a path or a :class:`Scenario`) loaded, on the profile ``aircraft`` if given."""
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
+    return sc if aircraft is None else with_aircraft(sc, aircraft, root)
+
+
+def _zn_stage_progress(progress):
+    """A Ziegler-Nichols ``(trial, kc)`` callback reported as ``progress(stage, 0.0)``, or None."""
+    if progress is None:
+        return None
+    return lambda n, kc: progress(f"Ziegler-Nichols trial {n}, Kc {kc:.3g}", 0.0)
+
+
+def _fly_resolved(sc: Scenario, settings: RunSettings, *, gains=None, artefact: Artefact | None = None,
+                  params_file: Path | None = None, root: Path | None = None, models=None,
+                  progress: Callable[[str, float], None] | None = None) -> Flight:
+    """:func:`fly` with the scenario and its settings already resolved; ``gains`` and
+    ``artefact`` (an artefact already loaded, whose spec ``gains`` is) skip finding the controller."""
+    ultimate = None
     if gains is None:
-        zn_progress = None if progress is None else (lambda n, kc: progress(f"Ziegler-Nichols trial {n}, Kc {kc:.3g}", 0.0))
         gains, ultimate, artefact = designed_controller(sc, settings.plant, settings.controller, root, models,
-                                                        zn_progress, params_file, settings.fuzzy_reading)
+                                                        _zn_stage_progress(progress), params_file,
+                                                        settings.fuzzy_reading)
     run_progress = None if progress is None else (lambda f: progress("flying", f))
     result = simulate(sc, settings, gains, root=root, models=models, progress=run_progress)
     if artefact is not None:
         result.meta["artefact"] = portable_path(artefact.path, root)
     return Flight(sc, settings, gains, result, run_metrics(result.history), ultimate)
+
+
+# -- what the command line asks for: one call per command ---------------------------------------
+
+CHOICES = {"controllers": CONTROLLERS, "readings": tuple(READINGS), "gyro_presets": tuple(GYRO_PRESETS),
+           "metric_sets": tuple(METRIC_SETS), "placements": PLACEMENTS, "plants": PLANTS,
+           "optimisers": tuple(OPTIMISERS), "objectives": OBJECTIVES, "set_objectives": SET_OBJECTIVES,
+           "tunable": tuple(BOUNDS), "history_formats": HISTORY_FORMATS, "noise_modes": tuple(NOISE_MODES)}
+"""The names each option accepts, by what they name (the CLI's ``choices``); each is also
+re-exported under its own name (``CONTROLLERS``, ``PLANTS``, ``GYRO_PRESETS``...)."""
+
+
+def _aircraft_suffix(scenario: Scenario, aircraft: str | None) -> str:
+    return f"-{scenario.aircraft}" if aircraft is not None else ""
+
+
+def _checked_artefact(params_file: Path | None, kind) -> Artefact | None:
+    """The artefact ``params_file`` for the controller kind ``kind``, loaded once (None: none given)."""
+    return None if params_file is None else load_artefact(params_file, controller=kind.name, kind=kind)
+
+
+def _call(callback) -> None:
+    if callback is not None:
+        callback()
+
+
+@dataclass
+class FlightFiles:
+    """A flight written into its folder (:func:`fly_to_folder`)."""
+
+    flight: Flight
+    out: Path
+    paths: list[Path]
+    metric_sets: dict
+    summary: str
+    """The one-screen summary, led by the metric set asked for."""
+
+    @property
+    def ok(self) -> bool:
+        """True unless the flight ended in trouble (its history is written up to the trouble)."""
+        return self.flight.run.ok
+
+
+def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: bool = False,
+                  plant: str | None = None, aircraft: str | None = None, controller: str | None = None,
+                  gyro_preset: str | None = None, gyro_placement: str | None = None, seed: int | None = None,
+                  controller_rate_hz: float | None = None, fuzzy_reading: str | None = None,
+                  params_file: Path | None = None, history_formats=("csv",),
+                  metric_set: str = SUMMARY_METRIC_SET,
+                  progress: Callable[[str, float], None] | None = None,
+                  flown: Callable[[], None] | None = None) -> FlightFiles:
+    """Fly a scenario and write its history, metrics and plot into a folder (``pitchlab fly``).
+
+    The settings are resolved once and an artefact loaded once; every check (the folder, the
+    artefact, the design scenario) comes before the folder is made.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        A bundled scenario's name, a path or a :class:`Scenario`.
+    out : Path, optional
+        The output folder (default ``results/SCENARIO-CONTROLLER-PLANT[-AIRCRAFT]``).
+    force : bool
+        Overwrite results already in ``out``.
+    plant, aircraft, controller, gyro_preset, gyro_placement, seed, fuzzy_reading :
+        As for :func:`fly` (None: the scenario's, else the defaults).
+    controller_rate_hz : float, optional
+        The controller's update rate, Hz (default: every frame).
+    params_file : Path, optional
+        An artefact (JSON) to fly instead of the shipped one.
+    history_formats : sequence of str
+        The history's formats (:data:`HISTORY_FORMATS`); history.csv is always written.
+    metric_set : str
+        The metric set the summary leads with (:data:`METRIC_SETS`).
+    progress : callable, optional
+        ``progress(stage, fraction)``, as :func:`fly`'s.
+    flown : callable, optional
+        Called once the flight is flown, before the files are written (the CLI ends its progress line).
+
+    Returns
+    -------
+    FlightFiles
+
+    Raises
+    ------
+    PitchlabError
+        Bad input or a refused folder (nothing written). OSError: an input/output failure (no
+        half-written set kept).
+    """
+    sc = _scenario(scenario, aircraft)
+    settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
+                                gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
+                                fuzzy_reading=fuzzy_reading)
+    kind = controller_kind(settings.controller)
+    out = out or Path("results") / f"{sc.name}-{kind.name}-{settings.plant}{_aircraft_suffix(sc, aircraft)}"
+    files = every_flight_file()  # none left stale
+    check_output_dir(out, force, files)  # every check before anything is made
+    artefact = _checked_artefact(params_file, kind)
+    design_scenario_of(sc)  # a design scenario that cannot load is refused now
+
+    with OutputFolder(out, force, files) as folder:
+        flight = _fly_resolved(sc, settings, gains=None if artefact is None else artefact.spec, artefact=artefact,
+                               progress=progress)
+        _call(flown)
+        metric_sets = flight_metric_sets(flight)
+        paths = folder.commit(lambda stage: write_flight_files(flight, stage, metric_sets, history_formats))
+    return FlightFiles(flight, Path(out), paths, metric_sets, summary_text(flight, metric_set, metric_sets))
+
+
+@dataclass
+class AnalysisFiles:
+    """An analysis written into its folder (:func:`analyse_to_folder`)."""
+
+    analysis: Analysis
+    out: Path
+    paths: list[Path]
+    summary: str
+
+
+def analyse_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: bool = False,
+                      plant: str | None = None, aircraft: str | None = None, controller: str | None = None,
+                      gyro_preset: str | None = None, gyro_placement: str | None = None, seed: int | None = None,
+                      controller_rate_hz: float | None = None, fuzzy_reading: str | None = None,
+                      params_file: Path | None = None, band_rad_s=None, injection_deg: float = 0.2,
+                      category: str = "A", identify: bool = True, command: str = "",
+                      progress: Callable[[str, float], None] | None = None,
+                      analysed: Callable[[], None] | None = None) -> AnalysisFiles:
+    """Analyse a controller at a scenario's trim and write the tables and figures (``pitchlab analyse``).
+
+    Parameters
+    ----------
+    scenario, plant, aircraft, controller, gyro_preset, gyro_placement, seed, controller_rate_hz, fuzzy_reading, params_file :
+        As for :func:`fly_to_folder`.
+    out : Path, optional
+        The output folder (default ``results/analyse-SCENARIO-CONTROLLER-PLANT[-AIRCRAFT]``).
+    force : bool
+        Overwrite results already in ``out``.
+    band_rad_s : (float, float), optional
+        The identification band, rad/s (default: a decade below the crossover to five times it).
+    injection_deg : float
+        RMS servo deflection the injections aim at, deg.
+    category : {"A", "B", "C"}
+        The flight-phase category of the Level.
+    identify : bool
+        Also identify the loop in the nonlinear model (False: linear only).
+    command : str
+        The command line recorded with the files.
+    progress : callable, optional
+        ``progress(stage, fraction)``, as :func:`pitchlab.analysis.analyse.analyse`'s.
+    analysed : callable, optional
+        Called once the analysis is done, before the files are written.
+
+    Returns
+    -------
+    AnalysisFiles
+    """
+    sc = _scenario(scenario, aircraft)
+    settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
+                                gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
+                                fuzzy_reading=fuzzy_reading)
+    kind = controller_kind(settings.controller)
+    out = out or Path("results") / f"analyse-{sc.name}-{kind.name}-{settings.plant}{_aircraft_suffix(sc, aircraft)}"
+    check_output_dir(out, force, ANALYSIS_FILES)  # every check before anything is made
+    artefact = _checked_artefact(params_file, kind)
+    design_scenario_of(sc)
+
+    with OutputFolder(out, force, ANALYSIS_FILES) as folder:
+        result = analyse(sc, settings.controller, settings.plant, band_rad_s=band_rad_s,
+                         injection_deg=injection_deg, identify=identify, category=category,
+                         gyro_preset=settings.gyro_preset, gyro_placement=settings.gyro_placement,
+                         seed=settings.seed, controller_rate_hz=settings.controller_rate_hz,
+                         fuzzy_reading=settings.fuzzy_reading,
+                         gains=None if artefact is None else artefact.spec, progress=progress)
+        _call(analysed)
+        paths = folder.commit(lambda stage: write_analysis_files(result, stage, command))
+    return AnalysisFiles(result, Path(out), paths, analysis_summary_text(result))
+
+
+def default_iterations(optimiser: str) -> int | None:
+    """The iterations ``optimiser`` (a name of :data:`OPTIMISERS`) runs by default, or None."""
+    default = inspect.signature(OPTIMISERS[optimiser]).parameters.get("iterations")
+    return default.default if default is not None and isinstance(default.default, int) else None
+
+
+@dataclass
+class TuneFiles:
+    """A tuning on one scenario written into its folder (:func:`tune`)."""
+
+    outcome: TuneOutcome
+    name: str
+    """KIND-OPTIMISER."""
+    plant: str
+    scenario: Scenario
+    out: Path
+    files: tuple
+
+
+def tune(controller: str, optimiser: str, scenario: str | Scenario, *, plant: str | None = None,
+         aircraft: str | None = None, objective: str = "flight", workers: int = 1, seed: int = 1,
+         population: int | None = None, iterations: int | None = None, fuzzy_reading: str | None = None,
+         out: Path | None = None, force: bool = False, command: str = "",
+         start: Callable[[str, str], None] | None = None,
+         progress: Callable[[str, int, int | None, float], None] | None = None,
+         tuned: Callable[[], None] | None = None) -> TuneFiles:
+    """Tune a controller on one scenario and write its artefact and convergence (``pitchlab tune --scenario``).
+
+    Parameters
+    ----------
+    controller : str
+        A tunable controller (:data:`BOUNDS`, or a user's with ``to_vector``, ``from_vector`` and ``bounds``).
+    optimiser : str
+        A name of :data:`OPTIMISERS`.
+    scenario : str or Scenario
+        The scenario tuned on.
+    plant, aircraft, fuzzy_reading : str, optional
+        As for :func:`fly` (None: the scenario's).
+    objective : str
+        A name of :data:`OBJECTIVES`: ``flight`` (flight cost on the training seeds) or ``fit`` (anfis).
+    workers : int
+        Worker processes (1: serial).
+    seed : int
+        The optimiser's seed.
+    population, iterations : int, optional
+        The optimiser's size and iterations (default: the thesis appendix's).
+    out : Path, optional
+        The output folder (default ``results/tune-KIND-OPTIMISER-PLANT[-AIRCRAFT]``).
+    force : bool
+        Overwrite results already in ``out``.
+    command : str
+        The command line recorded in the artefact.
+    start : callable, optional
+        ``start(stage, text)`` once every check has passed, before the design and the iterations.
+    progress : callable, optional
+        ``progress(stage, iteration, total, best_cost)`` after each iteration (total None: not known).
+    tuned : callable, optional
+        Called once the tuning is done, before the files are written.
+
+    Returns
+    -------
+    TuneFiles
+    """
+    check_request(controller, optimiser, objective, workers, population, iterations)
+    sc = _scenario(scenario, aircraft)
+    plant = plant or sc.settings.get("plant", "aircraft")
+    resolve_settings(sc, plant=plant, controller=controller, fuzzy_reading=fuzzy_reading)
+    name = f"{tunable_kind(controller).name}-{optimiser}"
+    out = out or Path("results") / f"tune-{name}-{plant}{_aircraft_suffix(sc, aircraft)}"
+    files = convergence_files(name)
+    check_output_dir(out, force, files)  # every check before anything is made
+
+    total = iterations or default_iterations(optimiser)
+    stage = f"{name} on the {plant}"
+
+    def write(folder):
+        write_convergence(folder, name, outcome)
+        write_json(folder / files[0], outcome.artefact)
+
+    with OutputFolder(out, force, files) as folder:
+        if start is not None:
+            start(stage, f"{stage}: designing the untuned controller, then {total} iterations")
+        report = None if progress is None else (lambda i, cost: progress(stage, i, total, cost))
+        outcome = _tune(controller, optimiser, sc, plant=plant, objective=objective, workers=workers, seed=seed,
+                        population=population, iterations=iterations, progress=report, command=command,
+                        fuzzy_reading=fuzzy_reading)
+        _call(tuned)
+        folder.commit(write)
+    return TuneFiles(outcome, name, plant, sc, Path(out), files)
+
+
+@dataclass
+class TuneSetFiles:
+    """A tuning over a design set written into its folder (:func:`tune_over_set`)."""
+
+    outcome: RobustOutcome
+    name: str
+    """The robust variant's name, KIND-OPTIMISER-robust."""
+    design_set: DesignSet
+    objective: str
+    out: Path
+    files: tuple
+    checkpoint: Path
+
+
+def tune_over_set(controller: str, optimiser: str, design_set: str | Path, *, objective: str = "mean",
+                  plant: str | None = None, seed: int = 1, population: int | None = None,
+                  iterations: int | None = None, executor: str = "local", workers: int = 1,
+                  scheduler: str | None = None, scheduler_security: Path | None = None,
+                  fuzzy_reading: str | None = None, out: Path | None = None, force: bool = False,
+                  command: str = "", start: Callable[[str, str], None] | None = None,
+                  progress: Callable[[str, int, int | None, float], None] | None = None,
+                  tuned: Callable[[], None] | None = None) -> TuneSetFiles:
+    """Tune a controller over a design set of flight conditions and judge it on the held-out set
+    (``pitchlab tune --design-set``; :func:`pitchlab.tuning.robust.tune_over_set`).
+
+    Parameters
+    ----------
+    controller, optimiser, seed, population, iterations, fuzzy_reading, force, command, start, progress, tuned :
+        As for :func:`tune`.
+    design_set : str or Path
+        A design set's TOML file or bundled name.
+    objective : str
+        A name of :data:`SET_OBJECTIVES`: ``mean`` (the weighted mean of the conditions' costs
+        relative to the untuned controller) or ``worst`` (the largest).
+    plant : str, optional
+        The design set's plant (None: its own).
+    executor : {"local", "dask"}
+        Where the flights are flown (the result does not depend on it).
+    workers : int
+        Local processes, or a dask LocalCluster's workers.
+    scheduler, scheduler_security :
+        A dask scheduler's address and, for ``tls://``, the client's security TOML.
+    out : Path, optional
+        The output folder (default ``results/tune-KIND-OPTIMISER-robust-PLANT``); its checkpoint
+        is kept there and resumed from.
+
+    Returns
+    -------
+    TuneSetFiles
+    """
+    check_set_request(controller, optimiser, objective, population, iterations, executor, workers, scheduler,
+                      scheduler_security)
+    ds = load_design_set(design_set, plant=plant)
+    check_constraints(tunable_kind(controller), ds.constraints, ds.plant)
+    name = variant_name(controller, optimiser)
+    out = out or Path("results") / f"tune-{name}-{ds.plant}"
+    files = set_files(name)
+    check_output_dir(out, force, files)  # every check before anything is made
+    total = optimiser_options(optimiser, population, iterations)["iterations"]
+    stage = f"{name} on the {ds.plant}"
+    held = Path(out) / checkpoint_name(name)
+
+    def write(folder):
+        write_convergence(folder, name, outcome)
+        write_set_tables(folder, name, outcome)
+        write_json(folder / files[0], outcome.artefact)
+
+    with OutputFolder(out, force, files) as folder:
+        if start is not None:
+            resumed = " (resuming from its checkpoint)" if held.is_file() else ""
+            start(stage, f"{stage}: {len(ds.conditions)} design conditions, "
+                         f"{ds.n_design_flights} flights per candidate, {total} iterations{resumed}")
+        report = None if progress is None else (lambda i, cost: progress(stage, i, total, cost))
+        outcome = _tune_over_set(controller, optimiser, ds, objective=objective, seed=seed,
+                                 population=population, iterations=iterations, executor=executor,
+                                 workers=workers, scheduler=scheduler, security=scheduler_security,
+                                 checkpoint_dir=out, progress=report, command=command,
+                                 fuzzy_reading=fuzzy_reading, plant=plant)
+        _call(tuned)
+        folder.commit(write)
+    return TuneSetFiles(outcome, name, ds, objective, Path(out), files, held)
+
+
+ANFIS_FILES = ("anfis.json", "anfis_training_data.csv")
+"""What ``pitchlab train-anfis`` writes."""
+
+
+@dataclass
+class AnfisFiles:
+    """A trained ANFIS written into its folder (:func:`train_anfis`)."""
+
+    artefact: dict
+    data: object
+    """The teacher's :class:`pitchlab.tuning.training.TrainingData`."""
+    plant: str
+    scenario: Scenario
+    out: Path
+    paths: list[Path] = field(default_factory=list)
+
+
+def train_anfis(scenario: str | Scenario = "thesis_12p5deg_aircraft", *, plant: str | None = None,
+                aircraft: str | None = None, seed: int = 1, fuzzy_reading: str | None = None,
+                out: Path | None = None, force: bool = False, command: str = "",
+                step: Callable[[int, int, str], None] | None = None,
+                progress: Callable[[str, float], None] | None = None,
+                trained: Callable[[], None] | None = None) -> AnfisFiles:
+    """Train the ANFIS on a fuzzy-PID teacher's flight and write anfis.json and its training data
+    (``pitchlab train-anfis``).
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        The scenario the teacher flies.
+    plant, aircraft, fuzzy_reading : str, optional
+        As for :func:`fly` (None: the scenario's); ``fuzzy_reading`` is the teacher's.
+    seed : int
+        Seed of the teacher's flight, the 90/10 split and the training.
+    out : Path, optional
+        The output folder (default ``results/train-anfis-PLANT[-AIRCRAFT]``).
+    force : bool
+        Overwrite results already in ``out``.
+    command : str
+        The command line recorded in the artefact.
+    step : callable, optional
+        ``step(n, total, detail)`` at each of :data:`TRAIN_STEPS`.
+    progress : callable, optional
+        ``progress(stage, fraction)`` while the teacher's Ziegler-Nichols search runs, as :func:`fly`'s.
+    trained : callable, optional
+        Called once the training is done, before the files are written.
+
+    Returns
+    -------
+    AnfisFiles
+        The artefact (RMSEs in V), the training data, and where they were written.
+    """
+    sc = _scenario(scenario, aircraft)
+    settings = resolve_settings(sc, plant=plant, controller="fuzzy-pid", fuzzy_reading=fuzzy_reading)
+    out = Path(out or Path("results") / f"train-anfis-{settings.plant}{_aircraft_suffix(sc, aircraft)}")
+    check_output_dir(out, force, ANFIS_FILES)  # every check before anything is made
+
+    with OutputFolder(out, force, ANFIS_FILES) as folder:
+        artefact, data = train_anfis_artefact(sc, settings, seed=seed, command=command, step=step,
+                                              zn_progress=_zn_stage_progress(progress))
+        _call(trained)
+
+        def write(stage):
+            write_training_data(stage / "anfis_training_data.csv", data)
+            write_json(stage / "anfis.json", artefact)
+
+        folder.commit(write)
+    return AnfisFiles(artefact, data, settings.plant, sc, out, [out / name for name in ANFIS_FILES])
+
+
+def characterise_gyro(design: Path | None, out: Path, *, force: bool = False,
+                      progress: Callable[[str, float], None] | None = None):
+    """The thesis's Chapter 3 study of the MEMS gyroscope, written into ``out`` (``pitchlab gyro characterise``).
+
+    Parameters
+    ----------
+    design : Path, optional
+        A design JSON (GyroDesign fields, SI units); None: the shipped design.
+    out : Path
+        The output folder.
+    force : bool
+        Overwrite results already in ``out``.
+    progress : callable, optional
+        ``progress(stage, fraction)``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The summary table (also written as summary.csv).
+    """
+    return run_characterisation(str(design) if design else None, out, force=force, progress=progress)
+
+
+def compare(scenarios=(), *, controllers="all", aircraft=None, workers: int | None = None,
+            **options) -> CampaignResult:
+    """Fly a comparison campaign and write its tables and report (``pitchlab compare``;
+    :func:`pitchlab.campaign.compare`, whose keyword options ``options`` are).
+
+    Parameters
+    ----------
+    scenarios : sequence of str
+        Scenario or sweep names or files (empty: the thesis's two cases on both plants).
+    controllers : str or sequence of str
+        ``"all"`` (the eleven), a comma-separated list, or a list of names.
+    aircraft : str or sequence of str, optional
+        Aircraft profiles every aircraft case is also flown on (``"a,b,c"`` or a list).
+    workers : int, optional
+        Worker processes (at least 1; default 2; with a scheduler: ignored).
+    **options :
+        ``plant``, ``seeds``, ``seed``, ``executor``, ``scheduler``, ``scheduler_security``,
+        ``out``, ``gyro_preset``, ``noise``, ``fuzzy_reading``, ``metric_set``, ``progress``
+        (``progress(line)``), ``command``, ``analyse``.
+
+    Returns
+    -------
+    CampaignResult
+    """
+    if isinstance(controllers, str):
+        controllers = parse_controllers(controllers)
+    if workers is not None and workers < 1:
+        raise PitchlabError(f"--workers {workers}: must be at least 1")
+    if isinstance(aircraft, str):
+        names = [n.strip() for n in aircraft.split(",") if n.strip()]
+        if not names:
+            raise PitchlabError("--aircraft is empty; give profile names, e.g. c172x,c310,J3Cub")
+        aircraft = names
+    return _compare(list(scenarios) or THESIS_SCENARIOS, controllers=controllers, workers=workers,
+                    aircraft=aircraft, **options)
+
+
+def export(campaign: Path, fmt: str, runs: str | None = None, out: Path | None = None,
+           force: bool = False) -> list[Path]:
+    """Write a campaign's run histories as csv, parquet or mat files (``pitchlab export``).
+
+    Parameters
+    ----------
+    campaign : Path
+        A folder ``pitchlab compare --out`` wrote.
+    fmt : {"csv", "parquet", "mat"}
+        The format.
+    runs : str, optional
+        A glob on the run id or comma-separated key=value pairs (default: every run).
+    out : Path, optional
+        The output folder (default ``CAMPAIGN/export-FORMAT``).
+    force : bool
+        Overwrite files already in ``out``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    return export_campaign(campaign, fmt, runs, out, force)
+
+
+@dataclass
+class Listing:
+    """What ``pitchlab list`` names: (name, description) pairs, and name lists.
+
+    A description of something that does not load is ``(does not load: REASON)``.
+    """
+
+    scenarios: list[tuple[str, str]]
+    sweeps: list[tuple[str, str]]
+    design_sets: list[tuple[str, str]]
+    controllers: list[tuple[str, str]]
+    """(name, a note on the artefact it needs, or "")."""
+    plants: tuple
+    aircraft: list[tuple[str, str]]
+    gyro_presets: tuple
+
+
+def _described(names, describe) -> list[tuple[str, str]]:
+    out = []
+    for name in names:
+        try:
+            out.append((name, describe(name)))
+        except PitchlabError as exc:
+            out.append((name, f"(does not load: {exc})"))
+    return out
+
+
+def list_entries() -> Listing:
+    """The bundled scenarios, sweeps and design sets, the controllers, plants, aircraft profiles
+    and gyro presets, with a line on each (``pitchlab list``).
+
+    Returns
+    -------
+    Listing
+    """
+    def sweep_line(name):
+        points = load_sweep(scenarios_dir() / f"{name}.toml")
+        return f"{len(points)} points: {points[0].description}"
+
+    def design_set_line(name):
+        ds = load_design_set(name)
+        return f"{len(ds.conditions)} conditions, {len(ds.heldout)} held out: {ds.description}"
+
+    return Listing(scenarios=_described(available_scenarios(), lambda n: load_scenario(n).description),
+                   sweeps=_described(available_sweeps(), sweep_line),
+                   design_sets=_described(available_design_sets(), design_set_line),
+                   controllers=[(name, _artefact_note(name)) for name in CONTROLLERS + entry_point_names()],
+                   plants=tuple(PLANTS),
+                   aircraft=_described(available_profiles(), lambda n: load_profile(n).description),
+                   gyro_presets=tuple(GYRO_PRESETS))
+
+
+def _artefact_note(name: str) -> str:
+    """Whether controller ``name`` flies from an artefact, and whether one is shipped for the
+    bench and for the default aircraft ("" when it needs none)."""
+    try:
+        kind = controller_kind(name)
+    except PitchlabError as exc:
+        return f"(does not load: {exc})"
+    if not kind.needs_artefact:
+        return ""
+    shipped, missing = [], []
+    for plant in PLANTS:
+        try:
+            (shipped if default_artefact_path(kind.name, plant, None, None).is_file() else missing).append(plant)
+        except (PitchlabError, OSError):
+            missing.append(plant)
+    label = {"aircraft": "default aircraft"}
+    shipped, missing = [label.get(p, p) for p in shipped], [label.get(p, p) for p in missing]
+    if not missing:
+        return f"(needs an artefact: shipped for the {' and the '.join(shipped)})"
+    if not shipped:
+        return "(needs an artefact: none shipped)"
+    return f"(needs an artefact: shipped for the {' and the '.join(shipped)}, none for the {' and the '.join(missing)})"

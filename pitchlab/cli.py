@@ -44,42 +44,12 @@ from pitchlab.core.blas import default_single_threaded
 default_single_threaded()  # before numpy loads (pitchlab.core.blas)
 
 from pitchlab.core.errors import PitchlabError  # noqa: E402
-from pitchlab.design.artefacts import default_artefact_path, load_artefact, FORMAT
-from pitchlab.campaign.plan import DEFAULT_NOISE, NOISE_MODES, parse_controllers
-from pitchlab.campaign.claims import CLAIMS_METRIC_SET
-from pitchlab.controllers import CONTROLLERS, controller_kind
-from pitchlab.controllers.fuzzy_pid import READINGS
-from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
-from pitchlab.flight.metrics import METRIC_SETS
-from pitchlab.outputs.flight_report import SUMMARY_METRIC_SET, RESULT_FILES, flight_metric_sets, summary_text, write_flight_files
-from pitchlab.flight.settings import PLACEMENTS, PLANTS
-from pitchlab import __version__, api
-from pitchlab.optimisers import OPTIMISERS
-from pitchlab.tuning.set_objective import SET_OBJECTIVES
-from pitchlab.tuning.tune import BOUNDS, OBJECTIVES, check_request, tunable_kind, tune
-from pitchlab.outputs.history import HISTORY_FILES, HISTORY_FORMATS
-from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-from pitchlab.core.progress import ProgressLine
-from pitchlab.flight.scenarios import load_scenario, with_aircraft, available_scenarios
-from pitchlab.analysis.report import ALL_FILES, write_analysis_files
-from pitchlab.analysis.report import summary_text as analysis_summary
-from pitchlab.analysis.analyse import analyse
-from pitchlab.api import resolve_settings
-from pitchlab.core.files import write_json
-from pitchlab.tuning.report import convergence_files, write_convergence, set_files, write_set_tables, write_training_data
-from pitchlab.tuning.checkpoint import checkpoint_name
-from pitchlab.tuning.design_set import load_design_set, available_design_sets
-from pitchlab.tuning.robust import check_set_request, optimiser_options, tune_over_set, variant_name
-from pitchlab.tuning.margin_constraint import check_constraints
-from pitchlab.tuning.training import TEACHER, EPOCHS, teacher_data, train_controller
-from pitchlab.plants import plant_kind
-from pitchlab.analysis.characterise import run_characterisation
-from pitchlab.campaign import THESIS_SCENARIOS, compare
-from pitchlab.campaign.export import export_campaign
-from pitchlab.flight.sweeps import available_sweeps, load_sweep
-from pitchlab.core.paths import scenarios_dir
-from pitchlab.controllers.loading import entry_point_names
-from pitchlab.plants.profiles import available_profiles, load_profile
+from pitchlab.core.progress import ProgressLine  # noqa: E402
+from pitchlab import __version__, api  # noqa: E402
+from pitchlab.api import (BOUNDS, CLAIMS_METRIC_SET, CONTROLLERS, DEFAULT_NOISE, HISTORY_FORMATS,  # noqa: E402
+                          METRIC_SETS, NOISE_MODES, OBJECTIVES, OPTIMISERS, PLACEMENTS, PLANTS, READINGS,
+                          SET_OBJECTIVES, SUMMARY_METRIC_SET)
+from pitchlab.api import GYRO_PRESETS as PRESETS  # noqa: E402
 
 DEFAULT_SCENARIO = "thesis_12p5deg_aircraft"
 EXIT_TROUBLE = 1
@@ -291,44 +261,18 @@ def _stage_progress(progress):
     return report
 
 
-def _zn_progress(progress):
-    """A ``progress(trial, kc)`` callback of the Ziegler-Nichols search shown on ``progress``."""
-    return lambda trial, kc: progress.count(ZN_STAGE, trial, None, unit="trial", detail=f"Kc {kc:.3g}")
-
-
 def cmd_fly(args) -> int:
-    scenario, settings = _flight_condition(args)
-    kind = controller_kind(settings.controller)
-    out = args.out or Path("results") / f"{scenario.name}-{kind.name}-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
-    files = RESULT_FILES + tuple(HISTORY_FILES[f] for f in HISTORY_FORMATS if f != "csv")  # none left stale
-    check_output_dir(out, args.force, files)  # every check before anything is made
-    params = None
-    if args.params is not None:
-        params = load_artefact(args.params, controller=kind.name, kind=kind).path
-    api.design_scenario_of(scenario)  # a design scenario that cannot load is refused now
-
-    with OutputFolder(out, args.force, files) as folder:
-        with ProgressLine(sys.stderr) as progress:
-            flight = api.fly(scenario, plant=settings.plant, controller=settings.controller,
-                             gyro_preset=settings.gyro_preset, gyro_placement=settings.gyro_placement,
-                             seed=settings.seed, controller_rate_hz=settings.controller_rate_hz,
-                             fuzzy_reading=settings.fuzzy_reading, progress=_stage_progress(progress),
-                             params_file=params)
-        metric_sets = flight_metric_sets(flight)
-        paths = folder.commit(lambda stage: write_flight_files(flight, stage, metric_sets, args.history_format))
-    print(summary_text(flight, args.metric_set, metric_sets))
-    print(f"  wrote         {', '.join(str(p) for p in paths)}")
-    return 0 if flight.run.ok else EXIT_TROUBLE
-
-
-def _flight_condition(args):
-    """The scenario (on ``--aircraft`` if given) and its settings from ``fly``'s or ``analyse``'s options."""
-    scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
-    settings = api.resolve_settings(scenario, plant=args.plant, controller=args.controller,
+    with ProgressLine(sys.stderr) as progress:
+        written = api.fly_to_folder(args.scenario, out=args.out, force=args.force, plant=args.plant,
+                                    aircraft=args.aircraft, controller=args.controller,
                                     gyro_preset=args.gyro_preset, gyro_placement=args.gyro_placement,
                                     seed=args.seed, controller_rate_hz=args.controller_rate_hz,
-                                    fuzzy_reading=args.fuzzy_reading)
-    return scenario, settings
+                                    fuzzy_reading=args.fuzzy_reading, params_file=args.params,
+                                    history_formats=args.history_format, metric_set=args.metric_set,
+                                    progress=_stage_progress(progress), flown=progress.close)
+    print(written.summary)
+    print(f"  wrote         {', '.join(str(p) for p in written.paths)}")
+    return 0 if written.ok else EXIT_TROUBLE
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -344,51 +288,23 @@ def _band(text: str) -> tuple[float, float]:
 
 
 def cmd_analyse(args, argv=None) -> int:
-    scenario, settings = _flight_condition(args)
-    kind = controller_kind(settings.controller)
-    out = args.out or Path("results") / (f"analyse-{scenario.name}-{kind.name}-{settings.plant}"
-                                         f"{_aircraft_suffix(scenario, args.aircraft)}")
-    check_output_dir(out, args.force, ALL_FILES)  # every check before anything is made
-    params = None
-    if args.params is not None:
-        params = load_artefact(args.params, controller=kind.name, kind=kind).path
-    api.design_scenario_of(scenario)
-
-    with OutputFolder(out, args.force, ALL_FILES) as folder:
-        with ProgressLine(sys.stderr) as progress:
-            result = analyse(scenario, settings.controller, settings.plant, band_rad_s=args.band,
-                             injection_deg=args.injection_deg, identify=not args.linear_only,
-                             category=args.category, gyro_preset=settings.gyro_preset,
-                             gyro_placement=settings.gyro_placement, seed=settings.seed,
-                             controller_rate_hz=settings.controller_rate_hz, fuzzy_reading=settings.fuzzy_reading,
-                             params_file=params, progress=_stage_progress(progress))
+    with ProgressLine(sys.stderr) as progress:
+        def analysed():
             progress.show("writing", "writing the files and figures")
-        paths = folder.commit(lambda stage: write_analysis_files(result, stage, _command_line(argv)))
-    print(analysis_summary(result))
-    print(f"  wrote         {', '.join(str(p) for p in paths)}")
+            progress.close()
+
+        written = api.analyse_to_folder(args.scenario, out=args.out, force=args.force, plant=args.plant,
+                                        aircraft=args.aircraft, controller=args.controller,
+                                        gyro_preset=args.gyro_preset, gyro_placement=args.gyro_placement,
+                                        seed=args.seed, controller_rate_hz=args.controller_rate_hz,
+                                        fuzzy_reading=args.fuzzy_reading, params_file=args.params,
+                                        band_rad_s=args.band, injection_deg=args.injection_deg,
+                                        category=args.category, identify=not args.linear_only,
+                                        command=_command_line(argv), progress=_stage_progress(progress),
+                                        analysed=analysed)
+    print(written.summary)
+    print(f"  wrote         {', '.join(str(p) for p in written.paths)}")
     return 0
-
-
-def _on_aircraft(scenario, aircraft: str | None):
-    """``scenario`` on the aircraft profile ``aircraft`` (``--aircraft``; None: its own)."""
-    if aircraft is None:
-        return scenario
-
-    return with_aircraft(scenario, aircraft)
-
-
-def _aircraft_list(text: str | None) -> list[str] | None:
-    """``--aircraft a,b,c`` as a list (None when not given); an empty list is refused."""
-    if text is None:
-        return None
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    if not names:
-        raise PitchlabError("--aircraft is empty; give profile names, e.g. c172x,c310,J3Cub")
-    return names
-
-
-def _aircraft_suffix(scenario, aircraft: str | None) -> str:
-    return f"-{scenario.aircraft}" if aircraft is not None else ""
 
 
 def _command_line(argv) -> str:
@@ -412,36 +328,16 @@ def cmd_tune(args, argv=None) -> int:
     if args.objective is None:
         args.objective = "flight"
 
-    check_request(args.controller, args.optimiser, args.objective, args.workers, args.population, args.iterations)
-    scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
-    plant = args.plant or scenario.settings.get("plant", "aircraft")
-    resolve_settings(scenario, plant=plant, controller=args.controller, fuzzy_reading=args.fuzzy_reading)
-    name = f"{tunable_kind(args.controller).name}-{args.optimiser}"
-    out = args.out or Path("results") / f"tune-{name}-{plant}{_aircraft_suffix(scenario, args.aircraft)}"
-    files = convergence_files(name)
-    check_output_dir(out, args.force, files)  # every check before anything is made
-
-    total = args.iterations or _default_iterations(args.optimiser)
-    stage = f"{name} on the {plant}"
-
-    def write(stage):
-        write_convergence(stage, name, outcome)
-        write_json(stage / files[0], outcome.artefact)
-
-    with OutputFolder(out, args.force, files) as folder:
-        with ProgressLine(sys.stderr) as line:
-            line.start(stage, f"{stage}: designing the untuned controller, then {total} iterations")
-
-            def progress(iteration, best_cost):
-                line.count(stage, iteration, total, unit="iteration", detail=f"best cost {best_cost:.5g}")
-
-            outcome = tune(args.controller, args.optimiser, scenario, plant=plant, objective=args.objective,
-                           workers=args.workers, seed=args.seed, population=args.population,
-                           iterations=args.iterations, progress=progress, command=_command_line(argv),
-                           fuzzy_reading=args.fuzzy_reading)
-        folder.commit(write)
+    with ProgressLine(sys.stderr) as line:
+        written = api.tune(args.controller, args.optimiser, args.scenario, plant=args.plant, aircraft=args.aircraft,
+                           objective=args.objective, workers=args.workers, seed=args.seed,
+                           population=args.population, iterations=args.iterations,
+                           fuzzy_reading=args.fuzzy_reading, out=args.out, force=args.force,
+                           command=_command_line(argv), start=line.start, progress=_iteration_progress(line),
+                           tuned=line.close)
+    outcome, name, plant, out, files = written.outcome, written.name, written.plant, written.out, written.files
     cost = outcome.artefact["flight_cost"]
-    print(f"{name} on the {plant} ({scenario.name}, {args.objective} objective, {outcome.result.n_evaluations} evaluations)")
+    print(f"{name} on the {plant} ({written.scenario.name}, {args.objective} objective, {outcome.result.n_evaluations} evaluations)")
     print(f"  flight cost, training seeds {outcome.artefact['training_seeds']}: "
           f"untuned {cost['untuned_training']:.5g} -> tuned {cost['tuned_training']:.5g}")
     print(f"  flight cost, held-out seeds {outcome.artefact['heldout_seeds']}: "
@@ -450,46 +346,30 @@ def cmd_tune(args, argv=None) -> int:
     return 0
 
 
+def _iteration_progress(line):
+    """An optimiser's ``progress(stage, iteration, total, best_cost)`` shown on ``line`` (a ProgressLine)."""
+    def progress(stage, iteration, total, best_cost):
+        line.count(stage, iteration, total, unit="iteration", detail=f"best cost {best_cost:.5g}")
+
+    return progress
+
+
 def cmd_tune_set(args, argv=None) -> int:
     """``pitchlab tune --design-set``: a robust variant (pitchlab.tuning.robust)."""
     objective = args.objective or "mean"
     if args.aircraft is not None:
         raise PitchlabError("--aircraft does not apply with --design-set: each condition names its aircraft "
                             "profile (aircraft = NAME in the design set)")
-    check_set_request(args.controller, args.optimiser, objective, args.population, args.iterations,
-                      args.executor or "local", args.workers, args.scheduler, args.scheduler_security)
-    design_set = load_design_set(args.design_set, plant=args.plant)
-
-    check_constraints(tunable_kind(args.controller), design_set.constraints, design_set.plant)
-    name = variant_name(args.controller, args.optimiser)
-    out = args.out or Path("results") / f"tune-{name}-{design_set.plant}"
-    files = set_files(name)
-    check_output_dir(out, args.force, files)  # every check before anything is made
-    total = optimiser_options(args.optimiser, args.population, args.iterations)["iterations"]
-    stage = f"{name} on the {design_set.plant}"
-    held = Path(out) / checkpoint_name(name)
-
-    def write(folder):
-        write_convergence(folder, name, outcome)
-        write_set_tables(folder, name, outcome)
-        write_json(folder / files[0], outcome.artefact)
-
-    with OutputFolder(out, args.force, files) as folder:
-        with ProgressLine(sys.stderr) as line:
-            resumed = " (resuming from its checkpoint)" if held.is_file() else ""
-            line.start(stage, f"{stage}: {len(design_set.conditions)} design conditions, "
-                              f"{design_set.n_design_flights} flights per candidate, {total} iterations{resumed}")
-
-            def progress(iteration, best_cost):
-                line.count(stage, iteration, total, unit="iteration", detail=f"best cost {best_cost:.5g}")
-
-            outcome = tune_over_set(args.controller, args.optimiser, design_set, objective=objective, seed=args.seed,
-                                    population=args.population, iterations=args.iterations,
-                                    executor=args.executor or "local", workers=args.workers,
-                                    scheduler=args.scheduler, security=args.scheduler_security,
-                                    checkpoint_dir=out, progress=progress, command=_command_line(argv),
-                                    fuzzy_reading=args.fuzzy_reading, plant=args.plant)
-        folder.commit(write)
+    with ProgressLine(sys.stderr) as line:
+        written = api.tune_over_set(args.controller, args.optimiser, args.design_set, objective=objective,
+                                    plant=args.plant, seed=args.seed, population=args.population,
+                                    iterations=args.iterations, executor=args.executor or "local",
+                                    workers=args.workers, scheduler=args.scheduler,
+                                    scheduler_security=args.scheduler_security, fuzzy_reading=args.fuzzy_reading,
+                                    out=args.out, force=args.force, command=_command_line(argv), start=line.start,
+                                    progress=_iteration_progress(line), tuned=line.close)
+    outcome, design_set, out, files = written.outcome, written.design_set, written.out, written.files
+    name = written.name
     cost = outcome.artefact["flight_cost"]
     summary = outcome.heldout_summary
     print(f"{name} on the {design_set.plant} ({design_set.path.name}, {objective} objective, "
@@ -505,7 +385,7 @@ def cmd_tune_set(args, argv=None) -> int:
     if "margins" in outcome.artefact:
         print(f"  margins       {_margin_text(outcome.artefact['margins'])}")
     print(f"  wrote         {', '.join(str(Path(out) / f) for f in files)}")
-    print(f"  checkpoint    {held}")
+    print(f"  checkpoint    {written.checkpoint}")
     return 0
 
 
@@ -518,97 +398,46 @@ def _margin_text(record: dict) -> str:
     return f"untuned {one(record['untuned'])} -> tuned {one(record['tuned'])} (linear, design trim)"
 
 
-def _default_iterations(optimiser: str) -> int | None:
-    """The iterations ``optimiser`` runs when ``--iterations`` is not given (its default)."""
-    import inspect
-
-    default = inspect.signature(OPTIMISERS[optimiser]).parameters.get("iterations")
-    return default.default if default is not None and isinstance(default.default, int) else None
+_default_iterations = api.default_iterations
+"""The iterations an optimiser runs when ``--iterations`` is not given (:func:`pitchlab.api.default_iterations`)."""
 
 
 def cmd_train_anfis(args, argv=None) -> int:
-    scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
-    settings = api.resolve_settings(scenario, plant=args.plant, controller="fuzzy-pid",
-                                    fuzzy_reading=args.fuzzy_reading)
-    out = args.out or Path("results") / f"train-anfis-{settings.plant}{_aircraft_suffix(scenario, args.aircraft)}"
-    files = ("anfis.json", "anfis_training_data.csv")
-    check_output_dir(out, args.force, files)  # every check before anything is made
+    with ProgressLine(sys.stderr) as progress:
+        def step(n, total, detail):
+            progress.count("train-anfis", n, total, unit="step", detail=detail, eta=False)
 
-    with OutputFolder(out, args.force, files) as folder:
-        with ProgressLine(sys.stderr) as progress:
-            artefact, data = _train_anfis(args, argv, scenario, settings, progress)
-
-        def write(stage):
-            write_training_data(stage / "anfis_training_data.csv", data)
-            write_json(stage / "anfis.json", artefact)
-
-        folder.commit(write)
-    print(f"ANFIS on the {settings.plant}: {len(data.target)} samples from {TEACHER} on {scenario.name}, "
-          f"RMSE train {artefact['train_rmse_v']:.4g} V, check {artefact['check_rmse_v']:.4g} V")
+        written = api.train_anfis(args.scenario, plant=args.plant, aircraft=args.aircraft, seed=args.seed,
+                                  fuzzy_reading=args.fuzzy_reading, out=args.out, force=args.force,
+                                  command=_command_line(argv), step=step, progress=_stage_progress(progress),
+                                  trained=progress.close)
+    artefact, out = written.artefact, written.out
+    print(f"ANFIS on the {written.plant}: {len(written.data.target)} samples from {api.TEACHER} on "
+          f"{written.scenario.name}, RMSE train {artefact['train_rmse_v']:.4g} V, check {artefact['check_rmse_v']:.4g} V")
     print(f"  wrote         {out / 'anfis.json'}, {out / 'anfis_training_data.csv'}")
     return 0
 
 
-TRAIN_STEPS = ("designing the teacher", "flying the teacher", "training the ANFIS")
-"""The steps of ``train-anfis``, shown as step n of 3 and the time spent (they are too unequal
-for an ETA)."""
-
-
-def _train_anfis(args, argv, scenario, settings, progress=None):
-    """(the ANFIS artefact, the teacher's training data) of ``train-anfis``; ``progress`` a
-    :class:`pitchlab.core.progress.ProgressLine` or None."""
-    def step(n):
-        if progress is not None:
-            detail = TRAIN_STEPS[n - 1] + (f" ({EPOCHS} epochs)" if n == 3 else f" ({TEACHER})")
-            progress.count("train-anfis", n, len(TRAIN_STEPS), unit="step", detail=detail, eta=False)
-
-    step(1)
-    teacher = api.untuned_spec(scenario, settings, TEACHER,
-                               progress=None if progress is None else _zn_progress(progress))[0]
-    step(2)
-    data = teacher_data(scenario, settings, teacher, seed=args.seed)
-    step(3)
-    spec = train_controller(data, teacher.gains_at_rest(), seed=args.seed)
-    import numpy as np
-
-    def rmse(x, y):
-        return float(np.sqrt(np.mean((spec.fis.evaluate(x) - y) ** 2)))
-
-    artefact = {"format": FORMAT, "controller": "anfis", "base_controller": "anfis", "plant": settings.plant,
-                **plant_kind(settings.plant).artefact_tags(scenario),
-                "scenario": scenario.name, "teacher": TEACHER, "teacher_params": data.teacher,
-                "seed": args.seed, "epochs": EPOCHS, "samples": int(len(data.target)),
-                "train_rmse_v": rmse(data.train_inputs, data.train_target),
-                "check_rmse_v": rmse(data.check_inputs, data.check_target),
-                "params": spec.as_dict(), "command": _command_line(argv),
-                "pitchlab_version": __import__("pitchlab").__version__}
-    return artefact, data
-
-
 def cmd_gyro(args) -> int:
     with ProgressLine(sys.stderr) as progress:
-        summary = run_characterisation(str(args.design) if args.design else None, args.out, force=args.force,
-                                       progress=lambda stage, f: progress.fraction("gyro characterise", f,
-                                                                                   detail=stage))
+        summary = api.characterise_gyro(args.design, args.out, force=args.force,
+                                        progress=lambda stage, f: progress.fraction("gyro characterise", f,
+                                                                                    detail=stage))
     print(summary.to_string(index=False))
     print(f"  wrote         {args.out}")
     return 0
 
 
 def cmd_compare(args, argv=None) -> int:
-    controllers = parse_controllers(args.controllers)
-    if args.workers is not None and args.workers < 1:
-        raise PitchlabError(f"--workers {args.workers}: must be at least 1")
-
     command = "pitchlab " + " ".join(sys.argv[1:] if argv is None else argv)
     with ProgressLine(sys.stderr) as line:
-        result = compare(args.scenarios or THESIS_SCENARIOS, controllers=controllers, plant=args.plant,
-                         seeds=args.seeds, seed=args.seed, executor=args.executor, workers=args.workers,
-                         scheduler=args.scheduler, scheduler_security=args.scheduler_security,
-                         out=args.out, gyro_preset=args.gyro_preset,
-                         noise=args.noise, fuzzy_reading=args.fuzzy_reading, metric_set=args.metric_set,
-                         progress=_campaign_progress(line), command=command,
-                         aircraft=_aircraft_list(args.aircraft), analyse=args.analyse)
+        result = api.compare(args.scenarios, controllers=args.controllers, plant=args.plant,
+                             seeds=args.seeds, seed=args.seed, executor=args.executor, workers=args.workers,
+                             scheduler=args.scheduler, scheduler_security=args.scheduler_security,
+                             out=args.out, gyro_preset=args.gyro_preset,
+                             noise=args.noise, fuzzy_reading=args.fuzzy_reading, metric_set=args.metric_set,
+                             progress=_campaign_progress(line), command=command,
+                             aircraft=args.aircraft, analyse=args.analyse)
     m = result.runs
     bad = int((m["status"] != "ok").sum()) if len(m) else 0
     print(f"{len(m)} runs ({result.flown} flown now, {result.skipped} already finished), {bad} not ok")
@@ -635,7 +464,7 @@ def _campaign_progress(line):
 
 
 def cmd_export(args) -> int:
-    paths = export_campaign(args.campaign, args.format, args.runs, args.out, args.force)
+    paths = api.export(args.campaign, args.format, args.runs, args.out, args.force)
     where = paths[0].parent if paths else args.out
     print(f"exported {len(paths)} file{'s' if len(paths) != 1 else ''} ({args.format}) into {where}")
     return 0
@@ -652,62 +481,23 @@ def _history_formats(text: str) -> tuple[str, ...]:
 
 
 def cmd_list(args) -> int:
-    def sweep_line(name):
-        points = load_sweep(scenarios_dir() / f"{name}.toml")
-        return f"{len(points)} points: {points[0].description}"
-
-    def design_set_line(name):
-        ds = load_design_set(name)
-        return f"{len(ds.conditions)} conditions, {len(ds.heldout)} held out: {ds.description}"
-
-    for title, names, line in (("scenarios:", available_scenarios(), lambda n: load_scenario(n).description),
-                               ("sweeps:", available_sweeps(), sweep_line),
-                               ("design sets (pitchlab tune --design-set):", available_design_sets(),
-                                design_set_line)):
+    listing = api.list_entries()
+    for title, entries in (("scenarios:", listing.scenarios), ("sweeps:", listing.sweeps),
+                           ("design sets (pitchlab tune --design-set):", listing.design_sets)):
         print(title)
-        for name in names:
-            try:
-                print(f"  {name:28s} {line(name)}")
-            except PitchlabError as exc:
-                print(f"  {name:28s} (does not load: {exc})")
+        for name, text in entries:
+            print(f"  {name:28s} {text}")
 
     print("controllers (or a user's: module:Class, file.py:Class):")
-    for name in CONTROLLERS + entry_point_names():
-        print(f"  {name:28s} {_artefact_note(name)}".rstrip())
-    print("plants:      " + ", ".join(PLANTS))
+    for name, note in listing.controllers:
+        print(f"  {name:28s} {note}".rstrip())
+    print("plants:      " + ", ".join(listing.plants))
 
     print("aircraft (--aircraft):")
-    for name in available_profiles():
-        try:
-            print(f"  {name:28s} {load_profile(name).description}")
-        except PitchlabError as exc:
-            print(f"  {name:28s} (does not load: {exc})")
-    print("gyro presets: " + ", ".join(PRESETS))
+    for name, text in listing.aircraft:
+        print(f"  {name:28s} {text}")
+    print("gyro presets: " + ", ".join(listing.gyro_presets))
     return 0
-
-
-def _artefact_note(name: str) -> str:
-    """For ``pitchlab list``: whether controller ``name`` flies from an artefact, and whether one
-    is shipped for the bench and for the default aircraft."""
-    try:
-        kind = controller_kind(name)
-    except PitchlabError as exc:
-        return f"(does not load: {exc})"
-    if not kind.needs_artefact:
-        return ""
-    shipped, missing = [], []
-    for plant in PLANTS:
-        try:
-            (shipped if default_artefact_path(kind.name, plant, None, None).is_file() else missing).append(plant)
-        except (PitchlabError, OSError):
-            missing.append(plant)
-    label = {"aircraft": "default aircraft"}
-    shipped, missing = [label.get(p, p) for p in shipped], [label.get(p, p) for p in missing]
-    if not missing:
-        return f"(needs an artefact: shipped for the {' and the '.join(shipped)})"
-    if not shipped:
-        return "(needs an artefact: none shipped)"
-    return f"(needs an artefact: shipped for the {' and the '.join(shipped)}, none for the {' and the '.join(missing)})"
 
 
 def _terminated(signum, frame) -> None:

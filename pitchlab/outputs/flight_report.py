@@ -18,12 +18,19 @@ import numpy as np
 
 from pitchlab.plants import plant_kind
 from pitchlab.core.files import atomic_write, write_json
+from pitchlab.outputs.history import HISTORY_FILES, HISTORY_FORMATS
 
 HISTORY_FILE = "history.csv"
 METRICS_FILE = "metrics.json"
 PLOT_FILE = "response.png"
 RESULT_FILES = (HISTORY_FILE, METRICS_FILE, PLOT_FILE)
 CSV_FLOAT_FORMAT = "%.9g"
+
+
+def every_flight_file() -> tuple[str, ...]:
+    """Every file a flight's folder may hold: :data:`RESULT_FILES` and the history in each other
+    format (all refused as stale or overwritten together, so none is left stale)."""
+    return RESULT_FILES + tuple(HISTORY_FILES[f] for f in HISTORY_FORMATS if f != "csv")
 
 
 

@@ -15,11 +15,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pitchlab import __version__
 from pitchlab.controllers import AnfisControllerParams, train_anfis
 from pitchlab.controllers.anfis import anfis_features, split_training_data
 from pitchlab.flight.run import simulate
 from pitchlab.flight.scenarios import Scenario
 from pitchlab.flight.settings import RunSettings
+from pitchlab.design.artefacts import FORMAT
+from pitchlab.design.controllers import untuned_spec
+from pitchlab.plants import plant_kind
 
 TEACHER = "fuzzy-pid"
 INPUTS = "e_de_i"
@@ -88,3 +92,56 @@ def train_controller(data: TrainingData, base, seed: int = 1, epochs: int = EPOC
     fis = train_anfis(data.train_inputs, data.train_target, seed=seed, epochs=epochs,
                       check=(data.check_inputs, data.check_target))
     return AnfisControllerParams(fis=fis, base=base, inputs=INPUTS)
+
+
+TRAIN_STEPS = ("designing the teacher", "flying the teacher", "training the ANFIS")
+"""The steps of :func:`train_anfis_artefact` (``pitchlab train-anfis`` shows them as step n of 3)."""
+
+
+def train_anfis_artefact(scenario: Scenario, settings: RunSettings, seed: int = 1, command: str = "",
+                         step=None, zn_progress=None):
+    """Train the ANFIS on a fuzzy-PID teacher's flight of ``scenario`` (``pitchlab train-anfis``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario the teacher flies (already on its aircraft).
+    settings : RunSettings
+        Its resolved settings (the plant, the teacher's fuzzy reading).
+    seed : int
+        Seed of the teacher's flight, the 90/10 split and the training.
+    command : str
+        The command line recorded in the artefact.
+    step : callable, optional
+        ``step(n, total, detail)`` at the start of each of :data:`TRAIN_STEPS`.
+    zn_progress : callable, optional
+        ``zn_progress(trial, kc)`` while the teacher's Ziegler-Nichols search runs.
+
+    Returns
+    -------
+    (dict, TrainingData)
+        The ANFIS artefact (RMSEs in V) and the teacher's training data.
+    """
+    def report(n):
+        if step is not None:
+            step(n, len(TRAIN_STEPS), TRAIN_STEPS[n - 1] + (f" ({EPOCHS} epochs)" if n == 3 else f" ({TEACHER})"))
+
+    report(1)
+    teacher = untuned_spec(scenario, settings, TEACHER, progress=zn_progress)[0]
+    report(2)
+    data = teacher_data(scenario, settings, teacher, seed=seed)
+    report(3)
+    spec = train_controller(data, teacher.gains_at_rest(), seed=seed)
+
+    def rmse(x, y):
+        return float(np.sqrt(np.mean((spec.fis.evaluate(x) - y) ** 2)))
+
+    artefact = {"format": FORMAT, "controller": "anfis", "base_controller": "anfis", "plant": settings.plant,
+                **plant_kind(settings.plant).artefact_tags(scenario),
+                "scenario": scenario.name, "teacher": TEACHER, "teacher_params": data.teacher,
+                "seed": seed, "epochs": EPOCHS, "samples": int(len(data.target)),
+                "train_rmse_v": rmse(data.train_inputs, data.train_target),
+                "check_rmse_v": rmse(data.check_inputs, data.check_target),
+                "params": spec.as_dict(), "command": command,
+                "pitchlab_version": __version__}
+    return artefact, data
