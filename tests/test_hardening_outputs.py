@@ -308,7 +308,7 @@ def fixed_code(monkeypatch):
     """Other work on the tree changes the code digest between two campaigns; fix it."""
     import pitchlab.campaign.runner as runner
 
-    monkeypatch.setattr(runner, "tree_digest", lambda *a, **k: "fixed")
+    monkeypatch.setattr(runner, "code_digest", lambda: "fixed")
 
 
 def test_a_damaged_or_deleted_history_is_flown_again(tmp_path, fixed_code):
