@@ -72,7 +72,7 @@ from pitchlab.tuning.design_set import load_design_set, available_design_sets
 from pitchlab.tuning.robust import check_set_request, optimiser_options, tune_over_set, variant_name
 from pitchlab.tuning.margin_constraint import check_constraints
 from pitchlab.tuning.training import TEACHER, EPOCHS, teacher_data, train_controller
-from pitchlab.plants import plant_kind
+from pitchlab.plants import DEFAULT_PLANT, plant_kind
 from pitchlab.analysis.characterise import run_characterisation
 from pitchlab.campaign import THESIS_SCENARIOS, compare
 from pitchlab.campaign.export import export_campaign
@@ -91,6 +91,20 @@ EXIT_INTERRUPTED = 130
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, no usage dump
         raise PitchlabError(message)
+
+
+PLANT_METAVAR = "aircraft|bench|module:Class|file.py:Class"
+"""--plant: a built-in plant, an entry point's name, or a user's plant kind (pitchlab.plants.plant_kind)."""
+
+
+def _plant(text: str) -> str:
+    """--plant: a user's plant reference that does not load is refused with its reason, in one line."""
+    try:
+        plant_kind(text)
+    except PitchlabError as exc:
+        if ":" in text:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _finite_float(text: str) -> float:
@@ -135,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--controller", metavar="NAME|module:Class|file.py:Class",
                      help=f"pitch controller: {', '.join(CONTROLLERS)}, an entry point's name, or a user's "
                           "controller class (default: the scenario's, else pid)")
-    fly.add_argument("--plant", choices=PLANTS, help="aircraft (JSBSim) or bench (the thesis's servo loop)")
+    fly.add_argument("--plant", choices=PLANTS, type=_plant, metavar=PLANT_METAVAR, help="aircraft (JSBSim) or bench (the thesis's servo loop)")
     _add_flight_options(fly, "fly", PRESETS, PLACEMENTS)
     fly.add_argument("--fuzzy-reading", choices=tuple(READINGS),
                      help="how the untuned fuzzy controllers read their rule tables (default: the scenario's, "
@@ -161,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="tune over a design set of flight conditions (a TOML file or bundled name, e.g. "
                            "design_envelope) and judge the result on its held-out set: the robust variant, "
                            "KIND-OPTIMISER-robust (docs/tuning_robust.md)")
-    tune.add_argument("--plant", choices=PLANTS,
+    tune.add_argument("--plant", choices=PLANTS, type=_plant, metavar=PLANT_METAVAR,
                       help="aircraft (JSBSim) or bench (the thesis's servo loop) (default: the scenario's)")
     tune.add_argument("--aircraft", help="tune on this aircraft profile, at its own equivalent of the scenario's "
                                           "condition (default: the scenario's)")
@@ -188,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     train = sub.add_parser("train-anfis", help="train the ANFIS on a fuzzy-PID teacher's flight (anfis12_5)")
     train.add_argument("--scenario", default="thesis_12p5deg_aircraft",
                        help="bundled scenario name or path the teacher flies (default thesis_12p5deg_aircraft)")
-    train.add_argument("--plant", choices=PLANTS,
+    train.add_argument("--plant", choices=PLANTS, type=_plant, metavar=PLANT_METAVAR,
                        help="aircraft (JSBSim) or bench (the thesis's servo loop) (default: the scenario's)")
     train.add_argument("--aircraft", help="train on this aircraft profile's flight (default: the scenario's)")
     train.add_argument("--seed", type=_seed, default=1,
@@ -201,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                          help="scenario or sweep names or files (default: the thesis's two cases on both plants)")
     compare.add_argument("--controllers", default="all", help="all (the eleven) or a comma-separated list")
-    compare.add_argument("--plant", choices=PLANTS, help="fly every scenario on this plant (default: each scenario's own)")
+    compare.add_argument("--plant", choices=PLANTS, type=_plant, metavar=PLANT_METAVAR, help="fly every scenario on this plant (default: each scenario's own)")
     compare.add_argument("--aircraft", metavar="A,B,C",
                          help="fly every aircraft case on each of these profiles (aircraft/NAME/pitchlab.toml), "
                               "as cases of their own, CASE@NAME; the report compares them")
@@ -233,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help=f"bundled scenario name or path; its trim is the operating point (default {DEFAULT_SCENARIO})")
     analyse.add_argument("--controller", metavar="NAME|module:Class|file.py:Class",
                          help=f"pitch controller: {', '.join(CONTROLLERS)} (default: the scenario's, else pid)")
-    analyse.add_argument("--plant", choices=PLANTS, help="aircraft (JSBSim; margins, modes and Level) or bench "
+    analyse.add_argument("--plant", choices=PLANTS, type=_plant, metavar=PLANT_METAVAR, help="aircraft (JSBSim; margins, modes and Level) or bench "
                                                          "(the servo loop's margins and bandwidth)")
     _add_flight_options(analyse, "analyse", PRESETS, PLACEMENTS)
     analyse.add_argument("--fuzzy-reading", choices=tuple(READINGS), help="how the untuned fuzzy controllers read "
@@ -414,7 +428,7 @@ def cmd_tune(args, argv=None) -> int:
 
     check_request(args.controller, args.optimiser, args.objective, args.workers, args.population, args.iterations)
     scenario = _on_aircraft(load_scenario(args.scenario), args.aircraft)
-    plant = args.plant or scenario.settings.get("plant", "aircraft")
+    plant = args.plant or scenario.settings.get("plant", DEFAULT_PLANT)
     resolve_settings(scenario, plant=plant, controller=args.controller, fuzzy_reading=args.fuzzy_reading)
     name = f"{tunable_kind(args.controller).name}-{args.optimiser}"
     out = args.out or Path("results") / f"tune-{name}-{plant}{_aircraft_suffix(scenario, args.aircraft)}"

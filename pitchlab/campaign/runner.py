@@ -24,10 +24,9 @@ from pitchlab.core.errors import PitchlabError
 from pitchlab.outputs.history import read_history
 from pitchlab.execution.isolation import ProcessDied, call_isolated
 from pitchlab.core.paths import portable_path, project_root
-from pitchlab.plants import plant_kind
+from pitchlab.plants import DEFAULT_PLANT, plant_kind
 from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.flight.scenarios import scenario_index
-from pitchlab.flight.settings import PLANTS
 from pitchlab.flight.sweeps import load_scenarios
 from pitchlab.flight.metrics import metric_set_named
 from pitchlab.campaign import report as campaign_report
@@ -102,8 +101,8 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
     from pitchlab.design.controllers import resolve_settings
 
     problems, cases = [], []
-    if plant is not None and plant not in PLANTS:
-        raise PitchlabError(f"unknown plant {plant!r}; allowed: {', '.join(PLANTS)}")
+    if plant is not None:
+        plant_kind(plant)
     for name in scenarios:
         try:
             loaded = load_scenarios(name, root)
@@ -111,11 +110,12 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
             problems.append(str(exc))
             continue
         for i, sc in enumerate(loaded):
-            p = plant or sc.settings.get("plant", "aircraft")
+            p = plant or sc.settings.get("plant", DEFAULT_PLANT)
             try:
-                if p not in PLANTS:
-                    raise PitchlabError(f"{sc.path}: plant {p!r}; allowed: {', '.join(PLANTS)}")
-                kind = plant_kind(p)
+                try:
+                    kind = plant_kind(p)
+                except PitchlabError as exc:
+                    raise PitchlabError(f"{sc.path}: {exc}") from None
                 flown = [kind.on_aircraft(sc, a, root) for a in aircraft] if aircraft and kind.has_aircraft else [sc]
                 for variant in flown:
                     resolve_settings(variant, plant=p, gyro_preset=gyro_preset, fuzzy_reading=fuzzy_reading)
@@ -124,7 +124,7 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
                 problems.append(f"{name}: {exc}" if len(loaded) > 1 else str(exc))
                 break  # the points of a sweep share their problem
     try:
-        for p in PLANTS:
+        for p in dict.fromkeys(q for q, _ in cases):
             scenario_index(sc for q, sc in cases if q == p)
     except PitchlabError as exc:
         problems.append(str(exc))
@@ -280,7 +280,8 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
     controllers : sequence of str or controller classes
         Controller names or users' controller references (``module:Class``, ``file.py:Class``),
         or users' controller classes (default: the eleven).
-    plant : {"aircraft", "bench"}, optional
+    plant : str, optional
+        A plant name or a user's plant reference (:func:`pitchlab.plants.plant_kind`).
         Fly every scenario on this plant; default each scenario's own.
     aircraft : sequence of str, optional
         Aircraft profile names: every aircraft case is flown on each, as a case of its own

@@ -12,12 +12,13 @@ from dataclasses import dataclass, fields, replace
 from pitchlab.controllers.fuzzy_pid import DEFAULT_READING, READINGS
 from pitchlab.core.errors import PitchlabError
 
-from pitchlab.plants import PLANTS as _PLANT_KINDS, plant_kind
+from pitchlab.plants import DEFAULT_PLANT, PLANTS as _PLANT_KINDS, PlantNames, plant_kind
 from pitchlab.controllers import controller_kind
 from pitchlab.gyro.presets import GYRO_PRESETS as PRESETS
 
-PLANTS = tuple(_PLANT_KINDS)
-"""The plant names (keys of :data:`pitchlab.plants.PLANTS`, which knows what each is)."""
+PLANTS = PlantNames(_PLANT_KINDS)
+"""The built-in plant names (keys of :data:`pitchlab.plants.PLANTS`, which knows what each is);
+``in`` holds for a user's plant reference too (:func:`pitchlab.plants.plant_kind`)."""
 PLACEMENTS = ("feedback", "reference")
 
 
@@ -27,8 +28,10 @@ class RunSettings:
 
     Attributes
     ----------
-    plant : {"aircraft", "bench"}
-        Full JSBSim dynamics, or the thesis's servo-only loop.
+    plant : str
+        ``aircraft`` (full JSBSim dynamics, the default :data:`pitchlab.plants.DEFAULT_PLANT`),
+        ``bench`` (the thesis's servo-only loop), an entry point's name, or a user's plant kind
+        ``module:Class`` or ``file.py:Class`` (:func:`pitchlab.plants.plant_kind`).
     controller : str
         A controller kind's name (:data:`pitchlab.controllers.CONTROLLERS`, an entry point's) or
         a user's controller reference, ``module:Class`` or ``file.py:Class``
@@ -46,7 +49,7 @@ class RunSettings:
         :data:`pitchlab.controllers.fuzzy_pid.READINGS` (artefacts carry their own).
     """
 
-    plant: str = "aircraft"
+    plant: str = DEFAULT_PLANT
     controller: str = "pid"
     gyro_preset: str = "thesis"
     gyro_placement: str | None = None
@@ -84,6 +87,12 @@ class RunSettings:
                     raise PitchlabError(f"{source}: controller_rate_hz = {text!r} is not a number") from None
                 if not (math.isfinite(value) and value > 0):
                     raise PitchlabError(f"{source}: controller_rate_hz = {text} must be a positive finite number")
+            elif key == "plant":
+                try:
+                    plant_kind(text)
+                except PitchlabError as exc:
+                    raise PitchlabError(f"{source}: {exc}") from None
+                value = text
             elif key == "controller":
                 try:
                     controller_kind(text)
@@ -91,7 +100,7 @@ class RunSettings:
                     raise PitchlabError(f"{source}: {exc}") from None
                 value = text
             else:
-                allowed = {"plant": PLANTS, "gyro_preset": tuple(PRESETS),
+                allowed = {"gyro_preset": tuple(PRESETS),
                            "gyro_placement": PLACEMENTS, "fuzzy_reading": tuple(READINGS)}[key]
                 if text not in allowed:
                     raise PitchlabError(f"{source}: unknown {key.replace('_', ' ')} {text!r}; "

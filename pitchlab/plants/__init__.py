@@ -23,6 +23,7 @@ from pitchlab.controllers.ziegler_nichols import ziegler_nichols_gains
 from pitchlab.plants.jsbsim_model import ModelCache, missing_properties
 from pitchlab.plants.conditions import with_aircraft
 from pitchlab.plants.attach import profile_digest
+from pitchlab.plants.loading import ALLOWED, ENTRY_POINT_GROUP, entry_point_kind, is_reference, load_reference
 
 
 class BenchKind:
@@ -176,15 +177,54 @@ def _drive_limit(servo, bench: BenchParams) -> float:
 
 
 PLANTS: dict = {"aircraft": AircraftKind(), "bench": BenchKind()}
-"""Plant name -> plant kind."""
+"""Plant name -> plant kind (the built-in ones; a user's is loaded by reference: :func:`plant_kind`)."""
+
+DEFAULT_PLANT = "aircraft"
+"""The plant a scenario flies when neither it nor the command line names one."""
+
+_USERS: dict = {}
+"""Users' plant kinds loaded in this process, by the reference or entry point name that loaded
+them and by their own ``name`` (what their plants' ``Plant.name`` gives the run loop)."""
 
 
 def plant_kind(name: str):
-    """The kind of plant ``name``; PitchlabError naming the allowed ones."""
+    """The kind of plant ``name``: a built-in one (:data:`PLANTS`), a user's plant kind named
+    ``package.module:Class`` or ``path/to/file.py:Class`` (:mod:`.loading`), or an entry point of
+    the group ``pitchlab.plants``; PitchlabError (one line) naming what is allowed."""
     try:
         return PLANTS[name]
-    except KeyError:
-        raise PitchlabError(f"unknown plant {name!r}; allowed: {', '.join(PLANTS)}") from None
+    except (KeyError, TypeError):
+        pass
+    kind = _USERS.get(name)
+    if kind is not None:
+        return kind
+    if is_reference(name):
+        kind = load_reference(name, reserved=tuple(PLANTS))
+    else:
+        kind = entry_point_kind(name, reserved=tuple(PLANTS)) if isinstance(name, str) else None
+        if kind is None:
+            raise PitchlabError(f"unknown plant {name!r}; allowed: {', '.join(PLANTS)}, an entry point of "
+                                f"{ENTRY_POINT_GROUP}, or {ALLOWED}")
+    _USERS[name] = kind
+    _USERS.setdefault(kind.name, kind)
+    return kind
 
 
-__all__ = ["PLANTS", "Plant", "PlantKind", "PlantSample", "plant_kind"]
+def is_plant(name) -> bool:
+    """Whether ``name`` resolves to a plant kind (:func:`plant_kind`)."""
+    try:
+        plant_kind(name)
+    except PitchlabError:
+        return False
+    return True
+
+
+class PlantNames(tuple):
+    """The built-in plant names (what iterating gives: listings, schemas); ``in`` also holds for
+    any name :func:`plant_kind` resolves, a user's plant reference included."""
+
+    def __contains__(self, name) -> bool:
+        return tuple.__contains__(self, name) or is_plant(name)
+
+
+__all__ = ["DEFAULT_PLANT", "PLANTS", "Plant", "PlantKind", "PlantNames", "PlantSample", "is_plant", "plant_kind"]

@@ -44,6 +44,9 @@ class Plant(Protocol):
     frame_dt_s: float
     AIR_DATA: tuple
     """Names of the air-data signals :meth:`air_data` gives (may be empty)."""
+    EXTRA_COLUMNS: tuple
+    """Names of the ``raw`` values of :class:`PlantSample`, in order: the history's columns beyond the
+    channel's (its kind's ``extra_columns``; empty for a plant with no raw values)."""
     FAILURES: tuple
     """Exception types of the plant's own that end a run with status ``error`` (JSBSim's)."""
     limits: object

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 from pitchlab.design.controllers import designed_controller
+from pitchlab.plants import DEFAULT_PLANT
 from pitchlab.plants.bench import BENCH
 from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.flight.scenarios import load_scenario
@@ -49,7 +50,7 @@ def describing_table(controllers, frequencies_hz=(0.3, 0.9, 1.5), amplitude_deg:
     import pandas as pd
 
     sc = load_scenario(scenario, root)
-    plant = sc.settings.get("plant", "aircraft")
+    plant = sc.settings.get("plant", DEFAULT_PLANT)
     models = ModelCache(root)
     volts = amplitude_deg * BENCH.transmitter.ktr_v_per_deg
     rows = []

@@ -50,8 +50,7 @@ from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import scenarios_dir
 from pitchlab.flight.scenarios import Scenario, load_scenario, with_aircraft
 from pitchlab.flight.sweeps import DESIGN_SET_MARK as MARK, is_design_set, load_sweep, apply_parameter
-from pitchlab.plants import plant_kind
-from pitchlab.flight.settings import PLANTS
+from pitchlab.plants import DEFAULT_PLANT, plant_kind
 from pitchlab.plants.profiles import available_profiles
 from pitchlab.design.controllers import design_scenario_of
 from pitchlab.plants.base import TrimError
@@ -241,10 +240,11 @@ def _condition(table, index: int, where: str, default_seeds, default_plant, besi
         raise PitchlabError(f"{label}: set must be a table of sweep parameter = value")
     for parameter, value in overrides.items():
         sc = apply_parameter(sc, parameter, value, label)
-    plant = default_plant or sc.settings.get("plant", "aircraft")
-    if plant not in PLANTS:
-        raise PitchlabError(f"{label}: plant {plant!r}; allowed: {', '.join(PLANTS)}")
-    kind = plant_kind(plant)
+    plant = default_plant or sc.settings.get("plant", DEFAULT_PLANT)
+    try:
+        kind = plant_kind(plant)
+    except PitchlabError as exc:
+        raise PitchlabError(f"{label}: {exc}") from None
     if "aircraft" in table:
         if not getattr(kind, "has_aircraft", False):
             raise PitchlabError(f"{label}: aircraft = {table['aircraft']!r}, but the {plant} has no aircraft profiles")

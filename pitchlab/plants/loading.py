@@ -1,0 +1,148 @@
+"""Users' own plants: a plant kind (:class:`pitchlab.plants.base.PlantKind`) loaded by reference.
+
+Three ways in, as for a user's controller (:mod:`pitchlab.controllers.loading`):
+
+- ``package.module:Class``: an importable module;
+- ``path/to/file.py:Class``: a file (relative to the working folder), loaded as a module of its own;
+- an entry point of the group ``pitchlab.plants`` (its name is the plant's name).
+
+``Class`` is instantiated without arguments; the instance is the plant kind. The reference string
+itself is what a run's settings hold (``RunSettings.plant``): every process (a campaign's spawned
+workers too) resolves it again through :func:`pitchlab.plants.plant_kind`, so a file-loaded plant
+must be readable where the workers run (the same working folder, on the same disk).
+
+Every failure is a one-line :class:`~pitchlab.core.errors.PitchlabError`: a file or module that does
+not import, a missing class, a class that does not instantiate or lacks the protocol.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import re
+import sys
+import types
+from importlib.metadata import entry_points
+from pathlib import Path
+
+from pitchlab.core.errors import PitchlabError
+
+ENTRY_POINT_GROUP = "pitchlab.plants"
+ALLOWED = "a user's plant is named package.module:Class or path/to/file.py:Class, a class implementing " \
+          "pitchlab.plants.base.PlantKind"
+_REFERENCE = re.compile(r"(?P<target>[^:]+):(?P<cls>[A-Za-z_][A-Za-z0-9_.]*)")
+REQUIRED_ATTRIBUTES = ("name", "needs_models", "default_placement", "extra_columns", "column_places",
+                       "plot_panels", "has_aircraft")
+REQUIRED_METHODS = ("build", "servo_and_load", "servo_params", "drive_output_limit_v", "untuned_gains",
+                    "check_scenario", "model_digest", "linear_airframe", "artefact_folder", "artefact_tags")
+"""What :class:`~pitchlab.plants.base.PlantKind` asks of a kind (``on_aircraft`` too where ``has_aircraft``)."""
+_loaded: dict = {}
+"""Kinds loaded in this process, by (origin, sha256)."""
+
+
+def is_reference(text: str) -> bool:
+    """Whether ``text`` names a user's plant by module or file (``target:Class``)."""
+    return isinstance(text, str) and _REFERENCE.fullmatch(text.strip()) is not None
+
+
+def load_reference(text: str, reserved=()):
+    """The kind ``module:Class`` or ``file.py:Class`` names (PitchlabError, one line, if it cannot).
+    ``reserved``: the registry's names, which a user's kind may not take."""
+    m = _REFERENCE.fullmatch(text.strip()) if isinstance(text, str) else None
+    if m is None:
+        raise PitchlabError(f"plant {text!r}: {ALLOWED}")
+    target, cls_name = m["target"].strip(), m["cls"]
+    reference = text.strip()
+    if target.endswith(".py") or "/" in target or "\\" in target:
+        path = Path(target)
+        if not path.is_file():
+            raise PitchlabError(f"plant {reference!r}: file {path} does not exist; {ALLOWED}")
+        try:
+            code = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise PitchlabError(f"plant {reference!r}: cannot read {path}: {exc}") from None
+        return _code_kind(code, path, cls_name, reference, reserved)
+    return _module_kind(target, cls_name, reference, reserved)
+
+
+def _code_kind(code: str, path: Path, cls_name: str, reference: str, reserved):
+    digest = hashlib.sha256(code.encode()).hexdigest()
+    key = (f"file {path.resolve()}:{cls_name}", digest)
+    if key in _loaded:
+        return _loaded[key]
+    module_name = f"pitchlab_user_plant_{digest[:16]}"
+    module = sys.modules.get(module_name)
+    if module is None:
+        module = types.ModuleType(module_name)
+        module.__file__ = str(path.resolve())
+        sys.modules[module_name] = module
+        try:
+            exec(compile(code, str(path), "exec"), module.__dict__)
+        except Exception as exc:  # noqa: BLE001 - any failure while importing is the user's input
+            del sys.modules[module_name]
+            raise PitchlabError(f"plant {reference!r}: file {path} does not import: "
+                                f"{type(exc).__name__}: {exc}") from None
+    _loaded[key] = _instantiate(_attribute(module, cls_name, reference), reference, reserved)
+    return _loaded[key]
+
+
+def _module_kind(module_name: str, cls_name: str, reference: str, reserved):
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:  # noqa: BLE001 - any import failure is the user's input
+        raise PitchlabError(f"plant {reference!r}: module {module_name} does not import: "
+                            f"{type(exc).__name__}: {exc}") from None
+    key = (f"module {module_name}:{cls_name}", None)
+    if key not in _loaded:
+        _loaded[key] = _instantiate(_attribute(module, cls_name, reference), reference, reserved)
+    return _loaded[key]
+
+
+def _attribute(module, cls_name: str, reference: str) -> type:
+    obj = module
+    for part in cls_name.split("."):
+        obj = getattr(obj, part, None)
+        if obj is None:
+            raise PitchlabError(f"plant {reference!r}: {reference.rsplit(':', 1)[0]} has no class {cls_name}")
+    if not isinstance(obj, type):
+        raise PitchlabError(f"plant {reference!r}: {cls_name} is not a class; {ALLOWED}")
+    return obj
+
+
+def _instantiate(cls: type, reference: str, reserved):
+    try:
+        kind = cls()
+    except Exception as exc:  # noqa: BLE001 - the user's class
+        raise PitchlabError(f"plant {reference!r}: {cls.__name__}() fails: {type(exc).__name__}: {exc}") from None
+    check_kind(kind, reference, reserved)
+    return kind
+
+
+def check_kind(kind, reference: str, reserved=()) -> None:
+    """PitchlabError (one line) unless ``kind`` offers :class:`~pitchlab.plants.base.PlantKind`."""
+    cls_name = type(kind).__name__
+    missing = [a for a in REQUIRED_ATTRIBUTES if not hasattr(kind, a)]
+    missing += [m for m in REQUIRED_METHODS if not callable(getattr(kind, m, None))]
+    if getattr(kind, "has_aircraft", False) and not callable(getattr(kind, "on_aircraft", None)):
+        missing.append("on_aircraft")
+    if missing:
+        raise PitchlabError(f"plant {reference!r}: {cls_name} lacks {', '.join(missing)} "
+                            "(a plant kind implements pitchlab.plants.base.PlantKind)")
+    name = kind.name
+    if not isinstance(name, str) or not name or ":" in name:
+        raise PitchlabError(f"plant {reference!r}: {cls_name}.name = {name!r} must be a name without ':'")
+    if name in reserved:
+        raise PitchlabError(f"plant {reference!r}: {cls_name}.name = {name!r} is taken by a built-in plant; "
+                            f"choose another than {', '.join(reserved)}")
+    if kind.default_placement not in ("feedback", "reference"):
+        raise PitchlabError(f"plant {reference!r}: {cls_name}.default_placement = {kind.default_placement!r}; "
+                            "allowed: feedback, reference")
+
+
+def entry_point_kind(name: str, reserved=()):
+    """The kind the entry point ``name`` of :data:`ENTRY_POINT_GROUP` names, or None."""
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == name:
+            module_name, _, cls_name = ep.value.partition(":")
+            return _module_kind(module_name.strip(), cls_name.strip(), ep.value, reserved)
+    return None
