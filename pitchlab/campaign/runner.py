@@ -117,9 +117,9 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
                 except PitchlabError as exc:
                     raise PitchlabError(f"{sc.path}: {exc}") from None
                 flown = [kind.on_aircraft(sc, a, root) for a in aircraft] if aircraft and kind.has_aircraft else [sc]
-                for variant in flown:
-                    resolve_settings(variant, plant=p, gyro_preset=gyro_preset, fuzzy_reading=fuzzy_reading)
-                    cases.append((p, variant))
+                for variant in flown:  # a user's plant by its kind's name: rows, files and workers
+                    resolve_settings(variant, plant=kind.name, gyro_preset=gyro_preset, fuzzy_reading=fuzzy_reading)
+                    cases.append((kind.name, variant))
             except PitchlabError as exc:
                 problems.append(f"{name}: {exc}" if len(loaded) > 1 else str(exc))
                 break  # the points of a sweep share their problem

@@ -8,6 +8,8 @@ it needs a JSBSim model cache, which scenarios it can fly, the digest of what it
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import replace
 
 from pitchlab.plants.base import Plant, PlantKind, PlantSample, TrimError
@@ -23,7 +25,8 @@ from pitchlab.controllers.ziegler_nichols import ziegler_nichols_gains
 from pitchlab.plants.jsbsim_model import ModelCache, missing_properties
 from pitchlab.plants.conditions import with_aircraft
 from pitchlab.plants.attach import profile_digest
-from pitchlab.plants.loading import ALLOWED, ENTRY_POINT_GROUP, entry_point_kind, is_reference, load_reference
+from pitchlab.plants.loading import (ALLOWED, ENTRY_POINT_GROUP, canonical_reference, entry_point_kind, is_reference,
+    load_reference)
 
 
 class BenchKind:
@@ -186,11 +189,17 @@ _USERS: dict = {}
 """Users' plant kinds loaded in this process, by the reference or entry point name that loaded
 them and by their own ``name`` (what their plants' ``Plant.name`` gives the run loop)."""
 
+USER_PLANTS_ENV = "PITCHLAB_USER_PLANTS"
+"""Environment variable (JSON: a user's plant kind's name -> the reference that loads it, files
+made absolute) through which processes started after a user's plant was loaded (a campaign's
+spawned workers) resolve the plant by its name, which a campaign's rows and files carry."""
+
 
 def plant_kind(name: str):
     """The kind of plant ``name``: a built-in one (:data:`PLANTS`), a user's plant kind named
-    ``package.module:Class`` or ``path/to/file.py:Class`` (:mod:`.loading`), or an entry point of
-    the group ``pitchlab.plants``; PitchlabError (one line) naming what is allowed."""
+    ``package.module:Class`` or ``path/to/file.py:Class`` (:mod:`.loading`), an entry point of
+    the group ``pitchlab.plants``, or the name of a user's kind loaded before (in this process or
+    the one that started it); PitchlabError (one line) naming what is allowed."""
     try:
         return PLANTS[name]
     except (KeyError, TypeError):
@@ -198,16 +207,39 @@ def plant_kind(name: str):
     kind = _USERS.get(name)
     if kind is not None:
         return kind
+    reserved = tuple(PLANTS)
     if is_reference(name):
-        kind = load_reference(name, reserved=tuple(PLANTS))
+        kind = load_reference(name, reserved=reserved)
+        canonical = canonical_reference(name)
     else:
-        kind = entry_point_kind(name, reserved=tuple(PLANTS)) if isinstance(name, str) else None
+        inherited = _inherited().get(name) if isinstance(name, str) else None
+        if inherited is not None:
+            kind = load_reference(inherited, reserved=reserved)
+            canonical = inherited
+        else:
+            kind = entry_point_kind(name, reserved=reserved) if isinstance(name, str) else None
+            canonical = name
         if kind is None:
             raise PitchlabError(f"unknown plant {name!r}; allowed: {', '.join(PLANTS)}, an entry point of "
                                 f"{ENTRY_POINT_GROUP}, or {ALLOWED}")
-    _USERS[name] = kind
-    _USERS.setdefault(kind.name, kind)
+    other = _USERS.get(kind.name)
+    if other is not None and other is not kind:
+        raise PitchlabError(f"plant {name!r}: its name {kind.name!r} is taken by another plant loaded before; "
+                            "give it a name of its own")
+    _USERS[name] = _USERS[kind.name] = kind
+    if canonical != kind.name:
+        inherited = _inherited()
+        inherited[kind.name] = canonical
+        os.environ[USER_PLANTS_ENV] = json.dumps(inherited, sort_keys=True)
     return kind
+
+
+def _inherited() -> dict:
+    try:
+        value = json.loads(os.environ.get(USER_PLANTS_ENV, "{}"))
+    except ValueError:
+        return {}
+    return value if isinstance(value, dict) else {}
 
 
 def is_plant(name) -> bool:

@@ -45,6 +45,15 @@ def is_reference(text: str) -> bool:
     return isinstance(text, str) and _REFERENCE.fullmatch(text.strip()) is not None
 
 
+def canonical_reference(text: str) -> str:
+    """``text`` with a file's path made absolute (what another process, in another folder, loads)."""
+    m = _REFERENCE.fullmatch(text.strip())
+    target = m["target"].strip()
+    if target.endswith(".py") or "/" in target or "\\" in target:
+        return f"{Path(target).resolve()}:{m['cls']}"
+    return text.strip()
+
+
 def load_reference(text: str, reserved=()):
     """The kind ``module:Class`` or ``file.py:Class`` names (PitchlabError, one line, if it cannot).
     ``reserved``: the registry's names, which a user's kind may not take."""
