@@ -57,6 +57,7 @@ from pitchlab.outputs.flight_report import (SUMMARY_METRIC_SET, every_flight_fil
                                             summary_text, write_flight_files)
 from pitchlab.outputs.history import HISTORY_FORMATS
 from pitchlab.outputs.outdir import OutputFolder, check_output_dir
+from pitchlab.plants import DEFAULT_PLANT, plant_kind  # noqa: F401 - plant_kind for the CLI
 from pitchlab.plants.conditions import with_aircraft
 from pitchlab.plants.profiles import available_profiles, load_profile
 from pitchlab.tuning.checkpoint import checkpoint_name
@@ -400,7 +401,7 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, *, plant: st
     """
     check_request(controller, optimiser, objective, workers, population, iterations)
     sc = _scenario(scenario, aircraft)
-    plant = plant or sc.settings.get("plant", "aircraft")
+    plant = plant or sc.settings.get("plant", DEFAULT_PLANT)
     resolve_settings(sc, plant=plant, controller=controller, fuzzy_reading=fuzzy_reading)
     name = f"{tunable_kind(controller).name}-{optimiser}"
     out = out or Path("results") / f"tune-{name}-{plant}{_aircraft_suffix(sc, aircraft)}"
