@@ -57,7 +57,7 @@ from pitchlab.outputs.flight_report import (SUMMARY_METRIC_SET, every_flight_fil
                                             summary_text, write_flight_files)
 from pitchlab.outputs.history import HISTORY_FORMATS
 from pitchlab.outputs.outdir import OutputFolder, check_output_dir
-from pitchlab.plants import DEFAULT_PLANT, plant_kind  # noqa: F401 - plant_kind for the CLI
+from pitchlab.plants import DEFAULT_PLANT, plant_kind
 from pitchlab.plants.conditions import with_aircraft
 from pitchlab.plants.profiles import available_profiles, load_profile
 from pitchlab.tuning.checkpoint import checkpoint_name
@@ -732,8 +732,10 @@ def _artefact_note(name: str) -> str:
             (shipped if default_artefact_path(kind.name, plant, None, None).is_file() else missing).append(plant)
         except (PitchlabError, OSError):
             missing.append(plant)
-    label = {"aircraft": "default aircraft"}
-    shipped, missing = [label.get(p, p) for p in shipped], [label.get(p, p) for p in missing]
+    def label(p):  # an aircraft plant's artefacts are the default profile's
+        return f"default {p}" if plant_kind(p).has_aircraft else p
+
+    shipped, missing = [label(p) for p in shipped], [label(p) for p in missing]
     if not missing:
         return f"(needs an artefact: shipped for the {' and the '.join(shipped)})"
     if not shipped:

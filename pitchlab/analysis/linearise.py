@@ -41,6 +41,7 @@ import numpy as np
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.settings import RunSettings
+from pitchlab.plants import AircraftKind
 from pitchlab.core.units import FT
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.flight.run import make_plant
@@ -198,7 +199,7 @@ def linearise(scenario, root: Path | None = None, models=None) -> Linearisation:
     import control
     import jsbsim
 
-    plant = make_plant(scenario, RunSettings(plant="aircraft"), root, models)
+    plant = make_plant(scenario, RunSettings(plant=AircraftKind.name), root, models)
     try:
         plant.engage()
     except TrimError as exc:  # an untrimmable condition: one line

@@ -21,6 +21,7 @@ import pandas as pd
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.settings import RunSettings
+from pitchlab.plants import AircraftKind
 from pitchlab.core.units import DEG
 from pitchlab.flight.run import make_plant
 
@@ -154,7 +155,7 @@ def fly_doublet(scenario, doublet: Doublet = Doublet(), duration_s: float = 120.
         Indexed by ``time_s``: ``q_rad_s``, ``theta_rad``, ``delta_rad`` (the doublet, JSBSim
         sign), one row a frame (the scenario's dt) after the frame's step.
     """
-    plant = make_plant(scenario, RunSettings(plant="aircraft"), root, models)
+    plant = make_plant(scenario, RunSettings(plant=AircraftKind.name), root, models)
     plant.engage()
     fdm = plant.fdm
     q_of = plant.node(P.Q_RAD_S)[0]

@@ -33,8 +33,9 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Callable
 
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.core.errors import PitchlabError
@@ -43,13 +44,56 @@ from pitchlab.flight.scenarios import Scenario, load_scenario
 from pitchlab.core.units import FT
 from pitchlab.plants import plant_kind
 
-PARAMETERS = {
-    "altitude_m": ("both", 0.0, 20000.0),
-    "airspeed_kcas": ("aircraft", 40.0, 200.0),
-    "noise_scale": ("both", 0.0, 100.0),
-    "turbulence_severity": ("aircraft", 0.0, 7.0),
-}
-"""Sweepable parameters: (plants it applies to, lowest and highest allowed value)."""
+@dataclass(frozen=True)
+class SweepParameter:
+    """A sweepable parameter: its allowed range, and how a value of it changes a scenario.
+
+    Attributes
+    ----------
+    name : str
+        The sweep file's ``parameter``.
+    low, high : float
+        The allowed values, in the unit the name gives.
+    jsbsim_only : bool
+        Whether it sets a JSBSim property or initial condition (a bench cannot fly it: its
+        plant kind's ``check_scenario`` refuses the scenario).
+    apply : callable
+        ``apply(scenario, value) -> scenario``.
+    """
+
+    name: str
+    low: float
+    high: float
+    jsbsim_only: bool
+    apply: Callable
+
+
+def _altitude(sc: Scenario, value: float) -> Scenario:
+    overrides = dict(sc.ic_overrides, **{props.IC_ALTITUDE_FT: value / FT})
+    return replace(sc, initial_altitude_m=value, ic_overrides=tuple(overrides.items()))
+
+
+def _airspeed(sc: Scenario, value: float) -> Scenario:
+    overrides = dict(sc.ic_overrides, **{props.IC_CAS_KTS: value})
+    return replace(sc, ic_overrides=tuple(overrides.items()))
+
+
+def _noise(sc: Scenario, value: float) -> Scenario:
+    return replace(sc, initial={**sc.initial, props.FAULT_NOISE_SCALE: value})
+
+
+def _turbulence(sc: Scenario, value: float) -> Scenario:
+    return replace(sc, initial={**sc.initial, props.TURBULENCE_TYPE: 3.0 if value > 0 else 0.0,
+                                props.TURBULENCE_SEVERITY: value})
+
+
+PARAMETERS = {p.name: p for p in (
+    SweepParameter("altitude_m", 0.0, 20000.0, False, _altitude),
+    SweepParameter("airspeed_kcas", 40.0, 200.0, True, _airspeed),
+    SweepParameter("noise_scale", 0.0, 100.0, False, _noise),
+    SweepParameter("turbulence_severity", 0.0, 7.0, True, _turbulence),
+)}
+"""Sweepable parameter name -> :class:`SweepParameter`."""
 
 _KEYS = {"description", "base", "parameter", "values", "fixed"}
 
@@ -88,30 +132,13 @@ def apply_parameter(sc: Scenario, name: str, value: float, where: str) -> Scenar
     """``sc`` with the sweep parameter ``name`` set to ``value``."""
     if name not in PARAMETERS:
         raise PitchlabError(f"{where}: unknown parameter {name!r}; allowed: {', '.join(PARAMETERS)}")
-    plants, low, high = PARAMETERS[name]
+    parameter = PARAMETERS[name]
     if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
         raise PitchlabError(f"{where}: {name} = {value!r} is not a finite number")
-    if not low <= value <= high:
-        raise PitchlabError(f"{where}: {name} = {value:g} is outside [{low:g}, {high:g}]")
-    value = float(value)
-    initial = dict(sc.initial)
-    overrides = dict(sc.ic_overrides)
-    if name == "altitude_m":
-        overrides[props.IC_ALTITUDE_FT] = value / FT
-        sc = replace(sc, initial_altitude_m=value)
-    elif name == "airspeed_kcas":
-        overrides[props.IC_CAS_KTS] = value
-    elif name == "noise_scale":
-        initial[props.FAULT_NOISE_SCALE] = value
-    elif name == "turbulence_severity":
-        initial[props.TURBULENCE_TYPE] = 3.0 if value > 0 else 0.0
-        initial[props.TURBULENCE_SEVERITY] = value
-    return replace(sc, initial=initial, ic_overrides=tuple(sorted(overrides.items())))
-
-
-def parameter_plants(name: str) -> str:
-    """``"both"`` or ``"aircraft"``: where a parameter has a meaning."""
-    return PARAMETERS[name][0]
+    if not parameter.low <= value <= parameter.high:
+        raise PitchlabError(f"{where}: {name} = {value:g} is outside [{parameter.low:g}, {parameter.high:g}]")
+    sc = parameter.apply(sc, float(value))
+    return replace(sc, initial=dict(sc.initial), ic_overrides=tuple(sorted(dict(sc.ic_overrides).items())))
 
 
 def load_sweep(path: Path, root: Path | None = None) -> list[Scenario]:

@@ -33,6 +33,7 @@ from pitchlab.flight.metrics import HISTOGRAM_BINS, run_metric_sets, run_metrics
 from pitchlab.plants.bench import BENCH, BenchParams
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.flight.settings import RunSettings
+from pitchlab.plants import BenchKind
 from pitchlab.flight.run import simulate
 from pitchlab.design.plant import drive_output_limit_v
 from pitchlab.controllers.pid import TABLE_4_1
@@ -82,7 +83,7 @@ def bench_figures(bench: BenchParams, controller: str, case: str, spec=None) -> 
     scenario = load_scenario(CASES[case])
     if spec is None:
         spec = bench_spec(controller, bench)
-    result = simulate(scenario, RunSettings(plant="bench", controller=controller), spec, bench=bench)
+    result = simulate(scenario, RunSettings(plant=BenchKind.name, controller=controller), spec, bench=bench)
     sets = run_metric_sets(result.history)  # the step window: from the step to the first fault onset
     return BenchFigures(sets["matlab"], sets["python-control"]["overshoot_pct"])
 
@@ -206,7 +207,7 @@ class _BenchDesign:
     """A design context on the bench ``bench`` (its own fitted values): Table 4.1's gains at its
     drive limit, the rule tables read as ``reading`` says."""
 
-    plant = "bench"
+    plant = BenchKind.name
 
     def __init__(self, bench: BenchParams, reading: str | None = None):
         self.bench = bench
@@ -214,7 +215,7 @@ class _BenchDesign:
 
     @property
     def drive_output_limit_v(self) -> float:
-        return drive_output_limit_v("bench", self.bench)
+        return drive_output_limit_v(BenchKind.name, self.bench)
 
     def pid_gains(self, variant: str = "pid"):
         return replace(TABLE_4_1[variant], output_limit_v=self.drive_output_limit_v)
@@ -527,7 +528,7 @@ def rmse_rows(readings=("normalised", "normalised-drive", "factor", "zti"), seed
                 spec = bench_spec(controller, bench, reading)
                 values = []
                 for seed in seeds:
-                    result = simulate(scenario, RunSettings(plant="bench", controller=controller, seed=seed), spec,
+                    result = simulate(scenario, RunSettings(plant=BenchKind.name, controller=controller, seed=seed), spec,
                                       bench=bench)
                     values.append(run_metrics(result.history)["rmse_noise_pct"])
                 thesis = TABLE_4_5[(controller, case)]["rmse"]
