@@ -38,6 +38,7 @@ from pitchlab.campaign.markdown import results_markdown
 from pitchlab.campaign.plan import ALL_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id, tree_digest
 from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.tables import metrics_table, runs_of, summary_table, to_csv_text
+from pitchlab.core.identity import code_digest, library_versions
 
 THESIS_SCENARIOS = ("thesis_12p5deg_bench", "thesis_33deg_bench", "thesis_12p5deg_aircraft", "thesis_33deg_aircraft")
 """``pitchlab compare`` with no scenario: the thesis's two cases on both plants."""

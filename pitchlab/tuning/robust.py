@@ -38,6 +38,7 @@ from pitchlab.tuning.flight_executors import check_executor, make_flight_executo
 from pitchlab.tuning.generations import GenerationEvaluator
 from pitchlab.tuning.margin_constraint import check_constraints, design_point, shortfalls
 from pitchlab.tuning.set_objective import SET_OBJECTIVES, ConditionFlight, DesignSetObjective, combine, fly_task
+from pitchlab.core.identity import code_digest, library_versions
 
 SIZE_OPTION = {"pso": "n_particles", "fpa": "n_flowers", "ga": "n_individuals"}
 """Each optimiser's population argument (``--population``)."""
