@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import gzip
 import math
-import signal
 import traceback
 from pathlib import Path
 
@@ -27,12 +26,6 @@ in Parquet decimals: :mod:`pitchlab.outputs.history_encoding`)."""
 
 _models: ModelCache | None = None
 _root: Path | None = None
-
-
-def quiet_signals() -> None:
-    """In a worker process: ignore SIGINT (Ctrl-C reaches the whole process group; the main
-    process reports it and stops the workers), so a busy worker prints no traceback."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def initialise(root: Path | None = None) -> None:
@@ -55,13 +48,6 @@ def history_csv_gz(history) -> bytes:
     the store's encoding before Parquet, kept to compare with."""
     text = history.to_csv(float_format=HISTORY_FLOAT_FORMAT, lineterminator="\n")
     return gzip.compress(text.encode(), compresslevel=6, mtime=0)
-
-
-def startup_failure(exitcode) -> bool:
-    """Whether a worker that died on its first run may have failed to start at all (a script
-    without a main guard exits with a status; a signal, SIGABRT from JSBSim included, is a run's
-    fault or an outside kill, never a start-up one)."""
-    return exitcode is not None and exitcode > 0
 
 
 def _clean(value):

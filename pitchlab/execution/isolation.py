@@ -13,6 +13,7 @@ import multiprocessing
 import signal
 
 from pitchlab.core.blas import restore_environment, single_threaded_blas
+from pitchlab.execution.context import quiet_signals
 
 
 class ProcessDied(RuntimeError):
@@ -36,7 +37,7 @@ def describe_exit(exitcode) -> str:
 
 
 def _child(conn, func, args, kwargs, forward_progress: bool) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller handles Ctrl-C and ends the child
+    quiet_signals()  # the caller handles Ctrl-C and ends the child
     if forward_progress:
         kwargs = dict(kwargs, progress=lambda message: conn.send(("progress", message)))
     try:

@@ -1,4 +1,4 @@
-"""Where an optimiser's generations are evaluated: in this process, or in a pool of processes.
+"""Where a generation is evaluated with ``map``: in this process, a pool of processes, or dask.
 
 Both executors take an ``initializer``: a picklable callable run once in each process that
 evaluates (the pool's workers, or this process for :class:`SerialExecutor`), whose return value
@@ -23,53 +23,40 @@ slowed small least-squares 20x when the other core was busy). Those variables ar
 process's environment while the pool is open, since spawned workers read them before any
 initializer could, and restored on :meth:`ProcessExecutor.close`. Scripts that use the pool
 need the usual ``if __name__ == "__main__":`` guard.
+
+On dask the same ``map`` and initializer serve (:class:`~pitchlab.execution.dask.DaskMapExecutor`);
+:func:`make_executor` picks one of the three from an executor request (:mod:`.checks`).
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 from pitchlab.core.blas import restore_environment, single_threaded_blas
+from pitchlab.execution.checks import DASK, LOCAL, check_request, default_workers
+from pitchlab.execution.context import MapExecutor, clear_context, run_initializer, worker_context
+from pitchlab.execution.dask import DaskMapExecutor
 
-_context = None
-
-
-def worker_context():
-    """What the executor's initializer returned in this process (None without one)."""
-    return _context
+__all__ = ["SerialExecutor", "ProcessExecutor", "make_executor", "worker_context"]
 
 
-def _initialise(initializer, initargs, worker: bool = False) -> None:
-    global _context
-    if worker:  # Ctrl-C reaches the whole process group: the main process reports it, in one line
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _context = None if initializer is None else initializer(*initargs)
-
-
-class SerialExecutor:
+class SerialExecutor(MapExecutor):
     """Evaluates in this process, in order. The initializer runs once, at construction."""
 
     def __init__(self, initializer=None, initargs=()):
-        _initialise(initializer, tuple(initargs))
+        run_initializer(initializer, tuple(initargs))
 
     def map(self, fn, items) -> list:
         return [fn(item) for item in items]
 
     def close(self) -> None:
-        global _context
-        _context = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
+        clear_context()
 
 
-class ProcessExecutor:
+class ProcessExecutor(MapExecutor):
     """A pool of ``workers`` processes; each generation is one ``map`` over the pool.
 
     Parameters
@@ -96,7 +83,7 @@ class ProcessExecutor:
         try:
             self._pool = ProcessPoolExecutor(max_workers=self.workers,
                                              mp_context=multiprocessing.get_context(start_method),
-                                             initializer=_initialise, initargs=(initializer, tuple(initargs), True))
+                                             initializer=run_initializer, initargs=(initializer, tuple(initargs), True))
         except BaseException:
             self._pool = None
             restore_environment(self._saved_env)
@@ -111,15 +98,20 @@ class ProcessExecutor:
             self._pool = None
             restore_environment(self._saved_env)
 
-    def __enter__(self):
-        return self
 
-    def __exit__(self, *exc):
-        self.close()
+def make_executor(workers: int | None, initializer=None, initargs=(), kind: str = LOCAL,
+                  scheduler: str | None = None, security: Path | None = None, failure_hint: str = ""):
+    """The ``map`` executor of an executor request (refused first, :func:`.checks.check_request`).
 
-
-def make_executor(workers: int | None, initializer=None, initargs=()):
-    """A :class:`SerialExecutor` for ``workers`` None, 0 or 1, else a :class:`ProcessExecutor`."""
+    ``local``: a :class:`SerialExecutor` for ``workers`` None or 1, else a :class:`ProcessExecutor`;
+    ``dask``: a :class:`~pitchlab.execution.dask.DaskMapExecutor` on ``scheduler`` (TLS with
+    ``security``) or a local cluster of ``workers`` (None: :func:`.checks.default_workers`);
+    ``failure_hint`` ends its one-line error when a task is lost.
+    """
+    check_request(kind, workers, scheduler, security)
+    if kind == DASK:
+        return DaskMapExecutor(workers if workers is not None else default_workers(), scheduler, security,
+                               initializer, initargs, failure_hint)
     if not workers or workers == 1:
         return SerialExecutor(initializer, initargs)
     return ProcessExecutor(workers, initializer, initargs)

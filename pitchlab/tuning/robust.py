@@ -31,10 +31,11 @@ from pitchlab.controllers.styles import style_for
 from pitchlab.core.errors import PitchlabError
 from pitchlab.optimisers import MIN_POPULATION, OPTIMISERS
 from pitchlab.core.paths import portable_path, project_root
+from pitchlab.execution.checks import check_request
 from pitchlab.plants import plant_kind
 from pitchlab.tuning.checkpoint import Checkpoint, checkpoint_name
 from pitchlab.tuning.design_set import DesignSet, check_flyable, load_design_set
-from pitchlab.tuning.flight_executors import check_executor, make_flight_executor
+from pitchlab.tuning.flight_executors import make_flight_executor
 from pitchlab.tuning.generations import GenerationEvaluator
 from pitchlab.tuning.margin_constraint import check_constraints, design_point, shortfalls
 from pitchlab.tuning.set_objective import SET_OBJECTIVES, ConditionFlight, DesignSetObjective, combine, fly_task
@@ -96,7 +97,7 @@ def check_set_request(controller, optimiser: str, objective: str, population=Non
         if value is not None and (isinstance(value, bool) or not (isinstance(value, int) and value >= smallest[name])):
             raise PitchlabError(f"--{name} {value}: a whole number of at least {smallest[name]}"
                                 + (f" for {optimiser}" if name == "population" else ""))
-    check_executor(executor, workers, scheduler, security)
+    check_request(executor, workers, scheduler, security)
 
 
 def _condition_flights(conditions, kind, fuzzy_reading, root) -> tuple:

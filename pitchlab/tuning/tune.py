@@ -28,6 +28,7 @@ from pitchlab.controllers import builtin_kinds, controller_kind
 from pitchlab.plants import plant_kind
 from pitchlab.core.errors import PitchlabError
 from pitchlab.optimisers import MIN_POPULATION, OPTIMISERS
+from pitchlab.execution.checks import check_workers
 from pitchlab.execution.pool import make_executor
 from pitchlab.optimisers.objectives import FitObjective
 from pitchlab.plants.jsbsim_model import ModelCache
@@ -92,8 +93,7 @@ def check_request(controller: str, optimiser: str, objective: str = "flight", wo
     if objective == "fit" and not kind.fits_training_data:
         raise PitchlabError(f"--objective fit tunes a controller trained on data (anfis), not {kind.name} (it has "
                             "no training data); use --objective flight")
-    if isinstance(workers, bool) or not (isinstance(workers, int) and workers >= 1):
-        raise PitchlabError(f"--workers {workers}: a whole number of at least 1")
+    check_workers(workers, allow_none=False)
     smallest = {"population": MIN_POPULATION[optimiser], "iterations": 1}
     for name, value in (("population", population), ("iterations", iterations)):
         if value is not None and (isinstance(value, bool) or not (isinstance(value, int) and value >= smallest[name])):
