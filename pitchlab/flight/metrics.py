@@ -1,7 +1,11 @@
 """Metrics of the pitch response: two sets of definitions, python-control's and MATLAB's.
 
 Metric sets (:data:`METRIC_SETS`, one :class:`MetricSet` each) say how a step window is
-measured; everything else (the windows, the RMSE) is common to all of them.
+measured; everything else (the windows, the RMSE) is common to all of them. Each key's label,
+unit, display scale and format, resolution and better direction, and the sets that give it,
+are one entry of :data:`pitchlab.flight.metric_catalogue.CATALOGUE`; this module computes the
+values and takes its key lists (:data:`STEP_KEYS`, :data:`COMMON_KEYS`, :data:`RUN_KEYS`, each
+set's ``run_keys``) from there.
 
 ``python-control`` (:func:`step_metrics`, after python-control's ``step_info``): for a step of
 the command from the initial (trim) attitude y0 to the target r at t_step, with A = r - y0 and
@@ -55,6 +59,7 @@ import numpy as np
 import pandas as pd
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.flight.metric_catalogue import CATALOGUE, COMMON, STEP, WINDOW, keys, metric, whole_run_keys
 
 
 def _crossing(t: np.ndarray, yn: np.ndarray, level: float) -> float:
@@ -289,8 +294,9 @@ def matlab_step_metrics(time_s, y, seek_duration_s: float | None = None, nbins: 
 
 # --- metric sets --------------------------------------------------------------------------
 
-STEP_KEYS = ("rise_time_s", "overshoot_pct", "peak_time_s", "settling_time_s", "slew_rate_dps")
-"""What every metric set measures on the step window, in this order."""
+STEP_KEYS = keys(STEP)
+"""What every metric set measures on the step window, in this order (the catalogue's
+:data:`~pitchlab.flight.metric_catalogue.STEP` entries: rise, overshoot, peak, settling, slew)."""
 
 
 def _python_control_step(time_s: np.ndarray, y: np.ndarray, target: float, y0: float) -> dict:
@@ -327,8 +333,10 @@ class MetricSet:
         (samples from the step to the window's end).
     whole_run : callable, optional
         ``whole_run(time_s, y) -> dict`` of :attr:`run_keys`, on every sample of the run.
-    run_keys : tuple of str
-        The keys ``whole_run`` adds.
+    run_keys : tuple of str, optional
+        The keys ``whole_run`` adds; by default the catalogue's whole-run metrics of this set
+        (:func:`pitchlab.flight.metric_catalogue.whole_run_keys`, entries with
+        ``sets=(name,)``). Each must be a whole-run entry of the catalogue that names this set.
     references : tuple of str
         Where the definitions come from.
     """
@@ -337,8 +345,19 @@ class MetricSet:
     description: str
     step: Callable[[np.ndarray, np.ndarray, float, float], dict] = field(repr=False)
     whole_run: Callable[[np.ndarray, np.ndarray], dict] | None = field(default=None, repr=False)
-    run_keys: tuple[str, ...] = ()
+    run_keys: tuple[str, ...] | None = None
     references: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.run_keys is None:
+            object.__setattr__(self, "run_keys", whole_run_keys(self.name))
+        for key in self.run_keys:
+            entry = metric(key)  # PitchlabError when the catalogue has no entry
+            if entry.sets is None or self.name not in entry.sets:
+                raise PitchlabError(f"metric set {self.name!r}: {key!r} is not one of its whole-run metrics in "
+                                    "the catalogue (its entry's sets)")
+        if self.run_keys and self.whole_run is None:
+            raise PitchlabError(f"metric set {self.name!r} has whole-run keys and no whole_run function")
 
 
 METRIC_SETS: dict[str, MetricSet] = {
@@ -354,8 +373,6 @@ METRIC_SETS: dict[str, MetricSet] = {
         "10-90 % of the levels, overshoot over 3 rise times after the 90 % crossing (not clamped), "
         "settling (2 % of the levels) from the 50 % crossing, slew rate the mean slope 10-90 %",
         _matlab_step, _matlab_scope,
-        run_keys=("scope_rise_time_s", "scope_overshoot_pct", "scope_settling_time_s", "scope_slew_rate_dps",
-                  "state_low_deg", "state_high_deg"),
         references=("https://www.mathworks.com/help/signal/ref/statelevels.html",
                     "https://www.mathworks.com/help/signal/ref/risetime.html",
                     "https://www.mathworks.com/help/signal/ref/slewrate.html",
@@ -365,10 +382,12 @@ METRIC_SETS: dict[str, MetricSet] = {
 """The metric sets, by name (``--metric-set``); tables list them in this order."""
 DEFAULT_METRIC_SET = "python-control"
 """What :func:`run_metrics` (and so ``Flight.metrics`` and metrics.json's ``metrics``) measures."""
-RUN_KEYS = ("step_time_s", "initial_theta_deg", "target_theta_deg", "step_window_end_s", "end_time_s")
-COMMON_KEYS = ("rmse_deg", "rmse_fault_free_deg", "rmse_temperature_deg", "rmse_noise_deg", "rmse_noise_pct",
-               "final_10pct_max_error_deg", "final_10pct_mean_error_deg")
-"""Measured alike by every set (the windows and RMSE), beside :data:`STEP_KEYS`."""
+RUN_KEYS = keys(WINDOW)
+"""The run's windows and levels (the catalogue's :data:`~pitchlab.flight.metric_catalogue.WINDOW`
+entries), first in :func:`run_metrics`'s result."""
+COMMON_KEYS = keys(COMMON)
+"""Measured alike by every set (the RMSE and the final errors: the catalogue's
+:data:`~pitchlab.flight.metric_catalogue.COMMON` entries), beside :data:`STEP_KEYS`."""
 
 
 def metric_set_named(metric_set: str | MetricSet) -> MetricSet:
@@ -385,6 +404,12 @@ def metric_keys(metric_set: str | MetricSet) -> tuple[str, ...]:
     """The keys :func:`run_metrics` gives for ``metric_set`` (a run with a step), in order."""
     ms = metric_set_named(metric_set)
     return RUN_KEYS + STEP_KEYS + COMMON_KEYS + ms.run_keys
+
+
+def table_keys() -> tuple[str, ...]:
+    """Every key some registered set gives, in the catalogue's order (metrics.csv's columns):
+    the window, step and common metrics, and each set's whole-run metrics."""
+    return tuple(m.key for m in CATALOGUE.values() if m.sets is None or any(s in METRIC_SETS for s in m.sets))
 
 
 def _first_change(series: pd.Series, base: float, tol: float = 1e-9) -> float | None:
