@@ -27,6 +27,7 @@ import math
 
 import pandas as pd
 
+from pitchlab.flight.metric_catalogue import metric as metric_entry
 from pitchlab.flight.metrics import metric_set_named
 from pitchlab.campaign.claims import FAILS, HOLDS, NO_DATA, NOT_FLOWN, WITHIN_NOISE
 from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, rank_label
@@ -47,9 +48,6 @@ GROUP_ORDER = (*GROUPS, "other", ALL_GROUP)
 GROUP_TITLES = {"base": "the five base controllers (Table 4.5)",
                 "optimised": "the six optimised variants (Tables 5.1/5.2)", "other": "other controllers",
                 ALL_GROUP: "every controller flown, by its mean"}
-METRIC_WORDS = {"rise_time_s": "rise time", "overshoot_pct": "overshoot", "settling_time_s": "settling time",
-                "slew_rate_dps": "slew rate", "rmse_deg": "RMSE"}
-"""Column headings of the rank tables (ranks have no unit)."""
 _NOT_JUDGED = (NO_DATA, NOT_FLOWN, NO_VALUE)
 _VERDICT_CLASS = {HOLDS: "holds", WITHIN_NOISE: "noise", FAILS: "fails",
                   HOLDS_ON_ALL: "holds", HOLDS_OR_NOISE_ON_ALL: "noise"}
@@ -145,14 +143,16 @@ def ranking_frame(summary: pd.DataFrame, variants: dict[str, tuple[str, str]], m
 
 def _overall_rows(part: pd.DataFrame, variants, aircraft: list, metric_set: str) -> list:
     """The :data:`ALL_GROUP` rows: on each aircraft, a controller's place among every controller
-    flown, by its mean (1 + the number with a lower mean; ``-`` without a value)."""
+    flown, by its mean (1 + the number with a better mean, in the metric's catalogue direction;
+    ``-`` without a value)."""
     rows = []
     for n_base, ((plant, base), by_base) in enumerate(part.groupby(["plant", "base_case"], sort=False)):
         first = aircraft_of(variants, base)[0]
         for metric, by_metric in by_base.groupby("metric", sort=False):
+            entry = metric_entry(metric)
             places: dict = {}
             for a, on in by_metric.groupby("aircraft", sort=False):
-                means = {r.controller: float(r.mean) for r in on.itertuples() if _has_value(r)}
+                means = {r.controller: entry.merit(float(r.mean)) for r in on.itertuples() if _has_value(r)}
                 for c in on["controller"]:
                     places[(c, a)] = (1 + sum(m < means[c] for m in means.values())) if c in means else None
             for controller in dict.fromkeys(by_metric["controller"]):
@@ -267,7 +267,7 @@ def _sentence(claims_across: pd.DataFrame, aircraft: list[str]) -> str:
 
 
 def _ranking_html(rows: pd.DataFrame, aircraft: list[str]) -> str:
-    heads = "".join(f"<th colspan='{len(aircraft)}'>{METRIC_WORDS[m]}</th>" for m in SUMMARY_METRICS)
+    heads = "".join(f"<th colspan='{len(aircraft)}'>{metric_entry(m).label}</th>" for m in SUMMARY_METRICS)
     names = "".join(f"<th>{html.escape(a)}</th>" for _ in SUMMARY_METRICS for a in aircraft)
     out = [f"<tr><th rowspan='2'>controller</th>{heads}</tr>", f"<tr>{names}</tr>"]
     for group in GROUP_ORDER:
@@ -378,7 +378,7 @@ def across_markdown(ranking: pd.DataFrame, claims_across: pd.DataFrame) -> str:
         out.append(f"#### {base} ({plant})")
         rows = ranking[(ranking["plant"] == plant) & (ranking["base_case"] == base)] if not ranking.empty else ranking
         if not rows.empty:
-            lines = ["| group | controller | " + " | ".join(METRIC_WORDS[m] for m in SUMMARY_METRICS) + " |",
+            lines = ["| group | controller | " + " | ".join(metric_entry(m).label for m in SUMMARY_METRICS) + " |",
                      "|---|---|" + "---|" * len(SUMMARY_METRICS)]
             for group in GROUP_ORDER:
                 mine = rows[rows["group"] == group]

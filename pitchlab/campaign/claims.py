@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from pitchlab.campaign.tables import GROUPS, RESOLUTION, group_of
+from pitchlab.campaign.tables import GROUPS, group_of
+from pitchlab.flight.metric_catalogue import metric as metric_entry
 
 HOLDS, WITHIN_NOISE, FAILS, NO_DATA = "holds", "within noise", "does not hold", "no data"
 NOT_FLOWN = "not flown"
@@ -47,12 +48,14 @@ class Verdict:
 
 
 def _fmt(metric: str, value: float) -> str:
+    """A mean in a claim's figures, in the metric's catalogue unit: a time under a second in
+    ms, else to 3 significant figures; ``-`` without a value."""
     if not math.isfinite(value):
         return "-"
-    if metric.endswith("_s"):
+    unit = metric_entry(metric).unit
+    if unit == "s":
         return f"{value * 1000:.0f} ms" if value < 1 else f"{value:.2f} s"
-    unit = {"overshoot_pct": " %", "slew_rate_dps": " deg/s"}.get(metric, " deg")
-    return f"{value:.3g}{unit}"
+    return f"{value:.3g} {unit}" if unit else f"{value:.3g}"
 
 
 def _ranked(summary: pd.DataFrame, metric: str, controllers) -> pd.DataFrame:
@@ -172,7 +175,8 @@ def _order(summary, controllers, metric, label) -> Verdict:
 
 
 def _less(summary, better, worse, metric, label) -> Verdict:
-    """``better``'s mean is below ``worse``'s by more than the metric's resolution."""
+    """``better``'s mean is better than ``worse``'s (in the metric's catalogue direction) by more
+    than its catalogue resolution."""
     missing = [c for c in (better, worse) if c not in set(summary["controller"])]
     if missing:
         return Verdict(label, NOT_FLOWN, f"not flown: {', '.join(missing)}")
@@ -183,26 +187,29 @@ def _less(summary, better, worse, metric, label) -> Verdict:
     figures = f"{better} {_fmt(metric, a.mean)}, {worse} {_fmt(metric, b.mean)}"
     if a.n_values == 0 or b.n_values == 0:
         return Verdict(label, FAILS if a.n_values == 0 else HOLDS, figures)
-    res = RESOLUTION.get(metric, 0.0)
-    if a.mean < b.mean - res:
+    entry = metric_entry(metric)
+    res, merit_a, merit_b = entry.resolution, entry.merit(a.mean), entry.merit(b.mean)
+    if merit_a < merit_b - res:
         return Verdict(label, HOLDS, figures)
-    return Verdict(label, WITHIN_NOISE if abs(a.mean - b.mean) <= res else FAILS, figures)
+    return Verdict(label, WITHIN_NOISE if abs(merit_a - merit_b) <= res else FAILS, figures)
 
 
 def check_claims(summary: pd.DataFrame) -> list[Verdict]:
     """The section 6 claims on one plant and case (``summary``: its faulted rows of one metric set)."""
     s = summary
     out = []
-    for metric, word in (("overshoot_pct", "overshoot"), ("settling_time_s", "settling time"),
-                         ("slew_rate_dps", "slew rate"), ("rmse_deg", "RMSE")):
+    for metric in ("overshoot_pct", "settling_time_s", "slew_rate_dps", "rmse_deg"):
+        word = metric_entry(metric).label
         out.append(_top(s, ["anfis"], metric, f"ANFIS has the best {word} of the five base controllers"))
-    for metric, word in (("overshoot_pct", "overshoot"), ("settling_time_s", "settling time")):
-        out.append(_order(s, BASE_ORDER, metric, f"{word}: ANFIS, then fuzzy-PID, fuzzy-PI, PI, PID"))
+    for metric in ("overshoot_pct", "settling_time_s"):
+        out.append(_order(s, BASE_ORDER, metric, f"{metric_entry(metric).label}: ANFIS, then fuzzy-PID, fuzzy-PI, "
+                          "PI, PID"))
     out.append(_top(s, ["pi", "pid"], "rise_time_s", "PI and PID rise fastest of the base controllers"))
     out.append(_top(s, ["pi", "pid"], "rmse_noise_deg",
                     "fuzzy and ANFIS controllers oscillate more than PI and PID once the noise is on "
                     "(PI and PID lowest RMSE with noise on)"))
-    for metric, word in (("overshoot_pct", "overshoot"), ("settling_time_s", "settling time"), ("rmse_deg", "RMSE")):
+    for metric in ("overshoot_pct", "settling_time_s", "rmse_deg"):
+        word = metric_entry(metric).label
         out.append(_top(s, ["anfis-pso"], metric, f"ANFIS-PSO has the best {word} of the six variants"))
         out.append(_place(s, "anfis-fpa", metric, f"ANFIS-FPA comes next ({word})", 2))
     out.append(_less(s, "anfis-pso", "anfis", "rmse_noise_deg",

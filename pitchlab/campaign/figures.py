@@ -24,16 +24,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, group_of
+from pitchlab.campaign.tables import GROUPS, SET_COLUMN, group_of
+from pitchlab.flight.metric_catalogue import SWEEP, keys, metric as metric_entry
 
 DPI = 300
 """Resolution of the PNG figures (print)."""
-SWEEP_METRICS = (*SUMMARY_METRICS, "rmse_noise_deg")
-"""A sweep figure's panels: the thesis's five metrics, then the error once the noise is on."""
-METRIC_LABELS = {"rise_time_s": ("rise time", "ms", 1000.0), "overshoot_pct": ("overshoot", "%", 1.0),
-                 "settling_time_s": ("settling time", "s", 1.0), "slew_rate_dps": ("slew rate", "deg/s", 1.0),
-                 "rmse_deg": ("RMSE", "deg", 1.0), "rmse_noise_deg": ("RMSE with the noise on", "deg", 1.0)}
-"""(words, unit, scale from SI) of each plotted metric."""
+SWEEP_METRICS = keys(view=SWEEP)
+"""A sweep figure's panels (the catalogue's ``sweep`` view): the thesis's five metrics, then the
+error once the noise is on. Each panel's title, axis label and scale are its catalogue entry's."""
 GROUP_WORDS = {"base": "the five base controllers (Table 4.5)", "optimised": "the six optimised variants "
                "(Tables 5.1/5.2)", "other": "other controllers"}
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
@@ -265,7 +263,8 @@ def sweep_figure(frame: pd.DataFrame, parameter: str, title: str, styles: dict[s
     nrows = math.ceil(len(metrics) / ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.3 * ncols, 3.2 * nrows), sharex=True, squeeze=False)
     for ax, metric in zip(axes.flat, metrics):
-        words, unit, scale = METRIC_LABELS.get(metric, (metric, "", 1.0))
+        entry = metric_entry(metric)
+        words, scale = entry.label, entry.scale
         for c in controllers:
             r = frame[(frame["controller"] == c) & (frame["metric"] == metric)].sort_values("value")
             if r.empty:
@@ -279,7 +278,7 @@ def sweep_figure(frame: pd.DataFrame, parameter: str, title: str, styles: dict[s
                     ms=4, lw=1.2, label=c)
         _flat_axis(ax)
         ax.set_title(words, fontsize=9)
-        ax.set_ylabel(f"{words}, {unit}" if unit else words, fontsize=8)
+        ax.set_ylabel(entry.heading, fontsize=8)
         ax.grid(True, alpha=0.3)
     for ax in axes.flat[len(metrics):]:
         ax.set_visible(False)

@@ -13,20 +13,19 @@ import math
 import pandas as pd
 
 from pitchlab.campaign.tables import GROUPS, SET_COLUMN, group_of, rank_label
+from pitchlab.flight.metric_catalogue import RESULTS, Metric, keys, metric
 
-COLUMNS = (("rise_time_s", "rise, ms", 1000.0, ".1f"), ("overshoot_pct", "overshoot, %", 1.0, ".2f"),
-           ("settling_time_s", "settling, s", 1.0, ".3f"), ("slew_rate_dps", "slew, deg/s", 1.0, ".1f"),
-           ("rmse_deg", "RMSE, deg", 1.0, ".3f"), ("rmse_noise_pct", "RMSE noise, % of step", 1.0, ".2f"),
-           ("final_10pct_max_error_deg", "final 10 % max error, deg", 1.0, ".3f"))
-"""(metric, heading, scale, format) of each table column."""
+COLUMNS = keys(view=RESULTS)
+"""The metric of each table column (the catalogue's ``results`` view); its heading (short label,
+display unit), scale and fixed precision (``display_fmt``) are its catalogue entry's."""
 
 
-def _cell(row, scale: float, fmt: str) -> str:
+def _cell(row, entry: Metric) -> str:
     if row is None or row.n_values == 0 or not math.isfinite(row.mean):
         return "n/a" if row is None or row.n_ok else "no ok run"
-    text = format(row.mean * scale, fmt)
+    text = entry.display(row.mean)
     if math.isfinite(row.ci95_high):
-        text += f" +- {format((row.ci95_high - row.mean) * scale, fmt)}"
+        text += f" +- {entry.display(row.ci95_high - row.mean)}"
     if row.n_values < row.n_ok:
         text += f" ({row.n_values}/{row.n_ok})"
     return f"{text} [{rank_label(row.rank, row.rank_shared)}]"
@@ -36,13 +35,13 @@ def case_table(summary: pd.DataFrame, plant: str, case: str, metric_set: str, co
     """One plant and case: a row per controller (base controllers, then the variants)."""
     part = summary[(summary["plant"] == plant) & (summary["case"] == case) & (summary["condition"] == condition)
                    & (summary[SET_COLUMN] == metric_set)]
-    lines = ["| controller | ok runs | " + " | ".join(h for _, h, _, _ in COLUMNS) + " |",
+    lines = ["| controller | ok runs | " + " | ".join(metric(m).short_heading for m in COLUMNS) + " |",
              "|---|---|" + "---|" * len(COLUMNS)]
     order = [c for g in list(GROUPS) + ["other"] for c in dict.fromkeys(part["controller"]) if group_of(c) == g]
     for controller in order:
         rows = {r.metric: r for r in part[part["controller"] == controller].itertuples()}
         any_row = next(iter(rows.values()))
-        cells = [_cell(rows.get(metric), scale, fmt) for metric, _, scale, fmt in COLUMNS]
+        cells = [_cell(rows.get(m), metric(m)) for m in COLUMNS]
         lines.append(f"| {controller} | {any_row.n_ok}/{any_row.n_runs} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -29,15 +29,15 @@ import numpy as np
 import pandas as pd
 
 from pitchlab.core import jsbsim_properties as props
+from pitchlab.flight.metric_catalogue import lower_is_better, metric
 from pitchlab.flight.metrics import METRIC_SETS, metric_set_named
 from pitchlab.campaign import figures
 from pitchlab.campaign.claims import CLAIMS_METRIC_SET, FAILS, HOLDS, WITHIN_NOISE, check_claims
 from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, mean_interval, rank_label, runs_of
 
-METRIC_HEADINGS = {"rise_time_s": "rise time, ms", "overshoot_pct": "overshoot, %",
-                   "settling_time_s": "settling time, s", "slew_rate_dps": "slew rate, deg/s",
-                   "rmse_deg": "RMSE, deg"}
-METRIC_SCALE = {"rise_time_s": 1000.0}
+VALUE_FORMAT = ".4g"
+"""The report's precision: every mean and interval to four significant figures, scaled to the
+metric's display unit (its catalogue ``scale``)."""
 GROUP_TITLES = {"base": "Table 4.5 layout: the five base controllers",
                 "optimised": "Tables 5.1/5.2 layout: the six optimised variants",
                 "other": "Other controllers"}
@@ -59,7 +59,7 @@ def fault_onsets(scenario) -> list[tuple[str, float]]:
     return out
 
 
-def value_text(mean: float, low: float, high: float, scale: float = 1.0, fmt: str = ".4g") -> str:
+def value_text(mean: float, low: float, high: float, scale: float = 1.0, fmt: str = VALUE_FORMAT) -> str:
     """``mean`` and, only when it has width at this precision, its interval ``[low, high]``
     (no unit: the column's heading has it)."""
     if not math.isfinite(mean):
@@ -78,7 +78,7 @@ def value_text(mean: float, low: float, high: float, scale: float = 1.0, fmt: st
 
 
 def _cell(row) -> str:
-    scale = METRIC_SCALE.get(row["metric"], 1.0)
+    scale = metric(row["metric"]).scale
     if not math.isfinite(row["mean"]):
         return "<td>-</td>"
     text = value_text(row["mean"], row["ci95_low"], row["ci95_high"], scale)
@@ -101,7 +101,7 @@ def summary_html(summary: pd.DataFrame, group: str, note: str = "") -> str:
     if part.empty:
         return ""
     controllers = list(dict.fromkeys(part["controller"]))
-    rows = ["<tr><th>controller</th>" + "".join(f"<th>{METRIC_HEADINGS[m]}</th>" for m in SUMMARY_METRICS) + "</tr>"]
+    rows = ["<tr><th>controller</th>" + "".join(f"<th>{metric(m).heading}</th>" for m in SUMMARY_METRICS) + "</tr>"]
     for c in controllers:
         cells = []
         for m in SUMMARY_METRICS:
@@ -179,7 +179,8 @@ def fault_cost_html(costs: pd.DataFrame | None, summary: pd.DataFrame, plant: st
                 cells.append(f"<td>{value_text(mean, low, high, fmt='.4f')}</td>")
         r = summary[(summary["plant"] == plant) & (summary["case"] == case) & (summary["controller"] == c)
                     & (summary["condition"] == "faulted") & (summary["metric"] == "rmse_noise_pct")]
-        pct = value_text(r["mean"].iloc[0], r["ci95_low"].iloc[0], r["ci95_high"].iloc[0]) if len(r) else "-"
+        pct = value_text(r["mean"].iloc[0], r["ci95_low"].iloc[0], r["ci95_high"].iloc[0],
+                         metric("rmse_noise_pct").scale) if len(r) else "-"
         rows.append(f"<tr><th>{html.escape(c)}</th>{''.join(cells)}<td>{pct}</td></tr>")
     return (f"<h4>What the faults cost</h4><p class='caption'><small>Each fault phase of the faulted runs "
             f"({html.escape('; '.join(spans))}) against the fault-free runs of the same seeds over the same "
@@ -250,13 +251,14 @@ def answer_sentences(part: pd.DataFrame) -> list[str]:
         best = best_by_metric(part, g)
         words = []
         for m in SUMMARY_METRICS:
-            name, unit = METRIC_HEADINGS[m].split(", ")
+            entry = metric(m)
+            name, unit = entry.label, entry.shown_unit
             leaders = best[m]
             if not leaders:
                 words.append(f"{name}: no value")
                 continue
             r = part[(part["group"] == g) & (part["metric"] == m) & (part["controller"] == leaders[0])].iloc[0]
-            value = format(r["mean"] * METRIC_SCALE.get(m, 1.0), ".4g")
+            value = format(r["mean"] * entry.scale, VALUE_FORMAT)
             shared = " (within the noise)" if len(leaders) > 1 else ""
             words.append(f"{name} {_names(leaders)}{shared}, {value} {html.escape(unit)}")
         out.append(f"Best of {GROUP_SHORT[g]} per metric: " + "; ".join(words) + ".")
@@ -270,6 +272,13 @@ def answer_sentences(part: pd.DataFrame) -> list[str]:
             out.append(f"Overall, {names} {verb} {GROUP_SHORT[g]} (mean rank {order[0][1]:.2g} over the five "
                        f"metrics){then}.")
     return out
+
+
+def _better_words() -> str:
+    """Which direction is better for the five metrics, from the catalogue (HTML)."""
+    if lower_is_better(SUMMARY_METRICS):
+        return "lower is better for every metric"
+    return "; ".join(f"{html.escape(metric(m).label)}: {metric(m).better} is better" for m in SUMMARY_METRICS)
 
 
 def answers_html(part: pd.DataFrame) -> str:
@@ -328,7 +337,7 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
     head = faulted[faulted[SET_COLUMN] == headline]
     if len(head):
         parts.append("<h2>Answers</h2><div class='answers'><p><small>Faulted runs, metric set "
-                     f"<b>{html.escape(headline)}</b>, lower is better for every metric; a rank is shared "
+                     f"<b>{html.escape(headline)}</b>, {_better_words()}; a rank is shared "
                      "(=) within the noise. Rank 1 is <span class='best'>highlighted</span> in the tables."
                      "</small></p>")
         for (plant, case), part in head.groupby(["plant", "case"], sort=False):

@@ -10,15 +10,19 @@ other sets' rows.
 ``summary_table`` has one row per plant, case, condition, metric set, controller and metric:
 the number of finished runs, the mean, and its 95 % interval, mean +- t(0.975, n-1) s / sqrt(n) (Student
 t over the seeds). The ranking is made within each of the thesis's groups, the five base
-controllers (Table 4.5) and the six optimised variants (Tables 5.1/5.2): lower is better for
-every metric (for slew rate, as the thesis reads it, gentler is better). Two controllers are
-told apart only when their paired difference over the seeds they share (every controller of a
-seed meets the same noise: :mod:`.plan`) is significant by a two-sided paired t-test at 5 %
-and larger than the metric's resolution (:data:`RESOLUTION`); a controller not told apart
-from the one leading its group shares that group's rank, written ``2=``. Runs where a metric
+controllers (Table 4.5) and the six optimised variants (Tables 5.1/5.2), in each metric's
+direction (its catalogue entry's ``better``): lower is better for every metric summarised (for
+slew rate, as the thesis reads it, gentler is better). Two controllers are told apart only when
+their paired difference over the seeds they share (every controller of a seed meets the same
+noise: :mod:`.plan`) is significant by a two-sided paired t-test at 5 % and larger than the
+metric's resolution (its catalogue entry's ``resolution``); a controller not told apart from
+the one leading its group shares that group's rank, written ``2=``. Runs where a metric
 has no value (a step that never settles within its window, or a run that did not end ``ok``)
 rank after those where it has one: a controller that diverges on some seeds ranks below one that
 never does. Only runs that ended ``ok`` enter the means and intervals; ``n_ok`` counts them.
+
+Which metrics are columns (:data:`METRIC_COLUMNS`) and which are summarised, in what order, is
+the metric catalogue's (:mod:`pitchlab.flight.metric_catalogue`).
 """
 
 from __future__ import annotations
@@ -31,16 +35,16 @@ import pandas as pd
 from scipy import stats
 
 from pitchlab.controllers import thesis_groups
-from pitchlab.flight.metrics import METRIC_SETS, STEP_KEYS
+from pitchlab.flight.metric_catalogue import THESIS, keys, summary_keys, metric as metric_entry
+from pitchlab.flight.metrics import METRIC_SETS, table_keys
 
-SUMMARY_METRICS = ("rise_time_s", "overshoot_pct", "settling_time_s", "slew_rate_dps", "rmse_deg")
-"""The thesis's five metrics (Tables 4.5, 5.1, 5.2), in its order."""
-EXTRA_METRICS = ("final_10pct_max_error_deg", "rmse_noise_deg", "rmse_noise_pct")
-"""Also summarised: the hold at the end, and the error once the noise is on (deg, and % of the step)."""
-METRIC_COLUMNS = ("step_time_s", "initial_theta_deg", "target_theta_deg", *STEP_KEYS, "rmse_deg",
-                  "rmse_fault_free_deg", "rmse_temperature_deg", "rmse_noise_deg", "rmse_noise_pct",
-                  "final_10pct_max_error_deg", "final_10pct_mean_error_deg", "step_window_end_s", "end_time_s",
-                  *dict.fromkeys(k for ms in METRIC_SETS.values() for k in ms.run_keys))
+SUMMARY_METRICS = keys(view=THESIS)
+"""The thesis's five metrics (Tables 4.5, 5.1, 5.2), in its order (the catalogue's ``thesis`` view)."""
+EXTRA_METRICS = tuple(k for k in summary_keys() if k not in SUMMARY_METRICS)
+"""Also summarised (the catalogue's other ``summary`` entries): the hold at the end, and the
+error once the noise is on (deg, and % of the step)."""
+METRIC_COLUMNS = table_keys()
+"""metrics.csv's metric columns: every key of a registered set, in the catalogue's order."""
 KEY_COLUMNS = ("plant", "case", "scenario", "design_scenario", "controller", "condition", "seed_index", "run_seed")
 SET_COLUMN = "metric_set"
 """metrics.csv's column after :data:`KEY_COLUMNS`, summary.csv's after ``condition``."""
@@ -102,14 +106,6 @@ def mean_interval(values: np.ndarray) -> tuple[int, float, float, float]:
         return 1, mean, math.nan, math.nan
     half = float(stats.t.ppf(0.975, n - 1) * np.std(v, ddof=1) / math.sqrt(n))
     return n, mean, mean - half, mean + half
-
-
-RESOLUTION = {"rise_time_s": 0.01, "settling_time_s": 0.01, "peak_time_s": 0.01, "overshoot_pct": 0.1,
-              "slew_rate_dps": 0.1, "rmse_deg": 0.001, "rmse_noise_deg": 0.001, "rmse_noise_pct": 0.01,
-              "final_10pct_max_error_deg": 0.001}
-"""Differences smaller than this are ties whatever the statistics say: about a frame for
-times (the aircraft's is 8.3 ms), 0.1 % of overshoot, 0.1 deg/s, 0.001 deg, 0.01 % of the step. Without it, a metric
-the noise never reaches (zero spread) would separate controllers by 1e-6 s."""
 
 
 def _rank_key(values: np.ndarray) -> tuple[float, float]:
@@ -183,7 +179,8 @@ def rank_within_noise(by_controller: dict[str, pd.Series], resolution: float = 0
 
 def summary_table(metrics: pd.DataFrame, metric_names=SUMMARY_METRICS + EXTRA_METRICS) -> pd.DataFrame:
     """Statistics over seeds of each controller's metrics, and their ranking (module docstring),
-    per plant, case, condition and metric set (a table without ``metric_set``: one unnamed set)."""
+    per plant, case, condition and metric set (a table without ``metric_set``: one unnamed set).
+    Each metric is ranked in its catalogue direction (``merit``) to its catalogue resolution."""
     columns = ["plant", "case", "condition", SET_COLUMN, "group", "controller", "metric", "n_runs", "n_ok",
                "n_values", "mean", "ci95_low", "ci95_high", "position", "rank", "rank_shared"]
     rows = []
@@ -206,8 +203,9 @@ def summary_table(metrics: pd.DataFrame, metric_names=SUMMARY_METRICS + EXTRA_ME
                 n_runs = {c: int((part["controller"] == c).sum()) for c in controllers}
                 for metric in metric_names:
                     series = {c: runs_ok[c][metric] for c in controllers}
-                    every = {c: runs_all[c][metric] for c in controllers}
-                    ranks = rank_within_noise(every, RESOLUTION.get(metric, 0.0))
+                    entry = metric_entry(metric)
+                    every = {c: entry.merit(runs_all[c][metric]) for c in controllers}
+                    ranks = rank_within_noise(every, entry.resolution)
                     for c in controllers:
                         n, mean, low, high = mean_interval(series[c].to_numpy(dtype=float))
                         rank, shared, position = ranks[c]

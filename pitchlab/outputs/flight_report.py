@@ -10,14 +10,16 @@ run never loses what is there.
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 
 import numpy as np
 
-from pitchlab.plants import plant_kind
+from pitchlab.controllers import kind_of_spec
 from pitchlab.core.files import atomic_write, write_json
+from pitchlab.flight.metric_catalogue import FLY, keys, metric
+from pitchlab.flight.metrics import metric_set_named, run_metric_sets
+from pitchlab.plants import plant_kind
 
 HISTORY_FILE = "history.csv"
 METRICS_FILE = "metrics.json"
@@ -123,8 +125,6 @@ def flight_figure(flight):
 
 def flight_metric_sets(flight) -> dict[str, dict]:
     """The flight's metrics in every set of :data:`pitchlab.flight.metrics.METRIC_SETS`, by name."""
-    from pitchlab.flight.metrics import run_metric_sets
-
     return run_metric_sets(flight.run.history)
 
 
@@ -172,24 +172,21 @@ def write_flight(flight, out: Path, force: bool = False, metric_sets: dict[str, 
     return {name: Path(out) / name for name in RESULT_FILES}
 
 
-def _fmt(value, spec=".3g", unit=""):
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "n/a"
-    return f"{value:{spec}}{unit}"
+def _value(m: dict, key: str, unit: bool = True) -> str:
+    """``m[key]`` in its catalogue format (and unit), ``n/a`` without one."""
+    return metric(key).text(m.get(key), unit)
 
 
-_RUN_LABELS = {"scope_rise_time_s": ("rise", ".3f", " s"), "scope_overshoot_pct": ("overshoot", ".2f", " %"),
-               "scope_settling_time_s": ("settling", ".3f", " s"), "scope_slew_rate_dps": ("slew", ".1f", " deg/s"),
-               "state_low_deg": ("levels", ".3f", ""), "state_high_deg": ("to", ".3f", " deg")}
-"""How the summary prints a set's whole-run metrics: (label, format, unit); others by their key."""
 SUMMARY_METRIC_SET = "matlab"
 """The metric set ``pitchlab fly``'s summary leads with (``--metric-set``)."""
 
 
 def summary_text(flight, metric_set: str = SUMMARY_METRIC_SET, metric_sets: dict[str, dict] | None = None) -> str:
-    """A one-screen summary of a flight: its step metrics in every metric set, ``metric_set``'s first."""
-    from pitchlab.flight.metrics import metric_set_named
+    """A one-screen summary of a flight: its step metrics in every metric set, ``metric_set``'s first.
 
+    Every value is printed in its catalogue format and unit (:mod:`pitchlab.flight.metric_catalogue`);
+    the step-metrics line shows the catalogue's ``fly`` view by label, the whole-run line each
+    set's whole-run metrics by short label."""
     metric_set_named(metric_set)
     every = flight_metric_sets(flight) if metric_sets is None else metric_sets
     sets = {metric_set: every[metric_set], **{k: v for k, v in every.items() if k != metric_set}}
@@ -198,8 +195,6 @@ def summary_text(flight, metric_set: str = SUMMARY_METRIC_SET, metric_sets: dict
     lines = [f"{flight.scenario.name}: {name} on the {s.plant}, gyro '{s.gyro_preset}' ({s.placement}), seed {s.seed}"]
     status = run.status if run.ok else f"{run.status.upper()} at {run.status_time_s:.2f} s: {run.message}"
     lines.append(f"  status        {status}")
-    from pitchlab.controllers import kind_of_spec
-
     gain_text = kind_of_spec(g, s.controller).describe(g)
     if "artefact" in run.meta:
         gain_text += f" (from {run.meta['artefact']})"
@@ -210,27 +205,22 @@ def summary_text(flight, metric_set: str = SUMMARY_METRIC_SET, metric_sets: dict
     if "cas_kts" in trim:
         lines.append(f"  trim          theta {trim['theta_deg']:.2f} deg, {trim['cas_kts']:.0f} KCAS, "
                      f"{trim['altitude_m']:.0f} m, {trim['ambient_K']:.1f} K, throttle {trim['throttle_cmd_norm']:.3f}")
-    lines.append(f"  step          {_fmt(m.get('initial_theta_deg'), '.2f')} -> {_fmt(m.get('target_theta_deg'), '.2f')} deg "
-                 f"at {_fmt(m.get('step_time_s'), '.2f')} s")
-    lines.append(f"  step metrics  on the step window, {_fmt(m.get('step_time_s'), '.2f')} to "
-                 f"{_fmt(m.get('step_window_end_s'), '.2f')} s (before the faults), by metric set:")
+    lines.append(f"  step          {_value(m, 'initial_theta_deg', False)} -> {_value(m, 'target_theta_deg')} "
+                 f"at {_value(m, 'step_time_s')}")
+    lines.append(f"  step metrics  on the step window, {_value(m, 'step_time_s', False)} to "
+                 f"{_value(m, 'step_window_end_s')} (before the faults), by metric set:")
     width = max(len(name) for name in sets)
     for name, ms in sets.items():
-        lines.append(f"    {name:<{width}s}  rise 10-90 % {_fmt(ms.get('rise_time_s'), '.3f', ' s')}"
-                     f"   overshoot {_fmt(ms.get('overshoot_pct'), '.2f', ' %')}"
-                     f"   settling (2 %) {_fmt(ms.get('settling_time_s'), '.3f', ' s')}"
-                     f"   slew rate {_fmt(ms.get('slew_rate_dps'), '.1f', ' deg/s')}")
+        lines.append(f"    {name:<{width}s}  " + "   ".join(f"{metric(k).label} {_value(ms, k)}" for k in keys(view=FLY)))
     for name, ms in sets.items():
-        whole = []
-        for k in metric_set_named(name).run_keys:
-            label, spec, unit = _RUN_LABELS.get(k, (k, ".4g", ""))
-            whole.append(f"{label} {_fmt(ms.get(k), spec, unit)}")
+        whole = [f"{metric(k).short} {_value(ms, k)}" for k in metric_set_named(name).run_keys]
         if whole:
             lines.append(f"  whole run     {name}, a scope's view: {' '.join(whole)}")
-    lines.append(f"  RMSE          {_fmt(m.get('rmse_deg'), '.3f', ' deg')}"
-                 f" (before the faults {_fmt(m.get('rmse_fault_free_deg'), '.3f')}, temperature {_fmt(m.get('rmse_temperature_deg'), '.3f')},"
-                 f" +noise {_fmt(m.get('rmse_noise_deg'), '.3f')} = {_fmt(m.get('rmse_noise_pct'), '.2f', ' %')} of the step)")
-    lines.append(f"  final 10 %    max |error| {_fmt(m.get('final_10pct_max_error_deg'), '.3f', ' deg')}")
+    lines.append(f"  RMSE          {_value(m, 'rmse_deg')}"
+                 f" (before the faults {_value(m, 'rmse_fault_free_deg', False)}, temperature "
+                 f"{_value(m, 'rmse_temperature_deg', False)}, +noise {_value(m, 'rmse_noise_deg', False)} = "
+                 f"{_value(m, 'rmse_noise_pct')} of the step)")
+    lines.append(f"  final 10 %    max |error| {_value(m, 'final_10pct_max_error_deg')}")
     for ex in run.excursions:
         lines.append(f"  excursion     {ex['name']}: from {ex['first_time_s']:.2f} s for {ex['duration_s']:.2f} s, "
                      f"worst {ex['worst_value']:.2f} {ex['unit']}")
