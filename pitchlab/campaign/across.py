@@ -30,6 +30,7 @@ import pandas as pd
 from pitchlab.flight.metric_catalogue import metric as metric_entry
 from pitchlab.flight.metrics import metric_set_named
 from pitchlab.campaign.claims import FAILS, HOLDS, NO_DATA, NOT_FLOWN, WITHIN_NOISE
+from pitchlab.campaign.report import set_caption
 from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, rank_label
 
 NO_VALUE = "-"
@@ -319,8 +320,6 @@ def across_html(ranking: pd.DataFrame, claims_across: pd.DataFrame, metric_set: 
     """
     if ranking.empty and claims_across.empty:
         return ""
-    from pitchlab.campaign.report import set_caption  # here, not above: report imports this module
-
     aircraft = _aircraft_columns(ranking if not ranking.empty else claims_across,
                                  RANKING_KEYS if not ranking.empty else CLAIMS_KEYS,
                                  "same_order_on_all" if not ranking.empty else "on_all")

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from pitchlab.campaign.tables import GROUPS, SET_COLUMN, group_of
+from pitchlab.core.blas import restore_environment, single_threaded_blas
 from pitchlab.flight.metric_catalogue import SWEEP, keys, metric as metric_entry
 
 DPI = 300
@@ -189,8 +190,6 @@ def overlay_figures(jobs: list[tuple], processes: int = RENDER_PROCESSES) -> lis
         return [overlay_figure(*job) for job in jobs]
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
-
-    from pitchlab.core.blas import restore_environment, single_threaded_blas
 
     saved = single_threaded_blas()
     try:

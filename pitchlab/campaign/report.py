@@ -33,6 +33,7 @@ from pitchlab.flight.metric_catalogue import lower_is_better, metric
 from pitchlab.flight.metrics import METRIC_SETS, metric_set_named
 from pitchlab.campaign import figures
 from pitchlab.campaign.claims import CLAIMS_METRIC_SET, FAILS, HOLDS, WITHIN_NOISE, check_claims
+from pitchlab.campaign.plan import slug
 from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, mean_interval, rank_label, runs_of
 
 VALUE_FORMAT = ".4g"
@@ -426,8 +427,6 @@ def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenari
     """Every figure of a campaign, PNG in ``plots/`` and SVG in ``svg/`` (:mod:`.figures`): an
     overlay per plant and case, a figure per sweep; and the faults' cost per phase
     (:func:`phase_costs`). ``scenarios``: (plant, case) -> scenario; ``read`` as :func:`case_runs`."""
-    from pitchlab.campaign.plan import slug
-
     out = figures.CampaignFigures()
     styles = figures.controller_styles(runs_of(metrics)["controller"]) if len(metrics) else {}
     costs, jobs, keys = [], [], []

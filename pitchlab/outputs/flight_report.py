@@ -16,9 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from pitchlab.controllers import kind_of_spec
+from pitchlab.core.errors import PitchlabError
 from pitchlab.core.files import atomic_write, write_json
 from pitchlab.flight.metric_catalogue import FLY, keys, metric
 from pitchlab.flight.metrics import metric_set_named, run_metric_sets
+from pitchlab.outputs.history import HISTORY_FILES, HISTORY_FORMATS, history_mat, history_parquet
+from pitchlab.outputs.outdir import OutputFolder
 from pitchlab.plants import plant_kind
 
 HISTORY_FILE = "history.csv"
@@ -146,9 +149,6 @@ def write_flight_files(flight, folder: Path, metric_sets: dict[str, dict] | None
     """Write the three result files of ``flight`` into ``folder`` (a staging folder), and its
     history in each other format ``history_formats`` names (:data:`pitchlab.outputs.history.HISTORY_FORMATS`:
     history.parquet, float64 exact; history.mat, a struct ``history``); history.csv always."""
-    from pitchlab.core.errors import PitchlabError
-    from pitchlab.outputs.history import HISTORY_FILES, HISTORY_FORMATS, history_mat, history_parquet
-
     unknown = [f for f in history_formats if f not in HISTORY_FORMATS]
     if unknown:
         raise PitchlabError(f"history format {unknown[0]!r}; allowed: {', '.join(HISTORY_FORMATS)}")
@@ -165,8 +165,6 @@ def write_flight_files(flight, folder: Path, metric_sets: dict[str, dict] | None
 def write_flight(flight, out: Path, force: bool = False, metric_sets: dict[str, dict] | None = None) -> dict[str, Path]:
     """Write the three result files of ``flight`` into ``out`` as one set (:mod:`pitchlab.outputs.outdir`:
     locked, staged, swapped in at once); return their paths."""
-    from pitchlab.outputs.outdir import OutputFolder
-
     with OutputFolder(out, force, RESULT_FILES) as folder:
         folder.commit(lambda stage: write_flight_files(flight, stage, metric_sets))
     return {name: Path(out) / name for name in RESULT_FILES}
