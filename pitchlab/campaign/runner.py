@@ -39,7 +39,9 @@ from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.tables import metrics_table, runs_of, summary_table, to_csv_text
 from pitchlab.core.identity import code_digest, library_versions
 from pitchlab.design.artefacts import default_artefact_path
-from pitchlab.design.controllers import design_scenario_of, designed_controller
+from pitchlab.design.controllers import design_scenario_of, designed_controller, resolve_settings
+from pitchlab.campaign.analysis import ANALYSIS_FILE, analysis_html, analysis_markdown, criterion_charts, analysis_table
+from pitchlab.controllers.fuzzy_pid import READINGS
 
 THESIS_SCENARIOS = ("thesis_12p5deg_bench", "thesis_33deg_bench", "thesis_12p5deg_aircraft", "thesis_33deg_aircraft")
 """``pitchlab compare`` with no scenario: the thesis's two cases on both plants."""
@@ -98,8 +100,6 @@ def resolve_cases(scenarios, plant: str | None, root: Path | None = None,
 
     ``aircraft`` (profile names): each case of a plant that flies aircraft becomes one case per
     profile, ``CASE@PROFILE`` (:meth:`~pitchlab.plants.base.PlantKind.on_aircraft`)."""
-    from pitchlab.design.controllers import resolve_settings
-
     problems, cases = [], []
     if plant is not None:
         plant_kind(plant)
@@ -247,8 +247,6 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
                                 across_markdown(ranking, claims_across))
     analysis_section = ""
     if analysis is not None:
-        from pitchlab.campaign.analysis import ANALYSIS_FILE, analysis_html, analysis_markdown, criterion_charts
-
         store.write_text(ANALYSIS_FILE, to_csv_text(analysis))
         markdown += "\n" + analysis_markdown(analysis) + "\n"
         analysis_section = analysis_html(analysis, criterion_charts(analysis))
@@ -313,8 +311,6 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
         Also the linear margins, bandwidth and Level of every controller on every case
         (:mod:`.analysis`): ``analysis.csv``, a section of the report and of results.md.
     """
-    from pitchlab.controllers.fuzzy_pid import READINGS
-
     kinds = [controller_kind(c) for c in controllers]
     names = [k.name for k in kinds]
     if len(set(names)) != len(names):
@@ -344,8 +340,6 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
                             f"{exc}") from None
     analysis = None
     if analyse:
-        from pitchlab.campaign.analysis import analysis_table
-
         if progress is not None:
             progress("analysing the controllers: margins, bandwidth and Level (linear)")
         try:

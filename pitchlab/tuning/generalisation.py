@@ -24,15 +24,18 @@ import pandas as pd
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.tuning.set_objective import FlightTask, fly_task
+from pitchlab.design.controllers import designed_controller, resolve_settings
+from pitchlab.design.plant import drive_output_limit_v
+from pitchlab.controllers import controller_kind
+from pitchlab.plants import plant_kind
+from pitchlab.plants.jsbsim_model import ModelCache
+from pitchlab.tuning.design_set import load_design_set
+from pitchlab.tuning.flight_executors import make_flight_executor
 
 SETS = ("heldout", "design")
 
 
 def _tasks(design_set, controllers, which: str, root, models) -> list[FlightTask]:
-    from pitchlab.design.controllers import designed_controller, resolve_settings
-    from pitchlab.design.plant import drive_output_limit_v
-    from pitchlab.controllers import controller_kind
-
     conditions = design_set.heldout if which == "heldout" else design_set.conditions
     tasks = []
     for name in controllers:
@@ -52,11 +55,6 @@ def generalisation_table(design_set, controllers, which: str = "heldout", execut
     """One row per controller and condition: ``ok_count``, ``seeds_count``, the mean over the
     seeds of ``final_10pct_max_error_deg`` and ``rmse_deg`` (NaN if a flight did not end ok),
     and ``status`` (the statuses other than ok, or ok)."""
-    from pitchlab.plants import plant_kind
-    from pitchlab.plants.jsbsim_model import ModelCache
-    from pitchlab.tuning.design_set import load_design_set
-    from pitchlab.tuning.flight_executors import make_flight_executor
-
     if which not in SETS:
         raise PitchlabError(f"--set {which}: allowed {', '.join(SETS)}")
     ds = design_set if not isinstance(design_set, (str, Path)) else load_design_set(design_set, root)

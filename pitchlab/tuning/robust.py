@@ -39,9 +39,11 @@ from pitchlab.tuning.design_set import DesignSet, check_flyable, load_design_set
 from pitchlab.tuning.flight_executors import make_flight_executor
 from pitchlab.tuning.generations import GenerationEvaluator
 from pitchlab.tuning.margin_constraint import check_constraints, design_point, shortfalls
-from pitchlab.tuning.set_objective import SET_OBJECTIVES, ConditionFlight, DesignSetObjective, combine, fly_task
-from pitchlab.core.identity import code_digest, library_versions
+from pitchlab.tuning.set_objective import SET_OBJECTIVES, ConditionFlight, DesignSetObjective, combine, fly_task, relative_cost
+from pitchlab.core.identity import code_digest, library_versions, file_digest
 from pitchlab.design.artefacts import default_artefact_path
+from pitchlab.tuning.tune import tunable_kind, base_spec
+from pitchlab.plants.jsbsim_model import ModelCache
 
 SIZE_OPTION = {"pso": "n_particles", "fpa": "n_flowers", "ga": "n_individuals"}
 """Each optimiser's population argument (``--population``)."""
@@ -70,8 +72,6 @@ class RobustOutcome:
 
 def variant_name(controller, optimiser: str) -> str:
     """The robust variant's name: the kind the registry makes for this tuning."""
-    from pitchlab.tuning.tune import tunable_kind
-
     return style_for(design_set=True).variant_name(tunable_kind(controller).name, optimiser)
 
 
@@ -86,8 +86,6 @@ def optimiser_options(optimiser: str, population: int | None, iterations: int | 
 def check_set_request(controller, optimiser: str, objective: str, population=None, iterations=None,
                       executor: str = "local", workers: int | None = 1, scheduler=None, security=None) -> None:
     """PitchlabError naming the option at fault (nothing flown or written)."""
-    from pitchlab.tuning.tune import tunable_kind
-
     tunable_kind(controller)
     if optimiser not in OPTIMISERS:
         raise PitchlabError(f"unknown optimiser {optimiser!r}; allowed: {', '.join(OPTIMISERS)}")
@@ -118,8 +116,6 @@ def tuning_identity(kind, optimiser: str, objective: str, seed: int, options: di
     condition's scenario file, weight and seeds, its constraints (envelope, margins, Level and
     their penalty), the fuzzy reading, and the code and aircraft
     that fly it. The executor and the worker count are not in it: they do not change a number."""
-    from pitchlab.core.identity import file_digest
-
     root_ = project_root() if root is None else root
     conditions = [{"name": c.name, "file": portable_path(c.scenario.path, root), "sha256": file_digest(c.scenario.path),
                    "ic_overrides": {k: v for k, v in c.scenario.ic_overrides}, "aircraft": c.scenario.aircraft,
@@ -161,8 +157,6 @@ def condition_table(conditions, outcomes: dict, references, constraints) -> pd.D
     flights that ended ok, the mean flight cost J, the relative cost R (against ``references``,
     the untuned controller's mean J there), the final-10 % maximum error (mean and worst over
     the seeds, deg) and the RMSE (mean, deg). ``outcomes[who]`` is the flights in task order."""
-    from pitchlab.tuning.set_objective import relative_cost
-
     rows, k = [], 0
     for c, ref in zip(conditions, references):
         n = len(c.seeds)
@@ -228,10 +222,6 @@ def tune_over_set(controller, optimiser: str, design_set: str | Path | DesignSet
     flights : executor, optional
         An executor object with ``map`` instead of ``executor``/``workers`` (tests).
     """
-    from pitchlab.core.identity import file_digest
-    from pitchlab.plants.jsbsim_model import ModelCache
-    from pitchlab.tuning.tune import base_spec, tunable_kind
-
     check_set_request(controller, optimiser, objective, population, iterations, executor, workers, scheduler,
                       security)
     kind = tunable_kind(controller)

@@ -36,6 +36,8 @@ from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.flight.scenarios import Scenario, load_scenario
 from pitchlab.tuning.flight_cost import FlightObjective
 from pitchlab.design.artefacts import default_artefact_path
+from pitchlab.controllers.fuzzy_pid import gain_surface
+from pitchlab.tuning.training import teacher_data
 
 TRAINING_SEEDS = (1, 2)
 HELDOUT_SEEDS = (101, 102, 103)
@@ -46,11 +48,8 @@ OBJECTIVES = ("flight", "fit")
 
 def _worker_init(plant: str, dt_s: float, root):
     """Once in each worker: its JSBSim models (a ModelCache), and the fuzzy gain surfaces."""
-    from pitchlab.controllers.fuzzy_pid import gain_surface
-
     gain_surface("pi")
     gain_surface("pid")
-    from pitchlab.plants import plant_kind
 
     return ModelCache(root) if plant_kind(plant).needs_models else None
 
@@ -122,8 +121,6 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
     limit = drive_output_limit_v(settings.plant, scenario=sc, root=root)
     flight = FlightObjective(sc, settings, spec0, TRAINING_SEEDS, limit)
     if objective == "fit":
-        from pitchlab.tuning.training import teacher_data
-
         teacher = untuned_spec(sc, settings, "fuzzy-pid", root)[0]
         data = teacher_data(sc, settings, teacher)
         search = FitObjective(spec0.fis, data.train_inputs, data.train_target)
