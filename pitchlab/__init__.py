@@ -14,7 +14,13 @@ cheap (no numpy, pandas or JSBSim until one is touched)::
 handling qualities) :mod:`pitchlab.analysis.analyse`'s.
 """
 
-__version__ = "0.1.0"
+from importlib.metadata import PackageNotFoundError, version as _installed_version
+
+try:
+    __version__ = _installed_version("pitchlab")
+    """The installed distribution's version (``pitchlab --version``)."""
+except PackageNotFoundError:  # a source tree on sys.path that was never installed
+    __version__ = "0+unknown"
 
 from pitchlab import moved as _moved
 

@@ -1,14 +1,16 @@
-"""Where pitchlab's aircraft and scenarios live, and JSBSim's shipped engines and systems.
+"""Where pitchlab's aircraft, scenarios and artefacts live, and JSBSim's shipped engines and systems.
 
-The project root is the folder holding ``aircraft/`` and ``scenarios/``: the checkout the
-package was installed from in editable mode, or ``$PITCHLAB_ROOT``. Nothing is copied into
-site-packages.
+The project root is a folder holding ``aircraft/``, ``scenarios/`` and ``artefacts/``:
+``$PITCHLAB_ROOT`` if set; else the checkout the package runs from (an editable install, or
+the source tree on ``sys.path``); else the data an installed wheel carries, read through
+``importlib.resources`` (the package ``pitchlab._bundled``, :func:`bundled_root`).
 """
 
 from __future__ import annotations
 
 import os
 import re
+from importlib import resources
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
@@ -17,14 +19,29 @@ AIRCRAFT_NAME = "c172x"
 """The default aircraft profile: pitchlab's own c172x model, in ``aircraft/c172x/``."""
 
 
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The folder above the package: a source checkout when it holds ``pyproject.toml`` and ``aircraft/``."""
+BUNDLE = "pitchlab._bundled"
+"""The package an installed pitchlab's data lives in (setup.py maps the checkout's folders there)."""
+
+
+def bundled_root() -> Path:
+    """The folder holding the bundled ``aircraft/``, ``scenarios/`` and ``artefacts/``: the checkout
+    the package runs from, or the installed package's data (``importlib.resources``)."""
+    if (CHECKOUT / "pyproject.toml").is_file() and (CHECKOUT / "aircraft").is_dir():
+        return CHECKOUT
+    return Path(str(resources.files(BUNDLE)))
+
+
 def project_root() -> Path:
-    """The folder with ``aircraft/`` and ``scenarios/``; PitchlabError if there is none."""
+    """The folder with ``aircraft/`` and ``scenarios/`` (``$PITCHLAB_ROOT``, else
+    :func:`bundled_root`); PitchlabError if there is none."""
     env = os.environ.get("PITCHLAB_ROOT")
-    root = Path(env) if env else Path(__file__).resolve().parents[2]
+    root = Path(env) if env else bundled_root()
     if not (root / "aircraft").is_dir():
-        where = "$PITCHLAB_ROOT" if env else "the package's parent folder"
-        raise PitchlabError(f"aircraft folder not found: {root / 'aircraft'} ({where}); "
-                            "install pitchlab from its checkout with 'pip install -e .' or set PITCHLAB_ROOT")
+        where = "$PITCHLAB_ROOT" if env else "the installed package's data"
+        raise PitchlabError(f"aircraft folder not found: {root / 'aircraft'} ({where}); set PITCHLAB_ROOT to a "
+                            "folder with aircraft/ and scenarios/, or reinstall pitchlab")
     return root
 
 
