@@ -108,7 +108,7 @@ def test_the_layer_contract_names_every_subpackage():
     config = tomllib.loads(PYPROJECT.read_text())["tool"]["importlinter"]
     layers = next(c for c in config["contracts"] if c["type"] == "layers")
     named = {part.strip() for layer in layers["layers"] for part in layer.split("|")}
-    subpackages = {p.parent.name for p in PACKAGE.glob("*/__init__.py")}
+    subpackages = {p.parent.name for p in PACKAGE.glob("*/__init__.py")} - {"_bundled"}  # data, no code
     modules = {p.stem for p in PACKAGE.glob("*.py")} - {"__init__", "__main__", "moved"}
     assert named == subpackages | modules
     assert not layers.get("ignore_imports"), "an ignored import needs its reason in a comment here"
