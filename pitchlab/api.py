@@ -71,6 +71,7 @@ from pitchlab.tuning.set_objective import SET_OBJECTIVES
 from pitchlab.tuning.training import EPOCHS, TEACHER, TRAIN_STEPS, train_anfis_artefact
 from pitchlab.tuning.tune import BOUNDS, OBJECTIVES, TuneOutcome, check_request, tunable_kind
 from pitchlab.tuning.tune import tune as _tune
+from pitchlab.flight.sweeps import sweep_origins
 
 __all__ = ["fly", "Flight", "fly_to_folder", "FlightFiles", "analyse_to_folder", "AnalysisFiles", "tune",
            "TuneFiles", "tune_over_set", "TuneSetFiles", "train_anfis", "AnfisFiles", "characterise_gyro",
@@ -701,7 +702,7 @@ def list_entries() -> Listing:
     Listing
     """
     def sweep_line(name):
-        points = load_sweep(scenarios_dir() / f"{name}.toml")
+        points = load_sweep(sweep_origins()[name][0])
         return f"{len(points)} points: {points[0].description}"
 
     def design_set_line(name):

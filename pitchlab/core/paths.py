@@ -89,3 +89,48 @@ def portable_path(path: Path, root: Path | None = None) -> str:
         return str(path.resolve().relative_to(base.resolve()))
     except (ValueError, PitchlabError):
         return str(path)
+
+
+PATH_VARIABLE = "PITCHLAB_PATH"
+"""The user's own data folders, searched before the bundled ones (``os.pathsep``-separated; the
+CLI's ``--path DIR`` puts DIR first). Each may hold ``aircraft/NAME/pitchlab.toml`` profiles and
+``scenarios/`` (scenarios, sweeps, design sets), laid out as the bundled ones are."""
+BUNDLED = "bundled"
+"""The origin of what the installed package (or the checkout) ships."""
+
+
+def user_folders() -> list[Path]:
+    """The folders of ``$PITCHLAB_PATH``, in order (empty entries ignored)."""
+    return [Path(p).expanduser() for p in os.environ.get(PATH_VARIABLE, "").split(os.pathsep) if p.strip()]
+
+
+def data_roots(root: Path | None = None) -> list[tuple[Path, str]]:
+    """Where names are looked up, in order, as (folder, origin): ``root`` alone when given (or
+    ``$PITCHLAB_ROOT``); else the user's folders (:func:`user_folders`), then the bundled root.
+    The first folder that has a name wins: a user's ``c172x`` profile or ``thesis_12p5deg_bench``
+    scenario hides the bundled one (``pitchlab list`` shows each entry's origin)."""
+    if root is not None:
+        return [(Path(root), str(root))]
+    if os.environ.get("PITCHLAB_ROOT"):
+        return [(project_root(), "$PITCHLAB_ROOT")]
+    return [*((folder, str(folder)) for folder in user_folders()), (project_root(), BUNDLED)]
+
+
+def find_data(subfolder: str, file_name: str, root: Path | None = None) -> Path | None:
+    """The first ``FOLDER/subfolder/file_name`` of :func:`data_roots` that exists (None: none)."""
+    for folder, _ in data_roots(root):
+        candidate = folder / subfolder / file_name
+        if candidate.exists():
+            return candidate
+    return None
+
+
+def data_entries(subfolder: str, pattern: str, root: Path | None = None) -> dict[str, tuple[Path, str]]:
+    """Name (the file's stem) -> (path, origin) of every ``subfolder/pattern`` file of the data
+    roots, the first root's winning where names collide."""
+    out: dict[str, tuple[Path, str]] = {}
+    for folder, origin in data_roots(root):
+        where = folder / subfolder
+        for path in sorted(where.glob(pattern)) if where.is_dir() else ():
+            out.setdefault(path.stem, (path, origin))
+    return out

@@ -47,7 +47,7 @@ from pathlib import Path
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.jsbsim_files import parse_xml
-from pitchlab.core.paths import AIRCRAFT_NAME, check_file_name, scenarios_dir
+from pitchlab.core.paths import AIRCRAFT_NAME, check_file_name, data_entries, find_data
 from pitchlab.plants.conditions import initial_altitude_m, with_aircraft  # noqa: F401 - re-exported
 from pitchlab.plants.profiles import canonical_name
 
@@ -188,9 +188,14 @@ class Scenario:
 
 
 def available_scenarios(root: Path | None = None) -> list[str]:
-    """Names of the bundled scenarios."""
-    folder = scenarios_dir(root)
-    return sorted(p.stem for p in folder.glob("*.xml")) if folder.is_dir() else []
+    """Names of the scenarios of the data folders (the user's, then the bundled ones:
+    :func:`pitchlab.core.paths.data_roots`)."""
+    return sorted(scenario_origins(root))
+
+
+def scenario_origins(root: Path | None = None) -> dict[str, tuple[Path, str]]:
+    """Scenario name -> (file, origin) (:func:`pitchlab.core.paths.data_entries`)."""
+    return data_entries("scenarios", "*.xml", root)
 
 
 def scenario_index(scenarios) -> dict[str, Scenario]:
@@ -210,10 +215,10 @@ def resolve_scenario(name_or_path: str, root: Path | None = None) -> Path:
         if not path.is_file():
             raise PitchlabError(f"scenario file not found: {path}")
         return path
-    candidate = scenarios_dir(root) / f"{name_or_path}.xml"
-    if candidate.is_file():
+    candidate = find_data("scenarios", f"{name_or_path}.xml", root)
+    if candidate is not None and candidate.is_file():
         return candidate
-    raise PitchlabError(f"unknown scenario {name_or_path!r}; bundled: {', '.join(available_scenarios(root))}")
+    raise PitchlabError(f"unknown scenario {name_or_path!r}; known: {', '.join(available_scenarios(root))}")
 
 
 def _number(text: str | None, where: str, what: str, positive: bool = False) -> float:

@@ -39,7 +39,7 @@ from typing import Callable
 
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.core.errors import PitchlabError
-from pitchlab.core.paths import scenarios_dir
+from pitchlab.core.paths import data_entries, find_data
 from pitchlab.flight.scenarios import Scenario, load_scenario
 from pitchlab.core.units import FT
 from pitchlab.plants import plant_kind
@@ -99,9 +99,13 @@ _KEYS = {"description", "base", "parameter", "values", "fixed"}
 
 
 def available_sweeps(root: Path | None = None) -> list[str]:
-    """Names of the bundled sweep files (not the design sets beside them: :func:`is_sweep_file`)."""
-    folder = scenarios_dir(root)
-    return sorted(p.stem for p in folder.glob("*.toml") if is_sweep_file(p)) if folder.is_dir() else []
+    """Names of the sweep files of the data folders (not the design sets beside them: :func:`is_sweep_file`)."""
+    return sorted(sweep_origins(root))
+
+
+def sweep_origins(root: Path | None = None) -> dict[str, tuple[Path, str]]:
+    """Sweep name -> (file, origin) (:func:`pitchlab.core.paths.data_entries`)."""
+    return {name: entry for name, entry in data_entries("scenarios", "*.toml", root).items() if is_sweep_file(entry[0])}
 
 
 def is_sweep_file(path: Path) -> bool:
@@ -120,8 +124,8 @@ def _sweep_path(name_or_path: str, root: Path | None) -> Path | None:
         if not path.is_file():
             raise PitchlabError(f"sweep file not found: {path}")
         return path
-    candidate = scenarios_dir(root) / f"{name_or_path}.toml"
-    return candidate if candidate.is_file() else None
+    candidate = find_data("scenarios", f"{name_or_path}.toml", root)
+    return candidate if candidate is not None and candidate.is_file() else None
 
 
 def _format_value(value: float) -> str:
