@@ -39,7 +39,7 @@ from pitchlab.controllers.pid import PIDGains
 from pitchlab.controllers.ziegler_nichols import UltimateGain
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.files import write_json
-from pitchlab.core.paths import portable_path, scenarios_dir
+from pitchlab.core.paths import portable_path
 from pitchlab.design.artefacts import Artefact, default_artefact_path, load_artefact
 from pitchlab.design.controllers import (controller_gains, design_scenario_of, designed_controller,
                                          resolve_settings, untuned_spec)
