@@ -13,6 +13,6 @@ DATA = ("aircraft", "scenarios", "artefacts")
 setup(
     packages=find_packages(include=["pitchlab", "pitchlab.*"]) + [f"pitchlab._bundled.{d}" for d in DATA],
     package_dir={f"pitchlab._bundled.{d}": d for d in DATA},
-    package_data={"pitchlab": ["py.typed"], **{f"pitchlab._bundled.{d}": ["**/*"] for d in DATA}},
+    package_data={"pitchlab": ["py.typed"], "pitchlab.outputs": ["init_templates/**/*"], **{f"pitchlab._bundled.{d}": ["**/*"] for d in DATA}},
     exclude_package_data={"": ["__pycache__/*", "*.pyc", "**/__pycache__/*"]},
 )

@@ -57,6 +57,7 @@ from pitchlab.outputs.flight_report import (SUMMARY_METRIC_SET, every_flight_fil
                                             summary_text, write_flight_files)
 from pitchlab.outputs.history import HISTORY_FORMATS
 from pitchlab.outputs.outdir import OutputFolder, check_output_dir
+from pitchlab.outputs.starter import make_starter_folder
 from pitchlab.plants import DEFAULT_PLANT, plant_kind
 from pitchlab.plants.conditions import with_aircraft
 from pitchlab.plants.profiles import available_profiles, load_profile
@@ -691,6 +692,13 @@ def _described(names, describe) -> list[tuple[str, str]]:
         except PitchlabError as exc:
             out.append((name, f"(does not load: {exc})"))
     return out
+
+
+def init_folder(folder: Path) -> list[Path]:
+    """``pitchlab init DIR``: a starting folder of an example scenario, aircraft profile and
+    controller with a README (:func:`pitchlab.outputs.starter.make_starter_folder`); returns the
+    files written. PitchlabError, before anything is written, for a folder that is not new or empty."""
+    return make_starter_folder(folder)
 
 
 def list_entries() -> Listing:

@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import errno
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -44,6 +45,7 @@ from pitchlab.core.blas import default_single_threaded
 default_single_threaded()  # before numpy loads (pitchlab.core.blas)
 
 from pitchlab.core.errors import PitchlabError  # noqa: E402
+from pitchlab.core.paths import PATH_VARIABLE  # noqa: E402
 from pitchlab.core.progress import ProgressLine  # noqa: E402
 from pitchlab import __version__, api  # noqa: E402
 from pitchlab.api import (BOUNDS, CLAIMS_METRIC_SET, CONTROLLERS, DEFAULT_NOISE, HISTORY_FORMATS,  # noqa: E402
@@ -248,7 +250,13 @@ def build_parser() -> argparse.ArgumentParser:
                              "plant, case, controller, condition, seed_index, status (default: every run)")
     export.add_argument("--out", type=Path, help="output folder (default CAMPAIGN_DIR/export-FORMAT)")
     export.add_argument("--force", action="store_true", help="overwrite files already in the output folder")
-    sub.add_parser("list", help="name the scenarios, controllers, plants and gyro presets")
+    sub.add_parser("list", help="name the scenarios, controllers, plants and gyro presets, and where each comes from")
+    init = sub.add_parser("init", help="make a starting folder: an example scenario, aircraft profile and controller")
+    init.add_argument("folder", type=Path, metavar="DIR", help="a new or empty folder (its parent must exist)")
+    for command in sub.choices.values():
+        command.add_argument("--path", action="append", type=Path, metavar="DIR",
+                             help=f"a folder of your own aircraft/ and scenarios/, searched before the bundled ones "
+                                  f"(repeatable; also ${PATH_VARIABLE})")
     return parser
 
 
@@ -514,6 +522,27 @@ def cmd_list(args) -> int:
     return 0
 
 
+def cmd_init(args) -> int:
+    written = api.init_folder(args.folder)
+    print(f"made {args.folder}: {len(written)} files; see {args.folder / 'README.md'}")
+    print(f"  fly its example:  pitchlab fly my_step_aircraft --path {args.folder} "
+          f"--controller {args.folder / 'controllers' / 'my_pid.py'}:MyPID")
+    return 0
+
+
+def _search_path(folders) -> None:
+    """``--path DIR``: the folders go first on the search path, in the order given, for this
+    process and the workers it starts (which inherit the environment)."""
+    if not folders:
+        return
+    for folder in folders:
+        if not folder.is_dir():
+            raise PitchlabError(f"--path {folder}: not a folder")
+    given = [str(f.resolve()) for f in folders]
+    rest = [p for p in os.environ.get(PATH_VARIABLE, "").split(os.pathsep) if p]
+    os.environ[PATH_VARIABLE] = os.pathsep.join(given + rest)
+
+
 def _terminated(signum, frame) -> None:
     """SIGTERM: unwind like Ctrl-C (workers stopped, staging folders removed), in one line."""
     raise KeyboardInterrupt
@@ -534,6 +563,7 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        _search_path(args.path)
         if args.command == "tune":
             return cmd_tune(args, argv)
         if args.command == "train-anfis":
@@ -542,7 +572,7 @@ def _main(argv: list[str] | None) -> int:
             return cmd_compare(args, argv)
         if args.command == "analyse":
             return cmd_analyse(args, argv)
-        handler = {"fly": cmd_fly, "list": cmd_list, "gyro": cmd_gyro, "export": cmd_export}[args.command]
+        handler = {"fly": cmd_fly, "list": cmd_list, "gyro": cmd_gyro, "export": cmd_export, "init": cmd_init}[args.command]
         return handler(args)
     except PitchlabError as exc:
         print(f"pitchlab: error: {exc}", file=sys.stderr)
