@@ -71,7 +71,7 @@ def test_turbulence_is_seeded_and_does_not_leak_into_the_next_run():
     ('base = "thesis_12p5deg_aircraft"\nparameter = "altitude_m"\nvalue = [1]', "unknown key 'value'"),
     ("base = [", "malformed TOML"),
     ('base = "thesis_12p5deg_aircraft"\nparameter = ["altitude_m"]\nvalues = [1]', "parameter = ['altitude_m']"),
-    ('base = "thesis_12p5deg_aircraft"\nparameter = "altitude_m"\nvalues = [1000, "x"]', "'x' is not a number"),
+    ('base = "thesis_12p5deg_aircraft"\nparameter = "altitude_m"\nvalues = [1000, "x"]', "values[2] = 'x' must be a finite number"),
 ])
 def test_bad_sweep_files_name_the_file_and_the_problem(tmp_path, text, message):
     path = tmp_path / "my_sweep.toml"

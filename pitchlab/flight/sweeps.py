@@ -31,8 +31,6 @@ Parameters (:data:`PARAMETERS`):
 
 from __future__ import annotations
 
-import math
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
@@ -40,6 +38,7 @@ from typing import Callable
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import scenarios_dir
+from pitchlab.core.toml_values import TomlValues, read_toml
 from pitchlab.flight.scenarios import Scenario, load_scenario
 from pitchlab.core.units import FT
 from pitchlab.plants import plant_kind
@@ -109,8 +108,8 @@ def is_sweep_file(path: Path) -> bool:
     (:mod:`pitchlab.tuning.design_set`, whose files have ``[[condition]]`` tables). A file
     that does not parse counts as a sweep, so that loading it reports the error."""
     try:
-        return not is_design_set(tomllib.loads(Path(path).read_text()))
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return not is_design_set(read_toml(Path(path), "sweep file"))
+    except PitchlabError:
         return True
 
 
@@ -128,50 +127,37 @@ def _format_value(value: float) -> str:
     return f"{value:g}"
 
 
-def apply_parameter(sc: Scenario, name: str, value: float, where: str) -> Scenario:
-    """``sc`` with the sweep parameter ``name`` set to ``value``."""
+def apply_parameter(sc: Scenario, name: str, value: float, where: str, field: str | None = None) -> Scenario:
+    """``sc`` with the sweep parameter ``name`` set to ``value`` (a TOML value, checked:
+    :class:`~pitchlab.core.toml_values.TomlValues`; ``field``, default ``name``, names it)."""
     if name not in PARAMETERS:
         raise PitchlabError(f"{where}: unknown parameter {name!r}; allowed: {', '.join(PARAMETERS)}")
     parameter = PARAMETERS[name]
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
-        raise PitchlabError(f"{where}: {name} = {value!r} is not a finite number")
-    if not parameter.low <= value <= parameter.high:
-        raise PitchlabError(f"{where}: {name} = {value:g} is outside [{parameter.low:g}, {parameter.high:g}]")
-    sc = parameter.apply(sc, float(value))
+    value = TomlValues(where).number(value, field or name, low=parameter.low, high=parameter.high)
+    sc = parameter.apply(sc, value)
     return replace(sc, initial=dict(sc.initial), ic_overrides=tuple(sorted(dict(sc.ic_overrides).items())))
 
 
 def load_sweep(path: Path, root: Path | None = None) -> list[Scenario]:
     """The scenarios of a sweep file, one per value, in the file's order."""
     where = str(path)
-    try:
-        doc = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise PitchlabError(f"{where}: malformed TOML: {exc}") from None
+    c = TomlValues(where)
+    doc = read_toml(path, "sweep file")
     unknown = set(doc) - _KEYS
-    if not is_sweep_file(path):
+    if is_design_set(doc):
         raise PitchlabError(f"{where}: a design set (pitchlab tune --design-set), not a sweep")
     if unknown:
         raise PitchlabError(f"{where}: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(sorted(_KEYS))}")
     for key in ("base", "parameter", "values"):
         if key not in doc:
             raise PitchlabError(f"{where}: {key} is missing")
-    if not isinstance(doc["base"], str):
-        raise PitchlabError(f"{where}: base = {doc['base']!r} must name a scenario")
-    parameter = doc["parameter"]
-    if not isinstance(parameter, str) or parameter not in PARAMETERS:
-        raise PitchlabError(f"{where}: parameter = {parameter!r}; allowed: {', '.join(PARAMETERS)}")
-    values = doc["values"]
-    if not isinstance(values, list) or not values:
-        raise PitchlabError(f"{where}: values must be a non-empty list of numbers")
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise PitchlabError(f"{where}: values: {v!r} is not a number")
-    if len({float(v) for v in values if isinstance(v, (int, float))}) != len(values):
+    c.string(doc["base"], "base", allowed="a scenario's name or .xml file")
+    parameter = c.choice(doc["parameter"], "parameter", PARAMETERS)
+    p = PARAMETERS[parameter]
+    values = c.numbers(doc["values"], "values", allowed="a non-empty list of numbers", low=p.low, high=p.high)
+    if len(set(values)) != len(values):
         raise PitchlabError(f"{where}: values must be distinct numbers")
-    fixed = doc.get("fixed", {})
-    if not isinstance(fixed, dict):
-        raise PitchlabError(f"{where}: [fixed] must be a table of parameter = value")
+    fixed = c.table(doc.get("fixed", {}), "fixed", allowed="a table of parameter = value")
     if parameter in fixed:
         raise PitchlabError(f"{where}: {parameter} is both swept and fixed")
     base_path = Path(doc["base"])
@@ -182,8 +168,8 @@ def load_sweep(path: Path, root: Path | None = None) -> list[Scenario]:
     except PitchlabError as exc:
         raise PitchlabError(f"{where}: base: {exc}") from None
     for name, value in fixed.items():
-        base = apply_parameter(base, name, value, f"{where}: [fixed]")
-    description = str(doc.get("description", "")).strip()
+        base = apply_parameter(base, name, value, where, f"fixed.{name}")
+    description = c.string(doc.get("description", ""), "description", blank=True).strip()
     out = []
     for value in values:
         sc = apply_parameter(base, parameter, value, where)

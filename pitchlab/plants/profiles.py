@@ -15,15 +15,14 @@ a bad profile is a PitchlabError naming the file and field, and what is allowed.
 
 from __future__ import annotations
 
-import math
 import re
-import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import check_file_name, jsbsim_data_dir, project_root
+from pitchlab.core.toml_values import TomlValues, read_toml, shown
 from pitchlab.core.units import DEG
 from pitchlab.plants.hinge import HingeParams
 from pitchlab.plants.envelope import EnvelopeLimits
@@ -148,57 +147,37 @@ _RANGES = {
 }
 
 
-class _Checker:
+class _Checker(TomlValues):
+    """:class:`TomlValues` with the profile's ``{ value = ..., source = "..." }`` entries."""
+
     def __init__(self, path: Path):
+        super().__init__(path)
         self.path = path
 
     def fail(self, field: str, message: str):
-        raise PitchlabError(f"{self.path}: field {field} {message}")
+        self.refuse(field, message)
 
-    def keys(self, table: dict, allowed: set, where: str) -> None:
-        unknown = sorted(set(table) - allowed)
-        if unknown:
-            name = f"{where}.{unknown[0]}" if where else unknown[0]
-            self.fail(name, f"is not known; allowed{' in [' + where + ']' if where else ''}: {', '.join(sorted(allowed))}")
-
-    def string(self, table: dict, key: str, where: str, pattern: str | None = None, what: str = "a string") -> str:
-        value = table.get(key)
-        if not isinstance(value, str) or not value.strip():
-            self.fail(f"{where}.{key}", f"= {value!r} must be {what}")
-        if pattern is not None and not re.fullmatch(pattern, value):
-            self.fail(f"{where}.{key}", f"= {value!r} must be {what}")
-        return value
+    def text(self, table: dict, key: str, where: str, pattern: str | None = None, what: str = "a string") -> str:
+        return self.string(table.get(key), f"{where}.{key}", pattern=pattern, allowed=what)
 
     def sourced(self, table: dict, key: str, where: str) -> dict:
         field = f"{where}.{key}"
-        value = table.get(key)
-        if not isinstance(value, dict):
-            self.fail(field, f"= {value!r} must be a table {{ value = ..., source = \"...\" }}")
+        value = self.table(table.get(key), field, allowed="a table { value = ..., source = \"...\" }")
         self.keys(value, {"value", "source"}, field)
         if "value" not in value:
             self.fail(field, "has no value; give { value = ..., source = \"...\" }")
-        if not isinstance(value.get("source"), str) or not value["source"].strip():
-            self.fail(f"{field}.source", "must be a string naming where the value comes from")
+        self.string(value.get("source"), f"{field}.source", allowed="a string naming where the value comes from")
         return value
 
-    def number(self, table: dict, key: str, where: str) -> Sourced:
+    def sourced_number(self, table: dict, key: str, where: str) -> Sourced:
         entry = self.sourced(table, key, where)
-        v = entry["value"]
-        field = f"{where}.{key}"
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(field, f"= {v!r} must be a finite number")
         low, high, unit = _RANGES[(where, key)]
-        if not low <= v <= high:
-            self.fail(field, f"= {v:g} is outside [{low:g}, {high:g}] {unit}")
-        return Sourced(float(v), entry["source"])
+        return Sourced(self.number(entry["value"], f"{where}.{key}", low=low, high=high, unit=unit), entry["source"])
 
 
 def _parse(path: Path, name: str) -> AircraftProfile:
     c = _Checker(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise PitchlabError(f"{path}: malformed TOML: {exc}") from None
+    doc = read_toml(path, f"aircraft {name!r} profile")
     c.keys(doc, _TOP, "")
     for section, allowed in _SECTIONS.items():
         table = doc.get(section)
@@ -208,29 +187,27 @@ def _parse(path: Path, name: str) -> AircraftProfile:
         for key in allowed:
             if (section, key) not in _OPTIONAL and key not in table:
                 c.fail(f"{section}.{key}", "is missing")
-    description = doc.get("description", "")
-    if not isinstance(description, str):
-        c.fail("description", f"= {description!r} must be a string")
-    aliases = doc.get("aliases", [])
-    if not (isinstance(aliases, list) and all(isinstance(a, str) for a in aliases)):
-        c.fail("aliases", f"= {aliases!r} must be a list of names")
+    description = c.string(doc.get("description", ""), "description", blank=True)
+    aliases = c.strings(doc.get("aliases", []), "aliases", allowed="a list of names")
     for a in aliases:
         check_file_name(a, f"{path}: field aliases")
+    if name in aliases:
+        c.fail("aliases", f"= {shown(list(aliases))} must not hold the profile's own name {name!r}")
 
     model = doc["model"]
     stock, file = model.get("stock"), model.get("file")
     if (stock is None) == (file is None):
         c.fail("model", "must give exactly one of stock (a jsbsim wheel aircraft) or file (a model in the folder)")
-    source = c.string(model, "source", "model")
+    source = c.text(model, "source", "model")
     if stock is not None:
-        stock = c.string(model, "stock", "model", r"[A-Za-z0-9_][A-Za-z0-9_.-]*", "a jsbsim aircraft name")
+        stock = c.text(model, "stock", "model", r"[A-Za-z0-9_][A-Za-z0-9_.-]*", "a jsbsim aircraft name")
         stock_xml = jsbsim_data_dir() / "aircraft" / stock / f"{stock}.xml"
         if not stock_xml.is_file():
             known = sorted(p.name for p in (jsbsim_data_dir() / "aircraft").iterdir()
                            if (p / f"{p.name}.xml").is_file())
             c.fail("model.stock", f"= {stock!r} is not an aircraft of the jsbsim wheel; allowed: {', '.join(known)}")
     else:
-        file = c.string(model, "file", "model", r"[A-Za-z0-9_][A-Za-z0-9_.-]*\.xml", "a .xml file name in the folder")
+        file = c.text(model, "file", "model", r"[A-Za-z0-9_][A-Za-z0-9_.-]*\.xml", "a .xml file name in the folder")
         if file != f"{name}.xml":
             c.fail("model.file", f"= {file!r} must be {name}.xml (JSBSim loads aircraft/NAME/NAME.xml)")
         if not (path.parent / file).is_file():
@@ -239,34 +216,33 @@ def _parse(path: Path, name: str) -> AircraftProfile:
     attach = doc["attach"]
     prop = r"%s" % _PROPERTY
     what = "a JSBSim property name"
-    elevator_property = c.string(attach, "elevator_property", "attach", prop, what)
-    roll_property = c.string(attach, "roll_property", "attach", prop, what)
-    roll_engage = c.string(attach, "roll_engage_property", "attach", prop, what)
-    roll_chain = c.string(attach, "roll_chain", "attach")
-    mixture = attach.get("mixture_properties", [])
-    if not (isinstance(mixture, list) and all(isinstance(m, str) and re.fullmatch(prop, m) for m in mixture)):
-        c.fail("attach.mixture_properties", f"= {mixture!r} must be a list of JSBSim property names")
-    controls = attach.get("trim_controls", {})
-    if not isinstance(controls, dict):
-        c.fail("attach.trim_controls", f"= {controls!r} must be a table of property = value")
+    elevator_property = c.text(attach, "elevator_property", "attach", prop, what)
+    roll_property = c.text(attach, "roll_property", "attach", prop, what)
+    roll_engage = c.text(attach, "roll_engage_property", "attach", prop, what)
+    roll_chain = c.text(attach, "roll_chain", "attach")
+    if "note" in attach:
+        c.string(attach["note"], "attach.note", blank=True)
+    mixture = c.strings(attach.get("mixture_properties", []), "attach.mixture_properties", pattern=prop,
+                        allowed="a list of JSBSim property names")
+    controls = c.table(attach.get("trim_controls", {}), "attach.trim_controls", allowed="a table of property = value")
+    trim_controls = []
     for k, v in controls.items():
         if not re.fullmatch(prop, k) or k.startswith(("simulation/", "ic/")):
             c.fail(f"attach.trim_controls.{k}", "must be a JSBSim control property (not simulation/ or ic/)")
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1.0 <= v <= 3.0:
-            c.fail(f"attach.trim_controls.{k}", f"= {v!r} must be a number in [-1, 3]")
+        trim_controls.append((k, c.number(v, f"attach.trim_controls.{k}", low=-1.0, high=3.0,
+                                          allowed="a number in [-1, 3]")))
 
     elevator = doc["elevator"]
     travel = c.sourced(elevator, "travel_deg", "elevator")
-    t = travel["value"]
-    if not (isinstance(t, list) and len(t) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                        and math.isfinite(x) for x in t)):
-        c.fail("elevator.travel_deg", f"= {t!r} must be [low, high] in deg (JSBSim sign, trailing edge down positive)")
+    travel_what = "[low, high] in deg (JSBSim sign, trailing edge down positive)"
+    t = c.numbers(travel["value"], "elevator.travel_deg", length=2, allowed=travel_what)
     if not (-60.0 <= t[0] < 0.0 < t[1] <= 60.0):
-        c.fail("elevator.travel_deg", f"= {t!r}: allowed -60 <= low < 0 < high <= 60 deg (low: trailing edge up)")
+        c.fail("elevator.travel_deg", f"= {shown(travel['value'])}: allowed -60 <= low < 0 < high <= 60 deg "
+                                      "(low: trailing edge up)")
     env = doc["envelope"]
     category = c.sourced(env, "category", "envelope")
-    if category["value"] not in LOAD_FACTOR_CATEGORIES:
-        c.fail("envelope.category", f"= {category['value']!r}; allowed: {', '.join(LOAD_FACTOR_CATEGORIES)}")
+    c.choice(category["value"], "envelope.category", LOAD_FACTOR_CATEGORIES,
+             allowed="one of " + ", ".join(LOAD_FACTOR_CATEGORIES))
 
     conditions_doc = doc.get("conditions")
     if not isinstance(conditions_doc, dict) or not conditions_doc:
@@ -274,33 +250,30 @@ def _parse(path: Path, name: str) -> AircraftProfile:
     conditions = []
     for cname, entry in conditions_doc.items():
         field = f"conditions.{cname}"
-        if not isinstance(entry, dict):
-            c.fail(field, f"= {entry!r} must be a table with file and note")
+        c.table(entry, field, allowed="a table with file and note")
         c.keys(entry, {"file", "note"}, field)
-        stem = c.string(entry, "file", field, r"[A-Za-z0-9_][A-Za-z0-9_.-]*", "an IC file stem in the folder")
+        stem = c.text(entry, "file", field, r"[A-Za-z0-9_][A-Za-z0-9_.-]*", "an IC file stem in the folder")
         if not (path.parent / f"{stem}.xml").is_file():
             c.fail(f"{field}.file", f"= {stem!r}: {path.parent / (stem + '.xml')} does not exist")
-        note = entry.get("note", "")
-        if not isinstance(note, str):
-            c.fail(f"{field}.note", f"= {note!r} must be a string")
+        note = c.string(entry.get("note", ""), f"{field}.note", blank=True)
         conditions.append(Condition(cname, stem, note))
 
     return AircraftProfile(
         name=name, folder=path.parent, description=description.strip(), stock=stock, model_file=file,
         model_source=source, elevator_property=elevator_property, roll_property=roll_property, roll_chain=roll_chain,
         roll_engage_property=roll_engage, mixture_properties=tuple(mixture),
-        trim_controls=tuple((k, float(v)) for k, v in controls.items()),
-        elevator_travel_deg=Sourced((float(t[0]), float(t[1])), travel["source"]),
-        elevator_area_m2=c.number(elevator, "area_m2", "elevator"),
-        elevator_chord_m=c.number(elevator, "chord_m", "elevator"),
-        ch_delta_per_rad=c.number(elevator, "ch_delta_per_rad", "elevator"),
-        gearing_cas_kt=c.number(doc["servo"], "gearing_cas_kt", "servo"),
-        current_limit_a=c.number(doc["servo"], "current_limit_a", "servo"),
-        rate_limit_dps=c.number(doc["servo"], "rate_limit_dps", "servo"),
-        alpha_stall_rad=c.number(env, "alpha_stall_rad", "envelope"),
-        stall_speed_kcas=c.number(env, "stall_speed_kcas", "envelope"),
+        trim_controls=tuple(trim_controls),
+        elevator_travel_deg=Sourced((t[0], t[1]), travel["source"]),
+        elevator_area_m2=c.sourced_number(elevator, "area_m2", "elevator"),
+        elevator_chord_m=c.sourced_number(elevator, "chord_m", "elevator"),
+        ch_delta_per_rad=c.sourced_number(elevator, "ch_delta_per_rad", "elevator"),
+        gearing_cas_kt=c.sourced_number(doc["servo"], "gearing_cas_kt", "servo"),
+        current_limit_a=c.sourced_number(doc["servo"], "current_limit_a", "servo"),
+        rate_limit_dps=c.sourced_number(doc["servo"], "rate_limit_dps", "servo"),
+        alpha_stall_rad=c.sourced_number(env, "alpha_stall_rad", "envelope"),
+        stall_speed_kcas=c.sourced_number(env, "stall_speed_kcas", "envelope"),
         category=Sourced(category["value"], category["source"]),
-        attitude_max_deg=c.number(env, "attitude_max_deg", "envelope"),
+        attitude_max_deg=c.sourced_number(env, "attitude_max_deg", "envelope"),
         conditions=tuple(conditions), aliases=tuple(aliases),
     )
 
@@ -312,38 +285,78 @@ def _root(root: Path | None) -> Path:
 
 
 def available_profiles(root: Path | None = None) -> list[str]:
-    """Names of the aircraft with a profile (``aircraft/NAME/pitchlab.toml``), sorted."""
+    """Names of the aircraft with a profile (``aircraft/NAME/pitchlab.toml``), sorted (whether
+    or not it loads: :func:`load_profile` says why one does not)."""
     folder = _root(root) / "aircraft"
     return sorted(p.parent.name for p in folder.glob(f"*/{PROFILE_FILE}")) if folder.is_dir() else []
 
 
-def _aliases(root: Path) -> dict:
-    out = {}
+def _profile_path(name: str, root: Path) -> Path | None:
+    """``aircraft/NAME/pitchlab.toml`` if there is one (a file); None if there is none;
+    PitchlabError (for this name only) if something else is there (a folder, a device)."""
+    path = root / "aircraft" / name / PROFILE_FILE
+    if path.is_file():
+        return path
+    if path.exists() or path.is_symlink():
+        what = "a folder" if path.is_dir() else "not a regular file"
+        raise PitchlabError(f"aircraft {name!r}: {path} is {what}; a profile is a TOML file (docs/aircraft.md)")
+    return None
+
+
+def _load_file(name: str, path: Path) -> AircraftProfile:
+    stat = path.stat()
+    return _load_cached(str(path), name, stat.st_mtime_ns, stat.st_size)
+
+
+def _aliases(root: Path) -> tuple[dict, list]:
+    """(alias -> the profiles that claim it, the names of the profiles that do not load): the
+    aliases of every profile that loads, read from its own file (never by name lookup)."""
+    claims: dict = {}
+    broken = []
     for name in available_profiles(root):
-        for alias in load_profile(name, root).aliases:
-            out[alias] = name
-    return out
+        try:
+            path = _profile_path(name, root)
+            profile = _load_file(name, path)
+        except PitchlabError:
+            broken.append(name)
+            continue
+        for alias in profile.aliases:
+            claims.setdefault(alias, []).append(name)
+    return claims, broken
 
 
 def canonical_name(name: str, root: Path | None = None) -> str:
-    """The profile name ``name`` stands for (itself, or the profile listing it in ``aliases``)."""
+    """The profile name ``name`` stands for: itself if ``aircraft/NAME/pitchlab.toml`` is there
+    (its own folder first), else the one profile listing it in ``aliases``.
+
+    PitchlabError, one line: a folder (or anything not a file) where the profile file belongs;
+    an alias claimed by two profiles (naming both); an unknown name (saying how many profiles
+    did not load). A profile that does not load never breaks another name's lookup."""
     check_file_name(name, "aircraft")
     root = _root(root)
-    if (root / "aircraft" / name / PROFILE_FILE).is_file():
+    if _profile_path(name, root) is not None:
         return name
-    alias = _aliases(root).get(name)
-    if alias is not None:
-        return alias
+    claims, broken = _aliases(root)
+    owners = claims.get(name, [])
+    if len(owners) > 1:
+        raise PitchlabError(f"aircraft {name!r}: an alias claimed by {len(owners)} profiles, "
+                            f"{' and '.join(repr(o) for o in owners)} "
+                            f"({', '.join(str(root / 'aircraft' / o / PROFILE_FILE) for o in owners)}); "
+                            "an alias must name one aircraft")
+    if owners:
+        return owners[0]
+    allowed = sorted(set(available_profiles(root)) - set(broken)) + sorted(claims)
+    note = (f"; {len(broken)} profile{'s' if len(broken) != 1 else ''} did not load ({', '.join(broken)}: "
+            "pitchlab list says why)") if broken else ""
     raise PitchlabError(f"aircraft {name!r} not found: {root / 'aircraft' / name / PROFILE_FILE} does not exist; "
-                        f"allowed: {', '.join(available_profiles(root))}")
+                        f"allowed: {', '.join(allowed) or '(none)'}{note}")
 
 
 def load_profile(name: str, root: Path | None = None) -> AircraftProfile:
     """The profile of aircraft ``name`` (or an alias), validated; cached per file contents."""
     root = _root(root)
     name = canonical_name(name, root)
-    path = root / "aircraft" / name / PROFILE_FILE
-    return _load_cached(str(path), name, path.stat().st_mtime_ns, path.stat().st_size)
+    return _load_file(name, root / "aircraft" / name / PROFILE_FILE)
 
 
 @lru_cache(maxsize=64)

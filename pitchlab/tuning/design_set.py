@@ -40,14 +40,13 @@ that cannot trim there: :func:`check_flyable`).
 
 from __future__ import annotations
 
-import math
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.paths import scenarios_dir
+from pitchlab.core.toml_values import TomlValues, read_toml
 from pitchlab.flight.scenarios import Scenario, load_scenario, with_aircraft
 from pitchlab.flight.sweeps import DESIGN_SET_MARK as MARK, is_design_set, load_sweep, apply_parameter
 from pitchlab.plants import DEFAULT_PLANT, plant_kind
@@ -155,14 +154,7 @@ class DesignSet:
 
 
 def _read(path: Path, what: str) -> dict:
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise PitchlabError(f"{what} not found: {path}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise PitchlabError(f"{path}: malformed TOML: {exc}") from None
-    except IsADirectoryError:
-        raise PitchlabError(f"{what} {path} is a folder, not a TOML file") from None
+    return read_toml(path, what)
 
 
 def _set_path(name_or_path: str, beside: Path | None, root: Path | None, what: str) -> Path:
@@ -175,30 +167,26 @@ def _set_path(name_or_path: str, beside: Path | None, root: Path | None, what: s
 
 
 def _seeds(value, where: str) -> tuple:
+    c = TomlValues(where)
     if not isinstance(value, list) or not value:
-        raise PitchlabError(f"{where}: seeds must be a non-empty list of whole numbers")
-    for s in value:
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-            raise PitchlabError(f"{where}: seeds: {s!r} is not a whole number >= 0")
-    if len(set(value)) != len(value):
-        raise PitchlabError(f"{where}: seeds must be distinct")
-    return tuple(int(s) for s in value)
+        c.refuse("seeds", "must be a non-empty list of whole numbers")
+    seeds = tuple(c.integer(s, f"seeds[{i + 1}]", low=0) for i, s in enumerate(value))
+    if len(set(seeds)) != len(seeds):
+        c.refuse("seeds", "must be distinct")
+    return seeds
 
 
 def _weight(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise PitchlabError(f"{where}: weight = {value!r} must be a positive finite number")
-    return float(value)
+    return TomlValues(where).number(value, "weight", low=0.0, open_low=True, allowed="a positive finite number")
 
 
 def _sweep_point(sweep: str, point, where: str, beside: Path, root: Path | None) -> Scenario:
     path = _set_path(sweep, beside, root, "sweep")
     if not path.is_file():
         raise PitchlabError(f"{where}: unknown sweep {sweep!r} ({path} does not exist)")
-    if isinstance(point, bool) or not isinstance(point, (int, float)):
-        raise PitchlabError(f"{where}: point = {point!r} must be one of the sweep's values")
+    point = TomlValues(where).number(point, "point", allowed="one of the sweep's values")
     points = load_sweep(path, root)
-    label = f"{float(point):g}"
+    label = f"{point:g}"
     found = [sc for sc in points if sc.case.endswith(f"={label}]")]
     if not found:
         values = ", ".join(sc.case.rsplit("=", 1)[1].rstrip("]") for sc in points)
@@ -221,7 +209,8 @@ def _condition(table, index: int, where: str, default_seeds, default_plant, besi
     if "sweep" in table:
         if "point" not in table:
             raise PitchlabError(f"{label}: sweep needs point = VALUE (one of its values)")
-        sc = _sweep_point(str(table["sweep"]), table["point"], label, beside, root)
+        sweep = TomlValues(label).string(table["sweep"], "sweep", allowed="a sweep's name or .toml file")
+        sc = _sweep_point(sweep, table["point"], label, beside, root)
     else:
         if "point" in table:
             raise PitchlabError(f"{label}: point needs sweep = NAME")
@@ -235,11 +224,9 @@ def _condition(table, index: int, where: str, default_seeds, default_plant, besi
             sc = load_scenario(str(ref) if ref.suffix == ".xml" else scenario, root)
         except PitchlabError as exc:
             raise PitchlabError(f"{label}: {exc}") from None
-    overrides = table.get("set", {})
-    if not isinstance(overrides, dict):
-        raise PitchlabError(f"{label}: set must be a table of sweep parameter = value")
+    overrides = TomlValues(label).table(table.get("set", {}), "set", allowed="a table of sweep parameter = value")
     for parameter, value in overrides.items():
-        sc = apply_parameter(sc, parameter, value, label)
+        sc = apply_parameter(sc, parameter, value, label, f"set.{parameter}")
     plant = default_plant or sc.settings.get("plant", DEFAULT_PLANT)
     try:
         kind = plant_kind(plant)
@@ -281,10 +268,7 @@ def _conditions(doc: dict, where: str, default_plant, beside: Path, root) -> tup
 
 
 def _number(value, where: str, key: str, allowed: str, low: float | None = None) -> float:
-    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
-            or (low is not None and value < low)):
-        raise PitchlabError(f"{where}: [constraints] {key} = {value!r} must be {allowed}")
-    return float(value)
+    return TomlValues(where).number(value, f"constraints.{key}", low=low, allowed=allowed)
 
 
 def _constraints(value, where: str) -> Constraints:
@@ -302,14 +286,12 @@ def _constraints(value, where: str) -> Constraints:
         if key in value:
             out[key] = _number(value[key], where, key, allowed)
     if out.get("min_phase_margin_deg", 0.0) >= 180.0:
-        raise PitchlabError(f"{where}: [constraints] min_phase_margin_deg = {value['min_phase_margin_deg']!r} "
-                            "must be a finite number of deg, below 180")
+        TomlValues(where).refuse("constraints.min_phase_margin_deg", f"= {value['min_phase_margin_deg']!r} "
+                                 "must be a finite number of deg, below 180")
     if "handling_level" in value:
-        level = value["handling_level"]
-        if isinstance(level, bool) or level not in HANDLING_LEVELS or not isinstance(level, int):
-            raise PitchlabError(f"{where}: [constraints] handling_level = {level!r} must be 1, 2 or 3 (the worst "
-                                "category-A Level allowed)")
-        out["handling_level"] = int(level)
+        out["handling_level"] = TomlValues(where).integer(
+            value["handling_level"], "constraints.handling_level", low=min(HANDLING_LEVELS), high=max(HANDLING_LEVELS),
+            allowed="1, 2 or 3 (the worst category-A Level allowed)")
     return Constraints(**out)
 
 
@@ -319,8 +301,8 @@ def available_design_sets(root: Path | None = None) -> list[str]:
     out = []
     for path in sorted(folder.glob("*.toml")) if folder.is_dir() else ():
         try:
-            doc = tomllib.loads(path.read_text())
-        except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+            doc = read_toml(path)
+        except PitchlabError:
             continue
         if is_design_set(doc) and "heldout" in doc:
             out.append(path.stem)
@@ -367,8 +349,9 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
     if design_name is None:
         design = design_scenario_of(conditions[0].scenario, root)
     else:
+        design_name = TomlValues(where).string(design_name, "design", allowed="a scenario's name")
         try:
-            design = load_scenario(str(design_name), root)
+            design = load_scenario(design_name, root)
         except PitchlabError as exc:
             raise PitchlabError(f"{where}: design: {exc}") from None
     aircraft = {c.scenario.aircraft for c in conditions + heldout}
@@ -378,7 +361,8 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
     if getattr(_plant_kind(plants), "has_aircraft", False) and design.aircraft not in aircraft:
         design = with_aircraft(design, next(iter(aircraft)), root)
     constraints = _constraints(doc.get("constraints", {}), where)
-    return DesignSet(path, str(doc.get("description", "")).strip(), design, plants.pop(), conditions, heldout,
+    description = TomlValues(where).string(doc.get("description", ""), "description", blank=True)
+    return DesignSet(path, description.strip(), design, plants.pop(), conditions, heldout,
                      heldout_path, constraints)
 
 
