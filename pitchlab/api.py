@@ -126,6 +126,7 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | N
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
                                 fuzzy_reading=fuzzy_reading)
+    _check_aircraft_plant(settings.plant, aircraft)
     return _fly_resolved(sc, settings, gains=gains, params_file=params_file, root=root, models=models,
                          progress=progress)
 
@@ -134,6 +135,29 @@ def _scenario(scenario: str | Scenario, aircraft: str | None = None, root: Path 
     """``scenario`` (a name, a path or a :class:`Scenario`) loaded, on the profile ``aircraft`` if given."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
     return sc if aircraft is None else with_aircraft(sc, aircraft, root)
+
+
+def _check_aircraft_plant(plant: str, aircraft: str | None) -> None:
+    """Refuse ``--aircraft`` on a plant without aircraft profiles (its kind's ``has_aircraft``),
+    as design sets do: the bench would take the profile's altitude and record it nowhere."""
+    if aircraft is not None and not plant_kind(plant).has_aircraft:
+        raise PitchlabError(f"--aircraft {aircraft}: the {plant} has no aircraft profiles; leave --aircraft out, "
+                            "or fly on an aircraft plant (--plant aircraft)")
+
+
+def _aircraft_meta(meta: dict, sc: Scenario, plant: str, root: Path | None) -> dict:
+    """``meta`` with the aircraft profile flown and its model digest right after ``plant``
+    (a plant without aircraft profiles records none)."""
+    kind = plant_kind(plant)
+    if not kind.has_aircraft:
+        return meta
+    out = {}
+    for key, value in meta.items():
+        out[key] = value
+        if key == "plant":
+            out["aircraft"] = sc.aircraft
+            out["aircraft_sha256"] = kind.model_digest(sc, root)
+    return out
 
 
 def _zn_stage_progress(progress):
@@ -155,6 +179,7 @@ def _fly_resolved(sc: Scenario, settings: RunSettings, *, gains=None, artefact: 
                                                         settings.fuzzy_reading)
     run_progress = None if progress is None else (lambda f: progress("flying", f))
     result = simulate(sc, settings, gains, root=root, models=models, progress=run_progress)
+    result.meta = _aircraft_meta(result.meta, sc, settings.plant, root)
     if artefact is not None:
         result.meta["artefact"] = portable_path(artefact.path, root)
     return Flight(sc, settings, gains, result, run_metrics(result.history), ultimate)
@@ -251,6 +276,7 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
                                 fuzzy_reading=fuzzy_reading)
+    _check_aircraft_plant(settings.plant, aircraft)
     kind = controller_kind(settings.controller)
     out = out or Path("results") / f"{sc.name}-{kind.name}-{settings.plant}{_aircraft_suffix(sc, aircraft)}"
     files = every_flight_file()  # none left stale
@@ -318,6 +344,7 @@ def analyse_to_folder(scenario: str | Scenario, *, out: Path | None = None, forc
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
                                 fuzzy_reading=fuzzy_reading)
+    _check_aircraft_plant(settings.plant, aircraft)
     kind = controller_kind(settings.controller)
     out = out or Path("results") / f"analyse-{sc.name}-{kind.name}-{settings.plant}{_aircraft_suffix(sc, aircraft)}"
     check_output_dir(out, force, ANALYSIS_FILES)  # every check before anything is made
@@ -403,6 +430,7 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, *, plant: st
     sc = _scenario(scenario, aircraft)
     plant = plant or sc.settings.get("plant", DEFAULT_PLANT)
     resolve_settings(sc, plant=plant, controller=controller, fuzzy_reading=fuzzy_reading)
+    _check_aircraft_plant(plant, aircraft)
     name = f"{tunable_kind(controller).name}-{optimiser}"
     out = out or Path("results") / f"tune-{name}-{plant}{_aircraft_suffix(sc, aircraft)}"
     files = convergence_files(name)
@@ -564,6 +592,7 @@ def train_anfis(scenario: str | Scenario = "thesis_12p5deg_aircraft", *, plant: 
     """
     sc = _scenario(scenario, aircraft)
     settings = resolve_settings(sc, plant=plant, controller="fuzzy-pid", fuzzy_reading=fuzzy_reading)
+    _check_aircraft_plant(settings.plant, aircraft)
     out = Path(out or Path("results") / f"train-anfis-{settings.plant}{_aircraft_suffix(sc, aircraft)}")
     check_output_dir(out, force, ANFIS_FILES)  # every check before anything is made
 
@@ -683,12 +712,16 @@ class Listing:
 
 
 def _described(names, describe) -> list[tuple[str, str]]:
+    """(name, its description) or (name, ``(does not load: REASON)``): one entry that does not
+    load never stops the listing; a reason that is not a PitchlabError is shown with its type."""
     out = []
     for name in names:
         try:
             out.append((name, describe(name)))
         except PitchlabError as exc:
-            out.append((name, f"(does not load: {exc})"))
+            out.append((name, f"(does not load: {' '.join(str(exc).split())})"))
+        except Exception as exc:  # shown, with its type, not swallowed: the listing goes on
+            out.append((name, f"(does not load: {type(exc).__name__}: {' '.join(str(exc).split())[:300]})"))
     return out
 
 

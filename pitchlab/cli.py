@@ -37,6 +37,7 @@ import errno
 import math
 import signal
 import sys
+import tomllib
 from pathlib import Path
 
 from pitchlab.core.blas import default_single_threaded
@@ -552,6 +553,16 @@ def _main(argv: list[str] | None) -> int:
         return EXIT_INTERRUPTED
     except OSError as exc:  # a full disk, a name too long, a folder gone: one line, no traceback
         return _os_error(exc)
+    except INPUT_SHAPED as exc:  # should no longer escape the input checks; one line if one does
+        text = " ".join(str(exc).split())
+        print(f"pitchlab: error: {type(exc).__name__}: {text[:300]}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+INPUT_SHAPED = (tomllib.TOMLDecodeError, UnicodeDecodeError, OverflowError, RecursionError)
+"""Exceptions an odd input (a file not UTF-8, malformed TOML, a number too large, nesting too
+deep) can raise, which the input checks turn into PitchlabError: if one escapes them, exit 2
+with its type and message. Any other exception is a bug and keeps its traceback."""
 
 
 def _os_error(exc: OSError) -> int:

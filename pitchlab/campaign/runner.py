@@ -189,7 +189,10 @@ def campaign_identity(cases, controllers, seeds: int, seed: int, gyro_preset: st
                      "sha256": file_digest(sc.path), "design_sha256": file_digest(design),
                      "ic_overrides": {k: v for k, v in sc.ic_overrides},
                      "initial": dict(sorted(sc.initial.items()))})
-        digest = plant_kind(plant).model_digest(sc, root_)
+        kind = plant_kind(plant)
+        digest = kind.model_digest(sc, root_)
+        if kind.has_aircraft:  # the profile each case flies, and its digest (a bench case flies none)
+            scen[-1].update(aircraft=sc.aircraft, aircraft_sha256=digest)
         if digest is not None:
             models[sc.aircraft] = digest
     artefacts = {}
