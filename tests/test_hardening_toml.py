@@ -24,10 +24,13 @@ from pathlib import Path
 import pytest
 
 from pitchlab import api
+from pitchlab.campaign.runner import campaign_identity
 from pitchlab.cli import main
 from pitchlab.controllers import PIDGains
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.toml_values import TomlValues, read_toml, shown
+from pitchlab.outputs.flight_report import flight_summary
+from pitchlab.plants import plant_kind
 from pitchlab.plants.profiles import canonical_name, load_profile
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -186,9 +189,6 @@ def _short(name: str):
 
 
 def test_metrics_json_records_the_aircraft_and_its_digest_and_the_bench_none():
-    from pitchlab.outputs.flight_report import flight_summary
-    from pitchlab.plants import plant_kind
-
     sc = _short("thesis_12p5deg_aircraft")
     summary = flight_summary(api.fly(sc, controller="pid", gains=GAINS, aircraft="pitchlab_c172x"))
     assert summary["aircraft"] == "c172x"
@@ -200,9 +200,6 @@ def test_metrics_json_records_the_aircraft_and_its_digest_and_the_bench_none():
 
 
 def test_the_campaign_identity_records_each_case_aircraft_and_digest():
-    from pitchlab.campaign.runner import campaign_identity
-    from pitchlab.plants import plant_kind
-
     air, bench = api.load_scenario("thesis_12p5deg_aircraft"), api.load_scenario("thesis_12p5deg_bench")
     pa28 = plant_kind("aircraft").on_aircraft(air, "pa28")
     identity = campaign_identity([("aircraft", air), ("aircraft", pa28), ("bench", bench)], ["pid"], 1, 1, None, None)
