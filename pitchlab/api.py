@@ -48,9 +48,9 @@ from pitchlab.design.ultimate_gain import (ZN_PROBE_DURATION_S, ZN_PROBE_SKIP_S,
                                            aircraft_ultimate_gain, probe_scenario)
 from pitchlab.flight.metrics import METRIC_SETS, run_metrics
 from pitchlab.flight.run import RunResult, simulate
-from pitchlab.flight.scenarios import Scenario, available_scenarios, load_scenario
+from pitchlab.flight.scenarios import Scenario, load_scenario
 from pitchlab.flight.settings import PLACEMENTS, PLANTS, RunSettings
-from pitchlab.flight.sweeps import available_sweeps, load_sweep
+from pitchlab.flight.sweeps import load_sweep
 from pitchlab.gyro.presets import GYRO_PRESETS
 from pitchlab.optimisers import OPTIMISERS
 from pitchlab.outputs.flight_report import (SUMMARY_METRIC_SET, every_flight_file, flight_metric_sets,
@@ -60,9 +60,9 @@ from pitchlab.outputs.outdir import OutputFolder, check_output_dir
 from pitchlab.outputs.starter import make_starter_folder
 from pitchlab.plants import DEFAULT_PLANT, plant_kind
 from pitchlab.plants.conditions import with_aircraft
-from pitchlab.plants.profiles import available_profiles, load_profile
+from pitchlab.plants.profiles import load_profile
 from pitchlab.tuning.checkpoint import checkpoint_name
-from pitchlab.tuning.design_set import DesignSet, available_design_sets, load_design_set
+from pitchlab.tuning.design_set import DesignSet, load_design_set
 from pitchlab.tuning.margin_constraint import check_constraints
 from pitchlab.tuning.report import (convergence_files, set_files, write_convergence, write_set_tables,
                                     write_training_data)
@@ -73,6 +73,10 @@ from pitchlab.tuning.training import EPOCHS, TEACHER, TRAIN_STEPS, train_anfis_a
 from pitchlab.tuning.tune import BOUNDS, OBJECTIVES, TuneOutcome, check_request, tunable_kind
 from pitchlab.tuning.tune import tune as _tune
 from pitchlab.flight.sweeps import sweep_origins
+from pitchlab.core.paths import BUNDLED, data_roots
+from pitchlab.flight.scenarios import scenario_origins
+from pitchlab.plants.profiles import profile_origins
+from pitchlab.tuning.design_set import design_set_origins
 
 __all__ = ["fly", "Flight", "fly_to_folder", "FlightFiles", "analyse_to_folder", "AnalysisFiles", "tune",
            "TuneFiles", "tune_over_set", "TuneSetFiles", "train_anfis", "AnfisFiles", "characterise_gyro",
@@ -711,19 +715,25 @@ class Listing:
     plants: tuple
     aircraft: list[tuple[str, str]]
     gyro_presets: tuple
+    search_path: list[tuple[str, str]]
+    """(folder, origin) of the data roots in the order names are looked up; an entry found in a
+    user's folder has ``[from FOLDER]`` at the end of its description."""
 
 
-def _described(names, describe) -> list[tuple[str, str]]:
-    """(name, its description) or (name, ``(does not load: REASON)``): one entry that does not
+def _described(origins: dict, describe) -> list[tuple[str, str]]:
+    """(name, its description) or (name, ``(does not load: REASON)``), sorted by name, for each
+    ``name -> (path, origin)``; an entry of a user's folder says which. One entry that does not
     load never stops the listing; a reason that is not a PitchlabError is shown with its type."""
     out = []
-    for name in names:
+    for name in sorted(origins):
         try:
-            out.append((name, describe(name)))
+            text = describe(name)
         except PitchlabError as exc:
-            out.append((name, f"(does not load: {' '.join(str(exc).split())})"))
+            text = f"(does not load: {' '.join(str(exc).split())})"
         except Exception as exc:  # shown, with its type, not swallowed: the listing goes on
-            out.append((name, f"(does not load: {type(exc).__name__}: {' '.join(str(exc).split())[:300]})"))
+            text = f"(does not load: {type(exc).__name__}: {' '.join(str(exc).split())[:300]})"
+        origin = origins[name][1]
+        out.append((name, text if origin == BUNDLED else f"{text} [from {origin}]"))
     return out
 
 
@@ -735,8 +745,8 @@ def init_folder(folder: Path) -> list[Path]:
 
 
 def list_entries() -> Listing:
-    """The bundled scenarios, sweeps and design sets, the controllers, plants, aircraft profiles
-    and gyro presets, with a line on each (``pitchlab list``).
+    """The scenarios, sweeps and design sets, the controllers, plants, aircraft profiles and gyro
+    presets, with a line on each and the user's folder each came from (``pitchlab list``).
 
     Returns
     -------
@@ -750,13 +760,14 @@ def list_entries() -> Listing:
         ds = load_design_set(name)
         return f"{len(ds.conditions)} conditions, {len(ds.heldout)} held out: {ds.description}"
 
-    return Listing(scenarios=_described(available_scenarios(), lambda n: load_scenario(n).description),
-                   sweeps=_described(available_sweeps(), sweep_line),
-                   design_sets=_described(available_design_sets(), design_set_line),
+    return Listing(scenarios=_described(scenario_origins(), lambda n: load_scenario(n).description),
+                   sweeps=_described(sweep_origins(), sweep_line),
+                   design_sets=_described(design_set_origins(), design_set_line),
                    controllers=[(name, _artefact_note(name)) for name in CONTROLLERS + entry_point_names()],
                    plants=tuple(PLANTS),
-                   aircraft=_described(available_profiles(), lambda n: load_profile(n).description),
-                   gyro_presets=tuple(GYRO_PRESETS))
+                   aircraft=_described(profile_origins(), lambda n: load_profile(n).description),
+                   gyro_presets=tuple(GYRO_PRESETS),
+                   search_path=[(str(folder), origin) for folder, origin in data_roots()])
 
 
 def _artefact_note(name: str) -> str:

@@ -505,6 +505,8 @@ def _history_formats(text: str) -> tuple[str, ...]:
 
 def cmd_list(args) -> int:
     listing = api.list_entries()
+    print("search path: " + ", ".join(folder if origin == folder else f"{origin} ({folder})"
+                                     for folder, origin in listing.search_path))
     for title, entries in (("scenarios:", listing.scenarios), ("sweeps:", listing.sweeps),
                            ("design sets (pitchlab tune --design-set):", listing.design_sets)):
         print(title)

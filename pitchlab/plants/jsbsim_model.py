@@ -18,7 +18,7 @@ from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.jsbsim_files import check_aircraft_file, check_initial_conditions
-from pitchlab.core.paths import AIRCRAFT_NAME, check_file_name, jsbsim_data_dir, project_root
+from pitchlab.core.paths import AIRCRAFT_NAME, check_file_name, jsbsim_data_dir
 from pitchlab.plants.attach import model_location
 from pitchlab.plants.profiles import load_profile
 
@@ -28,7 +28,6 @@ def new_fdm(aircraft: str = AIRCRAFT_NAME, root: Path | None = None, dt_s: float
     step ``dt_s``."""
     import jsbsim
 
-    root = project_root() if root is None else root
     profile = load_profile(aircraft, root)
     jsbsim_root, model = model_location(profile)
     check_aircraft_file(jsbsim_root / "aircraft" / model / f"{model}.xml")
@@ -80,8 +79,7 @@ _PROPERTY_PROBES: dict = {}
 def missing_properties(aircraft: str, names, root: Path | None = None) -> list[str]:
     """The ``names`` (checked JSBSim property paths, :data:`pitchlab.core.jsbsim_properties.PROPERTY_NAME_PATTERN`)
     that ``aircraft`` does not have, in the given order."""
-    root = project_root() if root is None else root
-    key = (str(root), aircraft)
+    key = (str(load_profile(aircraft, root).path), aircraft)
     if key not in _PROPERTY_PROBES:
         _PROPERTY_PROBES[key] = new_fdm(aircraft, root)  # the model, not only its manager: it owns the nodes
     manager = _PROPERTY_PROBES[key].get_property_manager()

@@ -21,7 +21,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
-from pitchlab.core.paths import check_file_name, jsbsim_data_dir, project_root
+from pitchlab.core.paths import check_file_name, data_roots, jsbsim_data_dir
 from pitchlab.core.toml_values import TomlValues, read_toml, shown
 from pitchlab.core.units import DEG
 from pitchlab.plants.hinge import HingeParams
@@ -280,26 +280,35 @@ def _parse(path: Path, name: str) -> AircraftProfile:
 
 # -- discovery ----------------------------------------------------------------------------
 
-def _root(root: Path | None) -> Path:
-    return project_root() if root is None else Path(root)
+def profile_origins(root: Path | None = None) -> dict[str, tuple[Path, str]]:
+    """Name -> (``aircraft/NAME/pitchlab.toml``, origin) of every profile on the search path
+    (:func:`pitchlab.core.paths.data_roots`: the user's folders, then the bundled one; the first
+    folder holding a name wins), whether or not it loads."""
+    out: dict[str, tuple[Path, str]] = {}
+    for folder, origin in data_roots(root):
+        where = folder / "aircraft"
+        for path in sorted(where.glob(f"*/{PROFILE_FILE}")) if where.is_dir() else ():
+            out.setdefault(path.parent.name, (path, origin))
+    return out
 
 
 def available_profiles(root: Path | None = None) -> list[str]:
     """Names of the aircraft with a profile (``aircraft/NAME/pitchlab.toml``), sorted (whether
     or not it loads: :func:`load_profile` says why one does not)."""
-    folder = _root(root) / "aircraft"
-    return sorted(p.parent.name for p in folder.glob(f"*/{PROFILE_FILE}")) if folder.is_dir() else []
+    return sorted(profile_origins(root))
 
 
-def _profile_path(name: str, root: Path) -> Path | None:
-    """``aircraft/NAME/pitchlab.toml`` if there is one (a file); None if there is none;
-    PitchlabError (for this name only) if something else is there (a folder, a device)."""
-    path = root / "aircraft" / name / PROFILE_FILE
-    if path.is_file():
-        return path
-    if path.exists() or path.is_symlink():
-        what = "a folder" if path.is_dir() else "not a regular file"
-        raise PitchlabError(f"aircraft {name!r}: {path} is {what}; a profile is a TOML file (docs/aircraft.md)")
+def _profile_path(name: str, root: Path | None) -> Path | None:
+    """The first ``aircraft/NAME/pitchlab.toml`` of the search path that is there (a file); None
+    if there is none; PitchlabError (for this name only) if something else is there (a folder,
+    a device)."""
+    for folder, _ in data_roots(root):
+        path = folder / "aircraft" / name / PROFILE_FILE
+        if path.is_file():
+            return path
+        if path.exists() or path.is_symlink():
+            what = "a folder" if path.is_dir() else "not a regular file"
+            raise PitchlabError(f"aircraft {name!r}: {path} is {what}; a profile is a TOML file (docs/aircraft.md)")
     return None
 
 
@@ -308,11 +317,13 @@ def _load_file(name: str, path: Path) -> AircraftProfile:
     return _load_cached(str(path), name, stat.st_mtime_ns, stat.st_size)
 
 
-def _aliases(root: Path) -> tuple[dict, list]:
-    """(alias -> the profiles that claim it, the names of the profiles that do not load): the
-    aliases of every profile that loads, read from its own file (never by name lookup)."""
+def _aliases(root: Path | None) -> tuple[dict, list, dict]:
+    """(alias -> the profiles that claim it, the names of the profiles that do not load, name ->
+    profile file): the aliases of every profile that loads, read from its own file (never by
+    name lookup)."""
     claims: dict = {}
     broken = []
+    files = {}
     for name in available_profiles(root):
         try:
             path = _profile_path(name, root)
@@ -320,43 +331,43 @@ def _aliases(root: Path) -> tuple[dict, list]:
         except PitchlabError:
             broken.append(name)
             continue
+        files[name] = path
         for alias in profile.aliases:
             claims.setdefault(alias, []).append(name)
-    return claims, broken
+    return claims, broken, files
 
 
 def canonical_name(name: str, root: Path | None = None) -> str:
-    """The profile name ``name`` stands for: itself if ``aircraft/NAME/pitchlab.toml`` is there
-    (its own folder first), else the one profile listing it in ``aliases``.
+    """The profile name ``name`` stands for: itself if ``aircraft/NAME/pitchlab.toml`` is on the
+    search path (its own folder first), else the one profile listing it in ``aliases``.
 
     PitchlabError, one line: a folder (or anything not a file) where the profile file belongs;
     an alias claimed by two profiles (naming both); an unknown name (saying how many profiles
     did not load). A profile that does not load never breaks another name's lookup."""
     check_file_name(name, "aircraft")
-    root = _root(root)
     if _profile_path(name, root) is not None:
         return name
-    claims, broken = _aliases(root)
+    claims, broken, files = _aliases(root)
     owners = claims.get(name, [])
     if len(owners) > 1:
         raise PitchlabError(f"aircraft {name!r}: an alias claimed by {len(owners)} profiles, "
                             f"{' and '.join(repr(o) for o in owners)} "
-                            f"({', '.join(str(root / 'aircraft' / o / PROFILE_FILE) for o in owners)}); "
+                            f"({', '.join(str(files[o]) for o in owners)}); "
                             "an alias must name one aircraft")
     if owners:
         return owners[0]
     allowed = sorted(set(available_profiles(root)) - set(broken)) + sorted(claims)
     note = (f"; {len(broken)} profile{'s' if len(broken) != 1 else ''} did not load ({', '.join(broken)}: "
             "pitchlab list says why)") if broken else ""
-    raise PitchlabError(f"aircraft {name!r} not found: {root / 'aircraft' / name / PROFILE_FILE} does not exist; "
+    looked = ", ".join(str(folder / "aircraft") for folder, _ in data_roots(root))
+    raise PitchlabError(f"aircraft {name!r} not found: no {name}/{PROFILE_FILE} in {looked}; "
                         f"allowed: {', '.join(allowed) or '(none)'}{note}")
 
 
 def load_profile(name: str, root: Path | None = None) -> AircraftProfile:
     """The profile of aircraft ``name`` (or an alias), validated; cached per file contents."""
-    root = _root(root)
     name = canonical_name(name, root)
-    return _load_file(name, root / "aircraft" / name / PROFILE_FILE)
+    return _load_file(name, _profile_path(name, root))
 
 
 @lru_cache(maxsize=64)

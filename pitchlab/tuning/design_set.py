@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
-from pitchlab.core.paths import scenarios_dir
+from pitchlab.core.paths import data_entries, data_roots, find_data
 from pitchlab.core.toml_values import TomlValues, read_toml
 from pitchlab.flight.scenarios import Scenario, load_scenario, with_aircraft
 from pitchlab.flight.sweeps import DESIGN_SET_MARK as MARK, is_design_set, load_sweep, apply_parameter
@@ -163,7 +163,10 @@ def _set_path(name_or_path: str, beside: Path | None, root: Path | None, what: s
         if not path.is_absolute() and beside is not None and not path.is_file():
             path = beside / path
         return path
-    return scenarios_dir(root) / f"{name_or_path}.toml"
+    if beside is not None and (beside / f"{name_or_path}.toml").is_file():  # a set's partner beside it
+        return beside / f"{name_or_path}.toml"
+    found = find_data("scenarios", f"{name_or_path}.toml", root)
+    return found if found is not None else data_roots(root)[-1][0] / "scenarios" / f"{name_or_path}.toml"
 
 
 def _seeds(value, where: str) -> tuple:
@@ -296,16 +299,20 @@ def _constraints(value, where: str) -> Constraints:
 
 
 def available_design_sets(root: Path | None = None) -> list[str]:
-    """Names of the bundled design sets (``scenarios/*.toml`` that name a held-out set)."""
-    folder = scenarios_dir(root)
-    out = []
-    for path in sorted(folder.glob("*.toml")) if folder.is_dir() else ():
+    """Names of the design sets of the data folders (``scenarios/*.toml`` that name a held-out set)."""
+    return sorted(design_set_origins(root))
+
+
+def design_set_origins(root: Path | None = None) -> dict[str, tuple[Path, str]]:
+    """Design-set name -> (file, origin) (:func:`pitchlab.core.paths.data_entries`)."""
+    out = {}
+    for name, (path, origin) in data_entries("scenarios", "*.toml", root).items():
         try:
             doc = read_toml(path)
         except PitchlabError:
             continue
         if is_design_set(doc) and "heldout" in doc:
-            out.append(path.stem)
+            out[name] = (path, origin)
     return out
 
 
