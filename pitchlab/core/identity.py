@@ -19,12 +19,12 @@ def file_digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def tree_digest(folder: Path, pattern: str) -> str:
+def tree_digest(folder: Path, pattern: str, exclude: tuple = ()) -> str:
     """SHA-256 of the names and bytes of every file under ``folder`` matching ``pattern``."""
     h = hashlib.sha256()
     folder = Path(folder)
     for path in sorted(folder.rglob(pattern)):
-        if "__pycache__" in path.parts or not path.is_file():
+        if "__pycache__" in path.parts or not path.is_file() or set(path.relative_to(folder).parts) & set(exclude):
             continue
         h.update(path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
@@ -42,5 +42,6 @@ def library_versions() -> dict:
 
 
 def code_digest() -> str:
-    """SHA-256 of every ``*.py`` file of the installed package (names and bytes)."""
-    return tree_digest(PACKAGE_DIR, "*.py")
+    """SHA-256 of every ``*.py`` file of the installed package (names and bytes), but the bundled
+    data's (``pitchlab/_bundled``: an installed wheel holds its folders' markers there)."""
+    return tree_digest(PACKAGE_DIR, "*.py", exclude=("_bundled",))

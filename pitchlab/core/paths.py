@@ -74,9 +74,16 @@ def scenarios_dir(root: Path | None = None) -> Path:
 
 
 def jsbsim_data_dir() -> Path:
-    """The jsbsim wheel's data folder (engines, systems, its own aircraft)."""
-    import jsbsim
+    """The jsbsim wheel's data folder (engines, systems, its own aircraft): its package folder.
 
+    ``jsbsim.get_default_root_dir()`` finds it only in this interpreter's site folders; a jsbsim
+    reached another way (``PYTHONPATH``, a ``.pth`` line) carries the same folders beside its
+    ``__init__.py``, which is where that function points when it succeeds."""
+    import jsbsim  # here, not at the top: the core layer imports without loading JSBSim
+
+    folder = Path(jsbsim.__file__).resolve().parent
+    if (folder / "engine").is_dir() and (folder / "systems").is_dir():
+        return folder
     return Path(jsbsim.get_default_root_dir())
 
 
