@@ -56,7 +56,7 @@ from pitchlab.optimisers import OPTIMISERS
 from pitchlab.outputs.flight_report import (SUMMARY_METRIC_SET, every_flight_file, flight_metric_sets,
                                             summary_text, write_flight_files)
 from pitchlab.outputs.history import HISTORY_FORMATS
-from pitchlab.outputs.outdir import OutputFolder, check_output_dir
+from pitchlab.outputs.outdir import OutputFolder, check_output_dir, results_folder
 from pitchlab.plants import DEFAULT_PLANT, plant_kind
 from pitchlab.plants.conditions import with_aircraft
 from pitchlab.plants.profiles import available_profiles, load_profile
@@ -170,6 +170,12 @@ CHOICES = {"controllers": CONTROLLERS, "readings": tuple(READINGS), "gyro_preset
 re-exported under its own name (``CONTROLLERS``, ``PLANTS``, ``GYRO_PRESETS``...)."""
 
 
+def _plant_name(plant: str) -> str:
+    """A plant's name in a default output folder: the kind's checked name (a user's plant is given
+    by a reference, which may be a path)."""
+    return plant_kind(plant).name
+
+
 def _aircraft_suffix(scenario: Scenario, aircraft: str | None) -> str:
     return f"-{scenario.aircraft}" if aircraft is not None else ""
 
@@ -252,7 +258,7 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
                                 fuzzy_reading=fuzzy_reading)
     kind = controller_kind(settings.controller)
-    out = out or Path("results") / f"{sc.name}-{kind.name}-{settings.plant}{_aircraft_suffix(sc, aircraft)}"
+    out = out or results_folder(f"{sc.name}-{kind.name}-{_plant_name(settings.plant)}{_aircraft_suffix(sc, aircraft)}")
     files = every_flight_file()  # none left stale
     check_output_dir(out, force, files)  # every check before anything is made
     artefact = _checked_artefact(params_file, kind)
@@ -319,7 +325,7 @@ def analyse_to_folder(scenario: str | Scenario, *, out: Path | None = None, forc
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
                                 fuzzy_reading=fuzzy_reading)
     kind = controller_kind(settings.controller)
-    out = out or Path("results") / f"analyse-{sc.name}-{kind.name}-{settings.plant}{_aircraft_suffix(sc, aircraft)}"
+    out = out or results_folder(f"analyse-{sc.name}-{kind.name}-{_plant_name(settings.plant)}{_aircraft_suffix(sc, aircraft)}")
     check_output_dir(out, force, ANALYSIS_FILES)  # every check before anything is made
     artefact = _checked_artefact(params_file, kind)
     design_scenario_of(sc)
@@ -404,7 +410,7 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, *, plant: st
     plant = plant or sc.settings.get("plant", DEFAULT_PLANT)
     resolve_settings(sc, plant=plant, controller=controller, fuzzy_reading=fuzzy_reading)
     name = f"{tunable_kind(controller).name}-{optimiser}"
-    out = out or Path("results") / f"tune-{name}-{plant}{_aircraft_suffix(sc, aircraft)}"
+    out = out or results_folder(f"tune-{name}-{_plant_name(plant)}{_aircraft_suffix(sc, aircraft)}")
     files = convergence_files(name)
     check_output_dir(out, force, files)  # every check before anything is made
 
@@ -482,7 +488,7 @@ def tune_over_set(controller: str, optimiser: str, design_set: str | Path, *, ob
     ds = load_design_set(design_set, plant=plant)
     check_constraints(tunable_kind(controller), ds.constraints, ds.plant)
     name = variant_name(controller, optimiser)
-    out = out or Path("results") / f"tune-{name}-{ds.plant}"
+    out = out or results_folder(f"tune-{name}-{_plant_name(ds.plant)}")
     files = set_files(name)
     check_output_dir(out, force, files)  # every check before anything is made
     total = optimiser_options(optimiser, population, iterations)["iterations"]
@@ -564,7 +570,7 @@ def train_anfis(scenario: str | Scenario = "thesis_12p5deg_aircraft", *, plant: 
     """
     sc = _scenario(scenario, aircraft)
     settings = resolve_settings(sc, plant=plant, controller="fuzzy-pid", fuzzy_reading=fuzzy_reading)
-    out = Path(out or Path("results") / f"train-anfis-{settings.plant}{_aircraft_suffix(sc, aircraft)}")
+    out = Path(out or results_folder(f"train-anfis-{_plant_name(settings.plant)}{_aircraft_suffix(sc, aircraft)}"))
     check_output_dir(out, force, ANFIS_FILES)  # every check before anything is made
 
     with OutputFolder(out, force, ANFIS_FILES) as folder:

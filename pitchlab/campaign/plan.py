@@ -18,13 +18,13 @@ seed, hence one noise realisation, scaled with the amplitude where the noise is 
 from __future__ import annotations
 
 import hashlib
-import re
 from dataclasses import dataclass, field, replace
 
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.design.controllers import resolve_settings
 from pitchlab.controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, controller_kind
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import slug
 from pitchlab.flight.scenarios import Scenario
 from pitchlab.flight.settings import PLANTS, RunSettings
 from pitchlab.core.identity import file_digest, tree_digest  # noqa: F401 - re-exported
@@ -101,13 +101,11 @@ def run_seed(campaign_seed: int, plant: str, case: str | None, seed_index: int) 
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big") & 0x7FFFFFFF
 
 
-def slug(text: str) -> str:
-    """``text`` safe in a file name."""
-    return re.sub(r"[^A-Za-z0-9_.=+-]+", "_", text).strip("_")
-
-
 def run_id(plant: str, case: str, controller: str, condition: str, seed_index: int) -> str:
-    return f"{plant}--{slug(case)}--{controller}--{condition}--seed{seed_index}"
+    """The run's file stem: ``controller`` is a checked name (:func:`pitchlab.core.names.check_name`,
+    applied where a kind is registered); ``plant`` (a user's plant reference may be a path) and
+    ``case`` are slugged (a built-in plant's name is its own slug)."""
+    return f"{slug(plant)}--{slug(case)}--{controller}--{condition}--seed{seed_index}"
 
 
 def without_faults(sc: Scenario) -> Scenario:

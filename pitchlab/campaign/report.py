@@ -430,7 +430,7 @@ def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenari
         jobs.append((figures.overlay_data(runs), fault_onsets(scenarios[(plant, case)]), title, styles))
         keys.append((plant, case))
     for (plant, case), (png, svg) in zip(keys, figures.overlay_figures(jobs)):
-        name = f"overlay_{plant}--{slug(case)}"
+        name = f"overlay_{slug(plant)}--{slug(case)}"
         out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
         out.overlays[(plant, case)] = png
     out.fault_costs = pd.concat(costs, ignore_index=True) if costs else pd.DataFrame(columns=COST_COLUMNS)
@@ -442,7 +442,7 @@ def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenari
             continue
         png, svg = figures.sweep_figure(frame, parameter, f"{stem}{suffix} on the {plant}: each metric over "
                                         f"{parameter}", styles)
-        name = f"sweep_{plant}--{slug(stem + suffix)}"
+        name = f"sweep_{slug(plant)}--{slug(stem + suffix)}"
         out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
         out.sweeps[key] = png
     return out

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import check_name
 from pitchlab.controllers.styles import SINGLE_CASE
 from pitchlab.controllers.bus import SIGNALS
 
@@ -207,7 +208,7 @@ class UserKind(ControllerKind):
             raise PitchlabError(f"controller {where}: {cls.__qualname__} lacks {', '.join(missing)}; a controller "
                                 f"class has {', '.join(self.REQUIRED)} (docs/extending.md)")
         self.params_type = cls
-        self.name = str(getattr(cls, "name", cls.__name__))
+        self.name = check_name(getattr(cls, "name", cls.__name__), f"controller {where}: {cls.__qualname__}.name")
         self.family = self.name
         self.group = str(getattr(cls, "group", GROUP_OTHER))
         self.signals = tuple(getattr(cls, "signals", ()))

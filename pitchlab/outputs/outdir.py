@@ -33,8 +33,11 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import is_plain_file_name
 
 NAME_MAX_FALLBACK = 255
+RESULTS = Path("results")
+"""Where output folders go when ``--out`` is not given (relative to the working folder)."""
 """Longest file name assumed when the file system does not say (``os.pathconf``)."""
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
@@ -53,14 +56,30 @@ def _name_max(path: Path) -> int:
         return NAME_MAX_FALLBACK
 
 
+def results_folder(name: str) -> Path:
+    """``results/NAME``, a default output folder; PitchlabError (one line) unless ``name`` is one
+    folder name (no path separator, not ``.`` or ``..``), so it cannot lead outside ``results/``.
+    The names it is made of are checked where they are registered (:mod:`pitchlab.core.names`);
+    this is the last guard."""
+    if not is_plain_file_name(name):
+        raise PitchlabError(f"default output folder {name!r} would not be a folder inside {RESULTS}/; "
+                            "give --out")
+    return RESULTS / name
+
+
 def check_output_dir(out: Path, force: bool, result_files) -> None:
     """PitchlabError if ``out`` cannot take ``result_files``; creates and changes nothing.
 
-    Refused: a file in the way, results already there (unless ``force``), a name longer
-    than the file system allows, a missing write permission on the folder or the nearest
-    existing folder above it.
+    Refused: a result file name that is not one file name in the folder (a path separator,
+    ``..``: it would land outside ``out``), a file in the way, results already there (unless
+    ``force``), a name longer than the file system allows, a missing write permission on the
+    folder or the nearest existing folder above it.
     """
     out = Path(out)
+    outside = [name for name in result_files if not is_plain_file_name(name)]
+    if outside:
+        raise PitchlabError(f"output folder {out}: result file {outside[0]!r} would land outside it; "
+                            "a result's name is one file name in its folder")
     target = Path(os.path.abspath(out))
     if target.name == "":
         raise PitchlabError(f"output folder {out}: results cannot go into the file-system root")

@@ -26,6 +26,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import check_name
 
 ENTRY_POINT_GROUP = "pitchlab.plants"
 ALLOWED = "a user's plant is named package.module:Class or path/to/file.py:Class, a class implementing " \
@@ -137,9 +138,7 @@ def check_kind(kind, reference: str, reserved=()) -> None:
     if missing:
         raise PitchlabError(f"plant {reference!r}: {cls_name} lacks {', '.join(missing)} "
                             "(a plant kind implements pitchlab.plants.base.PlantKind)")
-    name = kind.name
-    if not isinstance(name, str) or not name or ":" in name:
-        raise PitchlabError(f"plant {reference!r}: {cls_name}.name = {name!r} must be a name without ':'")
+    name = check_name(kind.name, f"plant {reference!r}: {cls_name}.name")
     if name in reserved:
         raise PitchlabError(f"plant {reference!r}: {cls_name}.name = {name!r} is taken by a built-in plant; "
                             f"choose another than {', '.join(reserved)}")

@@ -23,6 +23,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import check_name
 from pitchlab.core.paths import check_file_name, jsbsim_data_dir, project_root
 from pitchlab.core.units import DEG
 from pitchlab.plants.hinge import HingeParams
@@ -342,6 +343,7 @@ def load_profile(name: str, root: Path | None = None) -> AircraftProfile:
     """The profile of aircraft ``name`` (or an alias), validated; cached per file contents."""
     root = _root(root)
     name = canonical_name(name, root)
+    check_name(name, "aircraft profile (its folder's name)")
     path = root / "aircraft" / name / PROFILE_FILE
     return _load_cached(str(path), name, path.stat().st_mtime_ns, path.stat().st_size)
 

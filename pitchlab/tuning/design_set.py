@@ -41,12 +41,12 @@ that cannot trim there: :func:`check_flyable`).
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import check_name
 from pitchlab.core.paths import scenarios_dir
 from pitchlab.flight.scenarios import Scenario, load_scenario, with_aircraft
 from pitchlab.flight.sweeps import DESIGN_SET_MARK as MARK, is_design_set, load_sweep, apply_parameter
@@ -58,7 +58,6 @@ from pitchlab.plants.base import TrimError
 SET_KEYS = {"description", "plant", "design", "seeds", "heldout", "constraints", "condition"}
 HELDOUT_KEYS = {"description", "seeds", "condition"}
 CONDITION_KEYS = {"name", "scenario", "sweep", "point", "set", "weight", "seeds", "aircraft"}
-_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.=+-]*")
 
 
 @dataclass(frozen=True)
@@ -214,8 +213,7 @@ def _condition(table, index: int, where: str, default_seeds, default_plant, besi
     unknown = sorted(set(table) - CONDITION_KEYS)
     if unknown:
         raise PitchlabError(f"{label}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(CONDITION_KEYS))}")
-    if not isinstance(name, str) or not _NAME.fullmatch(name):
-        raise PitchlabError(f"{label}: name = {name!r} must be a file-safe label (letters, digits, _ . = + -)")
+    check_name(name, f"{label}: name")
     if ("scenario" in table) == ("sweep" in table):
         raise PitchlabError(f"{label}: give either scenario = NAME or sweep = NAME with point = VALUE")
     if "sweep" in table:
