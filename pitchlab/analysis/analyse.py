@@ -43,6 +43,11 @@ COHERENCE_MIN = 0.9
 INJECTION_DEG = 0.2
 """Default RMS servo deflection the injection aims at, deg (chosen: small against the 1 deg
 Ziegler-Nichols probe, large against the gyro's resolution)."""
+MIN_INJECTION_DEG = 0.01
+"""Smallest RMS servo deflection an injection may aim at, deg: its ~23 lines then carry about
+0.003 deg each, 30 times the servo angle's stored resolution (1e-4 deg, docs/campaigns.md) and
+thousands of times the integration and rounding noise of the flown values (about 2**-22 of a
+few degrees of trim); below, nothing is identified (docs/analysis.md)."""
 GRID_POINTS = 1500
 """Frequencies of the linear responses, log-spaced from 0.01 rad/s to 0.99 of the frame's Nyquist."""
 DEFAULT_CATEGORY = "A"
@@ -269,6 +274,10 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         raise PitchlabError(f"flight-phase category {category!r}: allowed {', '.join(handling.CATEGORIES)}")
     if not (math.isfinite(injection_deg) and injection_deg > 0):
         raise PitchlabError(f"injection {injection_deg!r} deg: must be a positive number")
+    if injection_deg < MIN_INJECTION_DEG:
+        raise PitchlabError(f"--injection-deg {injection_deg:g}: at least {MIN_INJECTION_DEG:g} deg; a smaller "
+                            "injection's lines sink into the flown values' rounding and integration noise and "
+                            "identify nothing (docs/analysis.md)")
 
     if models is None and plant_kind(settings.plant).needs_models:
         models = ModelCache(root)
