@@ -189,9 +189,11 @@ def test_every_file_lands_inside_nested_out_and_results(tmp_path):
 
     made = files_under(tmp_path) - before
     flight = {"history.csv", "metrics.json", "response.png"}
-    tops = {Path(*f.parts[:5]) if f.parts[1] != "results" else Path(*f.parts[:3]) for f in made}
-    assert tops == {Path("w/results/thesis_12p5deg_bench-p-only-bench"), Path("w/f1/a/b/out"),
-                    Path("w/nt2/a/b/out"), Path("w/c/d/campaign")}, tops
+    folders = [Path("w/results/thesis_12p5deg_bench-p-only-bench"), Path("w/f1/a/b/out"), Path("w/nt2/a/b/out"),
+               Path("w/c/d/campaign")]
+    outside = [f for f in made if not any(f.is_relative_to(folder) for folder in folders)]
+    assert not outside, outside
+    assert all(any(f.is_relative_to(folder) for f in made) for folder in folders)
     assert {f.name for f in made if f.parts[1] == "results"} == flight
     assert {f.name for f in made if f.parts[1] == "f1"} == flight
     assert {f.name for f in made if f.parts[1] == "nt2"} == {"p-only-pso.json", "p-only-pso_convergence.csv",
