@@ -21,6 +21,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import check_name
 from pitchlab.core.paths import check_file_name, data_roots, jsbsim_data_dir
 from pitchlab.core.toml_values import TomlValues, read_toml, shown
 from pitchlab.core.units import DEG
@@ -367,6 +368,7 @@ def canonical_name(name: str, root: Path | None = None) -> str:
 def load_profile(name: str, root: Path | None = None) -> AircraftProfile:
     """The profile of aircraft ``name`` (or an alias), validated; cached per file contents."""
     name = canonical_name(name, root)
+    check_name(name, "aircraft profile (its folder's name)")
     return _load_file(name, _profile_path(name, root))
 
 
