@@ -31,6 +31,7 @@ from typing import Protocol
 from pitchlab.core.errors import PitchlabError
 from pitchlab.controllers.styles import SINGLE_CASE
 from pitchlab.controllers.bus import SIGNALS
+from pitchlab.controllers import boundary
 
 THESIS_OPTIMISERS = ("pso", "fpa")
 """The optimisers of the thesis's Chapter 5 (Tables 5.1/5.2); GA is the appendix's option."""
@@ -230,12 +231,7 @@ class UserKind(ControllerKind):
     def design(self, ctx: "DesignContext"):
         if not callable(getattr(self.params_type, "design", None)):
             return super().design(ctx)
-        try:
-            spec = self.params_type.design(ctx)
-        except PitchlabError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - the user's code failed: one line, naming it
-            raise PitchlabError(f"controller {self.name}: design() failed: {type(exc).__name__}: {exc}") from None
+        spec = boundary.call(boundary.where_of(self), "design()", self.params_type.design, ctx)
         check_spec(self, spec)
         return spec
 
@@ -244,6 +240,10 @@ class UserKind(ControllerKind):
             spec = self.params_type.from_dict(data)
         except (ValueError, TypeError, KeyError) as exc:
             raise ValueError(f"{self.name}: {exc}") from None
+        except (KeyboardInterrupt, PitchlabError):
+            raise
+        except BaseException as exc:  # noqa: BLE001 - the user's code failed, SystemExit included
+            raise boundary.failure(boundary.where_of(self), "from_dict()", exc) from None
         check_spec(self, spec)
         return spec
 

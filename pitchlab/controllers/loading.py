@@ -24,6 +24,7 @@ import types
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.controllers.boundary import describe
 from pitchlab.controllers.kinds import ControllerSource, UserKind
 
 ENTRY_POINT_GROUP = "pitchlab.controllers"
@@ -59,9 +60,11 @@ def load_reference(text: str) -> UserKind:
 def _module_kind(module_name: str, cls_name: str, reference: str, origin: str | None = None) -> UserKind:
     try:
         module = importlib.import_module(module_name)
-    except Exception as exc:  # noqa: BLE001 - any import failure is the user's input
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - any import failure is the user's input, SystemExit too
         raise PitchlabError(f"controller {reference!r}: module {module_name} does not import: "
-                            f"{type(exc).__name__}: {exc}") from None
+                            f"{describe(exc)}") from None
     cls = _attribute(module, cls_name, reference)
     file = getattr(module, "__file__", None)
     digest = hashlib.sha256(Path(file).read_bytes()).hexdigest() if file and Path(file).is_file() else None
@@ -86,10 +89,12 @@ def kind_from_code(code: str, cls_name: str, origin: str, reference: str) -> Use
         sys.modules[module_name] = module
         try:
             exec(compile(code, origin.split(" ", 1)[-1].rsplit(":", 1)[0], "exec"), module.__dict__)
-        except Exception as exc:  # noqa: BLE001 - any failure while importing is the user's input
+        except BaseException as exc:  # noqa: BLE001 - any failure while importing is the user's input, SystemExit too
             del sys.modules[module_name]
+            if isinstance(exc, KeyboardInterrupt):
+                raise
             raise PitchlabError(f"controller {reference!r}: the file does not import: "
-                                f"{type(exc).__name__}: {exc}") from None
+                                f"{describe(exc)}") from None
     cls = _attribute(module, cls_name, reference)
     source = ControllerSource(origin, digest, reference, code)
     kind = UserKind(cls, source)

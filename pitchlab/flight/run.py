@@ -24,6 +24,7 @@ from pitchlab import __version__
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.flight.channel import PitchChannel
 from pitchlab.controllers.bus import AIR_DATA_SIGNALS, SIGNALS, MeasurementBus, unavailable_signals
+from pitchlab.controllers.boundary import UserCodeError, build_block
 from pitchlab.controllers.registry import kind_of_spec
 from pitchlab.plants.envelope import ERROR, OK, EnvelopeLimits, EnvelopeMonitor
 from pitchlab.core.errors import PitchlabError
@@ -68,6 +69,9 @@ class RunResult:
         Limits reached without ending the run.
     meta : dict
         Scenario, settings, gains, trim and versions: what reproduces the run.
+    failure : str or None
+        For a run a user's controller ended (status ``error``): the short reason
+        (:attr:`pitchlab.controllers.boundary.UserCodeError.reason`), counted by tunings.
     """
 
     history: pd.DataFrame
@@ -76,6 +80,7 @@ class RunResult:
     message: str
     excursions: list
     meta: dict = field(default_factory=dict)
+    failure: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -120,7 +125,7 @@ def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
         gyro=make_gyro(settings.gyro_preset, seed=settings.seed),
         pitch_transmitter=Transmitter(bench.transmitter),
         followup_transmitter=Transmitter(bench.transmitter),
-        controller=gains.build(),
+        controller=build_block(kind_of_spec(gains, settings.controller), gains),
         amplifier=ServoAmplifier(bench.amplifier),
         servo=DCServo(servo_params, load),
         placement=settings.placement,
@@ -266,10 +271,15 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     get_noise_on = nodes[P.FAULT_NOISE_ON][0]
     get_noise_scale = nodes[P.FAULT_NOISE_SCALE][0]
 
-    channel = make_channel(plant, settings, gains, dt, bench, bus)
-    if channel_wrapper is not None:
-        channel = channel_wrapper(channel)
-    channel.reset(theta0, get_cmd() * DEG)
+    try:  # a user's build(), reset() or bind() that fails ends the run before its first frame
+        channel = make_channel(plant, settings, gains, dt, bench, bus)
+        if channel_wrapper is not None:
+            channel = channel_wrapper(channel)
+        channel.reset(theta0, get_cmd() * DEG)
+    except UserCodeError as exc:
+        empty = pd.DataFrame(columns=list(CHANNEL_COLUMNS[1:]) + list(extra_columns),
+                             index=pd.Index([], name="time_s"), dtype=float)
+        return RunResult(empty, ERROR, scenario.start_s, str(exc), [], meta, failure=exc.reason)
     gyro, servo, controller = channel.gyro, channel.servo, channel.controller
     channel_step, plant_step = channel.step, plant.step
     reference_temperature = gyro.params.reference_temperature_K
@@ -288,6 +298,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     changes: list[tuple] = []  # (frame, command, temperature on, noise on) at every change
     last = n_frames - 1
     t = scenario.start_s
+    user_failure = None
     try:
         for k in range(n_frames):
             t = scenario.start_s + k * dt
@@ -342,6 +353,10 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     except failures as exc:  # JSBSim reported an error: the run ends there
         envelope.time_s = t
         envelope.fail(ERROR, f"JSBSim failed at t = {t:g} s: {str(exc).strip()}")
+    except UserCodeError as exc:  # a user's controller failed (pitchlab.controllers.boundary): the same
+        envelope.time_s = t
+        envelope.fail(ERROR, str(exc))
+        user_failure = exc.reason
 
     frame = _history_frame(rows, changes, scenario.start_s, dt, channel, plant)
     if envelope.status == OK and not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all():
@@ -349,4 +364,4 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     if progress is not None:
         progress(1.0)
     return RunResult(frame, envelope.status, envelope.status_time_s, envelope.message,
-                     envelope.excursion_list(), meta)
+                     envelope.excursion_list(), meta, failure=user_failure)
