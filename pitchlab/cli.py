@@ -356,8 +356,17 @@ def cmd_tune(args, argv=None) -> int:
           f"untuned {cost['untuned_training']:.5g} -> tuned {cost['tuned_training']:.5g}")
     print(f"  flight cost, held-out seeds {outcome.artefact['heldout_seeds']}: "
           f"untuned {cost['untuned_heldout']:.5g} -> tuned {cost['tuned_heldout']:.5g}")
+    _print_failed(outcome.artefact)
     print(f"  wrote         {', '.join(str(out / f) for f in files)}")
     return 0
+
+
+def _print_failed(artefact: dict) -> None:
+    """The candidates a user's controller failed in, by reason (costed as failed flights)."""
+    failed = artefact.get("failed_candidates")
+    if failed:
+        print(f"  failed        {sum(failed.values())} candidates, costed as failed flights: "
+              + ", ".join(f"{reason} x{n}" for reason, n in failed.items()))
 
 
 def _iteration_progress(line):
@@ -398,6 +407,7 @@ def cmd_tune_set(args, argv=None) -> int:
           f"{summary.loc['weighted_mean', 'tuned_rmse_deg']:.3g} deg")
     if "margins" in outcome.artefact:
         print(f"  margins       {_margin_text(outcome.artefact['margins'])}")
+    _print_failed(outcome.artefact)
     print(f"  wrote         {', '.join(str(Path(out) / f) for f in files)}")
     print(f"  checkpoint    {written.checkpoint}")
     return 0

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pitchlab.controllers import boundary
 from pitchlab.controllers.registry import kind_of_spec
 from pitchlab.core.errors import PitchlabError
 from pitchlab.plants import plant_kind
@@ -76,7 +77,7 @@ def linear_channel(scenario, settings, spec, root=None, models=None, airframe=No
     trim = dict(getattr(plant, "trim", None) or {"theta_deg": theta0 / DEG})
     travel = tuple(plant.servo_travel_deg())
     channel = make_channel(plant, settings, spec, scenario.dt_s, bench)
-    small = kind_of_spec(spec, settings.controller).small_signal(spec)
+    small = boundary.small_signal(kind_of_spec(spec, settings.controller), spec)
     gyro_model = getattr(channel.gyro, "small_signal", None)
     if not callable(gyro_model):
         raise PitchlabError(f"gyro {type(channel.gyro).__name__} gives no small-signal model")

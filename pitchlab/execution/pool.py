@@ -33,9 +33,11 @@ from __future__ import annotations
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from pitchlab.core.blas import restore_environment, single_threaded_blas
+from pitchlab.core.errors import PitchlabError
 from pitchlab.execution.checks import DASK, LOCAL, check_request, default_workers
 from pitchlab.execution.context import MapExecutor, clear_context, run_initializer, worker_context
 from pitchlab.execution.dask import DaskMapExecutor
@@ -73,12 +75,13 @@ class ProcessExecutor(MapExecutor):
     """
 
     def __init__(self, workers: int | None = None, initializer=None, initargs=(), chunksize: int = 1,
-                 start_method: str = "spawn"):
+                 start_method: str = "spawn", failure_hint: str = ""):
         workers = workers or os.cpu_count() or 1
         if workers < 1 or chunksize < 1:
             raise ValueError("workers and chunksize must be at least 1")
         self.workers = int(workers)
         self.chunksize = int(chunksize)
+        self.failure_hint = failure_hint
         self._saved_env = single_threaded_blas()
         try:
             self._pool = ProcessPoolExecutor(max_workers=self.workers,
@@ -90,7 +93,11 @@ class ProcessExecutor(MapExecutor):
             raise
 
     def map(self, fn, items) -> list:
-        return list(self._pool.map(fn, items, chunksize=self.chunksize))
+        try:
+            return list(self._pool.map(fn, items, chunksize=self.chunksize))
+        except BrokenProcessPool:  # a worker died (os._exit, a signal, an abort): one line
+            raise PitchlabError("a worker process died while evaluating: it ended abruptly (os._exit, a signal or an abort in the "
+                                "code it ran, such as a user's controller); nothing of this result was written" + (f"; {self.failure_hint}" if self.failure_hint else "")) from None
 
     def close(self) -> None:
         if self._pool is not None:
@@ -114,4 +121,4 @@ def make_executor(workers: int | None, initializer=None, initargs=(), kind: str 
                                initializer, initargs, failure_hint)
     if not workers or workers == 1:
         return SerialExecutor(initializer, initargs)
-    return ProcessExecutor(workers, initializer, initargs)
+    return ProcessExecutor(workers, initializer, initargs, failure_hint=failure_hint)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pitchlab.controllers.boundary import UserCodeError, failure as user_failure
 from pitchlab.execution.pool import worker_context
 from pitchlab.optimisers.objectives import apply_factors
 from pitchlab.flight.run import RunResult, simulate
@@ -32,6 +33,19 @@ TROUBLE_COST = 1000.0
 EFFORT_WEIGHT = 0.1
 OVERSHOOT_WEIGHT = 1.0
 BEFORE_STEP_WEIGHT = 10.0
+
+
+def from_vector(spec0, p):
+    """``spec0.from_vector(p)``: ValueError and ZeroDivisionError (an invalid candidate) as they
+    are; any other failure (a user's class: SystemExit included) a UserCodeError naming it."""
+    try:
+        return spec0.from_vector(p)
+    except (ValueError, ZeroDivisionError, KeyboardInterrupt, UserCodeError):
+        raise
+    except BaseException as exc:  # noqa: BLE001 - the user's code failed
+        if type(spec0).__module__.startswith("pitchlab."):
+            raise  # pitchlab's own: a bug, with its traceback
+        raise user_failure(type(spec0).__qualname__, "from_vector()", exc) from None
 
 
 def flight_cost(result: RunResult, metrics: dict, output_limit_v: float) -> float:
@@ -59,6 +73,38 @@ def flight_cost(result: RunResult, metrics: dict, output_limit_v: float) -> floa
             + BEFORE_STEP_WEIGHT * iae_before)
 
 
+class FailedCost(float):
+    """A candidate's cost (a float) when a user's controller failed in one of its flights (or
+    could not be made from its factors): ``reason`` says how
+    (:attr:`pitchlab.controllers.boundary.UserCodeError.reason`). It pickles with its reason, so
+    :class:`FailureCount` counts it whichever process flew it."""
+
+    def __new__(cls, value: float, reason: str):
+        obj = super().__new__(cls, value)
+        obj.reason = reason
+        return obj
+
+    def __reduce__(self):
+        return FailedCost, (float(self), self.reason)
+
+
+class FailureCount:
+    """An executor that counts the :class:`FailedCost` reasons of what ``executor.map`` gives
+    (``counts``: {reason: candidates}); everything else is the executor's."""
+
+    def __init__(self, executor):
+        self.executor = executor
+        self.counts: dict = {}
+
+    def map(self, fn, items) -> list:
+        out = self.executor.map(fn, items)
+        for cost in out:
+            reason = getattr(cost, "reason", None)
+            if reason:
+                self.counts[reason] = self.counts.get(reason, 0) + 1
+        return out
+
+
 @dataclass(frozen=True, eq=False)
 class FlightObjective:
     """Mean flight cost over ``seeds`` of the controller ``spec0.from_vector(x * p0)``.
@@ -82,25 +128,30 @@ class FlightObjective:
         return int(self.p0.size)
 
     def spec(self, x):
-        """The controller a factor vector stands for (ValueError if invalid)."""
-        return self.spec0.from_vector(apply_factors(x, self.p0))
+        """The controller a factor vector stands for (ValueError if invalid; UserCodeError when
+        a user's ``from_vector`` fails otherwise)."""
+        return from_vector(self.spec0, apply_factors(x, self.p0))
 
     def cost_of(self, spec, seeds=None) -> float:
         """Mean cost of ``spec`` over ``seeds`` (default: the objective's)."""
         from dataclasses import replace
 
         models = worker_context()
-        costs = []
+        costs, failure = [], None
         for seed in self.seeds if seeds is None else seeds:
             result = simulate(self.scenario, replace(self.settings, seed=int(seed)), spec, models=models)
             result.meta["planned_end_s"] = self.scenario.end_s
             costs.append(flight_cost(result, run_metrics(result.history), self.output_limit_v))
-        return float(np.mean(costs))
+            failure = failure or result.failure
+        cost = float(np.mean(costs))
+        return cost if failure is None else FailedCost(cost, failure)
 
     def __call__(self, x) -> float:
         try:
             spec = self.spec(x)
         except (ValueError, ZeroDivisionError):
             return math.inf
+        except UserCodeError as exc:
+            return FailedCost(math.inf, exc.reason)
         cost = self.cost_of(spec)
         return cost if math.isfinite(cost) else math.inf

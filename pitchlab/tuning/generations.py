@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from pitchlab.controllers.boundary import UserCodeError
 from pitchlab.tuning.checkpoint import Checkpoint
 from pitchlab.tuning.set_objective import DesignSetObjective, fly_task
 
@@ -42,6 +43,9 @@ class GenerationEvaluator:
         self.generation = 0
         self.flown = 0
         """Flights flown by this evaluator (not those read back from the checkpoint)."""
+        self.failures: dict = {}
+        """{reason: candidates} a user's controller failed in, among those this evaluator flew
+        (:attr:`pitchlab.controllers.boundary.UserCodeError.reason`)."""
 
     def map(self, fn, rows) -> list[float]:
         if fn is not self.objective:
@@ -66,6 +70,9 @@ class GenerationEvaluator:
                 spec = obj.spec(x)
             except (ValueError, ZeroDivisionError):
                 continue
+            except UserCodeError as exc:  # costs +inf like an invalid candidate, and is counted
+                self._count(exc.reason)
+                continue
             tasks.extend(obj.tasks(spec, i))
             owners.append(i)
             margins.append(obj.candidate_margins(spec))
@@ -75,10 +82,17 @@ class GenerationEvaluator:
         recorded = [None] * len(positions)
         n = obj.flights_per_candidate
         for j, i in enumerate(owners):
-            r = obj.condition_costs(outcomes[j * n:(j + 1) * n])
+            mine = outcomes[j * n:(j + 1) * n]
+            failure = next((o["failure"] for o in mine if o.get("failure")), None)
+            if failure is not None:  # costed as the failed flights it had (relative_cost), and counted
+                self._count(failure)
+            r = obj.condition_costs(mine)
             cost = obj.cost(r, margins[j])
             costs[i] = cost if math.isfinite(cost) else math.inf
             per_condition[i] = r
             if margins[j] is not None:
                 recorded[i] = {**margins[j].as_dict(), "margin_penalty": obj.penalty(margins[j])}
         return costs, per_condition, recorded
+
+    def _count(self, reason: str) -> None:
+        self.failures[reason] = self.failures.get(reason, 0) + 1

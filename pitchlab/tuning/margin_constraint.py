@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.controllers import boundary
 from pitchlab.analysis.analyse import closed_loop_short_period, handling_qualities, frequency_grid
 from pitchlab.analysis.frequency import margins
 from pitchlab.analysis.model import linear_channel
@@ -136,7 +137,7 @@ class DesignPoint:
         """The margins and Level of ``spec`` at this trim; never raises for a candidate that
         cannot be analysed (its fields are then NaN/None and ``note`` says why)."""
         try:
-            small = self.kind.small_signal(spec)
+            small = boundary.small_signal(self.kind, spec)
             channel = replace(self.model.channel, controller=small)
             with np.errstate(all="ignore"):
                 m = margins(self.omega, channel.broken_loop(self.omega))
@@ -158,7 +159,7 @@ class DesignPoint:
 def design_point(scenario, settings, spec0, kind, root=None, models=None) -> DesignPoint:
     """The :class:`DesignPoint` of ``scenario``'s trim (runs JSBSim's trim and linearisation
     once); PitchlabError (one line) when ``kind`` has no small-signal description."""
-    kind.small_signal(spec0)  # refused here, before any flight, for a kind without one
+    boundary.small_signal(kind, spec0)  # refused here, before any flight, for a kind without one (or failing)
     model = linear_channel(scenario, settings, spec0, root, models)
     modes = tuple(longitudinal_modes(model.linearisation)) if model.linearisation is not None else ()
     return DesignPoint(model, kind, frequency_grid(model.channel.dt), modes)

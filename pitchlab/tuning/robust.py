@@ -312,6 +312,8 @@ def tune_over_set(controller, optimiser: str, design_set: str | Path | DesignSet
         "n_evaluations": result.n_evaluations, "n_flights": result.n_evaluations * nd,
         "command": command, "pitchlab_version": __version__,
     }
+    if evaluator.failures:  # candidates a user's controller failed in: {reason: count} (flown by this call)
+        artefact["failed_candidates"] = dict(sorted(evaluator.failures.items()))
     if kind.source.reference is not None:
         artefact["controller_source"] = {"reference": kind.source.reference, **kind.source.as_dict()}
     flown = evaluator.flown + len(final_tasks) + len(untuned)

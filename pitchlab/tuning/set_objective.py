@@ -42,7 +42,8 @@ from pitchlab.optimisers.objectives import apply_factors
 from pitchlab.flight.scenarios import Scenario
 from pitchlab.flight.settings import RunSettings
 from pitchlab.tuning.design_set import Constraints
-from pitchlab.tuning.flight_cost import flight_cost
+from pitchlab.controllers.boundary import UserCodeError
+from pitchlab.tuning.flight_cost import flight_cost, from_vector
 from pitchlab.tuning.margin_constraint import CandidateMargins, DesignPoint, margin_penalty
 from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.controllers.fuzzy_pid import gain_surface
@@ -103,7 +104,8 @@ def fly_task(task: FlightTask) -> dict:
     return {"cost": flight_cost(result, metrics, task.output_limit_v) if metrics else math.inf, "ok": ok,
             "status": result.status, "done": float(min(max(done, 0.0), 1.0)),
             "final_10pct_max_error_deg": float(metrics.get("final_10pct_max_error_deg", nan)) if ok else nan,
-            "rmse_deg": float(metrics.get("rmse_deg", nan)) if ok else nan}
+            "rmse_deg": float(metrics.get("rmse_deg", nan)) if ok else nan,
+            **({"failure": result.failure} if result.failure else {})}
 
 
 @dataclass(frozen=True)
@@ -181,8 +183,9 @@ class DesignSetObjective:
         return sum(len(c.seeds) for c in self.conditions)
 
     def spec(self, x):
-        """The controller a factor vector stands for (ValueError if invalid)."""
-        return self.spec0.from_vector(apply_factors(x, self.p0))
+        """The controller a factor vector stands for (ValueError if invalid; UserCodeError when
+        a user's ``from_vector`` fails otherwise)."""
+        return from_vector(self.spec0, apply_factors(x, self.p0))
 
     def tasks(self, spec, label, conditions=None) -> list[FlightTask]:
         """The flights of ``spec`` on every condition and seed, condition-major."""
@@ -230,7 +233,7 @@ class DesignSetObjective:
         distributed one, and gives the same number)."""
         try:
             spec = self.spec(x)
-        except (ValueError, ZeroDivisionError):
+        except (ValueError, ZeroDivisionError, UserCodeError):
             return math.inf
         cost = self.cost(self.condition_costs([fly_task(t) for t in self.tasks(spec, 0)]), self.candidate_margins(spec))
         return cost if math.isfinite(cost) else math.inf

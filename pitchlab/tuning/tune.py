@@ -34,7 +34,7 @@ from pitchlab.execution.pool import make_executor
 from pitchlab.optimisers.objectives import FitObjective
 from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.flight.scenarios import Scenario, load_scenario
-from pitchlab.tuning.flight_cost import FlightObjective
+from pitchlab.tuning.flight_cost import FailureCount, FlightObjective
 from pitchlab.design.artefacts import default_artefact_path
 
 TRAINING_SEEDS = (1, 2)
@@ -137,7 +137,8 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
         options["iterations"] = iterations
     dim = search.dim
     with make_executor(workers, _worker_init, (settings.plant, sc.dt_s, root)) as executor:
-        result = OPTIMISERS[optimiser](search, dim, kind.bounds, seed, executor=executor,
+        counted = FailureCount(executor)
+        result = OPTIMISERS[optimiser](search, dim, kind.bounds, seed, executor=counted,
                                        x0=np.ones(dim), progress=progress, **options)
         if objective == "fit":
             tuned = replace(spec0, fis=search.params(result.best_x))
@@ -160,6 +161,8 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, plant: str |
         "history": [{"iteration": int(i), "evaluations": int(n), "best_cost": float(c)} for i, n, c in result.history],
         "n_evaluations": result.n_evaluations, "command": command, "pitchlab_version": __version__,
     }
+    if counted.counts:  # candidates a user's controller failed in: {reason: count}, costed as failed flights
+        artefact["failed_candidates"] = dict(sorted(counted.counts.items()))
     if kind.source.reference is not None:  # a user's kind: what to fly the artefact with
         artefact["controller_source"] = {"reference": kind.source.reference, **kind.source.as_dict()}
     return TuneOutcome(artefact, result, tuned)
