@@ -75,10 +75,12 @@ class B:
         self.p = p
         self.n = 0
         self.fails = MODE.endswith("-tuned") and p.tuned or not MODE.endswith("-tuned")
-        if COUNTER and p.tuned:
-            with open(COUNTER, "ab") as f:
-                f.write(b"x")
-            self.fails = os.path.getsize(COUNTER) > 2
+        if COUNTER:  # fail from the third tuned candidate's flight on
+            self.fails = False
+            if p.tuned:
+                with open(COUNTER, "ab") as f:
+                    f.write(b"x")
+                self.fails = os.path.getsize(COUNTER) > 2
         self.reset()
 
     def reset(self):
@@ -262,7 +264,8 @@ def test_a_margin_constrained_tuning_charges_a_failing_small_signal_its_cap(tmp_
     checkpoint = json.loads((out / "uc-pso-robust_checkpoint.json").read_text())
     margins = [m for generation in checkpoint["generations"] for m in generation["margins"] if m is not None]
     failed = [m for m in margins if "small_signal() failed" in m["note"]]
-    assert len(failed) == 1 and failed[0]["margin_penalty"] == 0.25 * 40.0  # the gain margin's cap, 40 dB
+    assert failed and all(m["margin_penalty"] == 0.25 * 40.0 for m in failed)  # the gain margin's cap, 40 dB
+    assert len(failed) < len(margins)  # the untuned controller's margins were computed
 
 
 def test_a_margin_constrained_tuning_refuses_an_untuned_small_signal_that_fails(tmp_path):
