@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 
+from pitchlab.core import user_code
 from pitchlab.core.errors import PitchlabError
 
 BUILTIN_ORIGIN = "pitchlab"
@@ -65,11 +66,8 @@ def failure(where: str, what: str, exc: BaseException) -> UserCodeError:
 
 
 def describe(exc: BaseException) -> str:
-    """``Type: message`` of ``exc``; a SystemExit says the code called ``sys.exit()``."""
-    name = type(exc).__name__
-    if isinstance(exc, SystemExit):
-        return f"SystemExit({exc.code!r}): the controller's code called sys.exit()"
-    return f"{name}: {exc}" if str(exc) else name
+    """``Type: message`` of ``exc``; a SystemExit says the controller's code called ``sys.exit()``."""
+    return user_code.describe(exc, "the controller's")
 
 
 def call(where: str, what: str, fn, *args):

@@ -16,55 +16,39 @@ from __future__ import annotations
 
 import copyreg
 import hashlib
-import importlib
-import importlib.util
-import re
-import sys
-import types
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
-from pitchlab.controllers.boundary import describe
+from pitchlab.core.user_code import (class_in, code_digest, import_user_module, is_reference,  # noqa: F401 - is_reference re-exported
+                                     module_from_code, read_user_file, split_reference)
 from pitchlab.controllers.kinds import ControllerSource, UserKind
 
 ENTRY_POINT_GROUP = "pitchlab.controllers"
-_REFERENCE = re.compile(r"(?P<target>[^:]+):(?P<cls>[A-Za-z_][A-Za-z0-9_.]*)")
+WHOSE = "the controller's"
+"""Whose code a failure names (:func:`pitchlab.core.user_code.describe`)."""
 _loaded: dict = {}
 """Kinds loaded in this process, by (origin, sha256)."""
 
 
-def is_reference(text: str) -> bool:
-    """Whether ``text`` names a user's controller by module or file (``target:Class``)."""
-    return isinstance(text, str) and _REFERENCE.fullmatch(text.strip()) is not None
-
-
 def load_reference(text: str) -> UserKind:
     """The kind ``module:Class`` or ``file.py:Class`` names (PitchlabError, one line, if it cannot)."""
-    m = _REFERENCE.fullmatch(text.strip())
-    if m is None:
+    parts = split_reference(text)
+    if parts is None:
         raise PitchlabError(f"controller {text!r}: a user's controller is named package.module:Class or "
                             "path/to/file.py:Class")
-    target, cls_name = m["target"], m["cls"]
-    if target.endswith(".py") or "/" in target or "\\" in target:
+    target, cls_name, is_file = parts
+    if is_file:
         path = Path(target)
         if not path.is_file():
             raise PitchlabError(f"controller {text!r}: file {path} does not exist")
-        try:
-            code = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise PitchlabError(f"controller {text!r}: cannot read {path}: {exc}") from None
+        code = read_user_file(path, f"controller {text!r}")
         return kind_from_code(code, cls_name, f"file {target}:{cls_name}", text.strip())
     return _module_kind(target, cls_name, text.strip())
 
 
 def _module_kind(module_name: str, cls_name: str, reference: str, origin: str | None = None) -> UserKind:
-    try:
-        module = importlib.import_module(module_name)
-    except KeyboardInterrupt:
-        raise
-    except BaseException as exc:  # noqa: BLE001 - any import failure is the user's input, SystemExit too
-        raise PitchlabError(f"controller {reference!r}: module {module_name} does not import: "
-                            f"{describe(exc)}") from None
+    module = import_user_module(module_name, f"controller {reference!r}: module {module_name} does not import",
+                                WHOSE)
     cls = _attribute(module, cls_name, reference)
     file = getattr(module, "__file__", None)
     digest = hashlib.sha256(Path(file).read_bytes()).hexdigest() if file and Path(file).is_file() else None
@@ -77,24 +61,13 @@ def _module_kind(module_name: str, cls_name: str, reference: str, origin: str | 
 def kind_from_code(code: str, cls_name: str, origin: str, reference: str) -> UserKind:
     """The kind class ``cls_name`` of source text ``code`` defines, loaded once per process as a
     module of its own (and made picklable by value of its parameters: :func:`_register_pickling`)."""
-    digest = hashlib.sha256(code.encode()).hexdigest()
+    digest = code_digest(code)
     key = (origin, digest)
     if key in _loaded:
         return _loaded[key]
-    module_name = f"pitchlab_user_controller_{digest[:16]}"
-    module = sys.modules.get(module_name)
-    if module is None:
-        module = types.ModuleType(module_name)
-        module.__file__ = origin
-        sys.modules[module_name] = module
-        try:
-            exec(compile(code, origin.split(" ", 1)[-1].rsplit(":", 1)[0], "exec"), module.__dict__)
-        except BaseException as exc:  # noqa: BLE001 - any failure while importing is the user's input, SystemExit too
-            del sys.modules[module_name]
-            if isinstance(exc, KeyboardInterrupt):
-                raise
-            raise PitchlabError(f"controller {reference!r}: the file does not import: "
-                                f"{describe(exc)}") from None
+    module = module_from_code(code, f"pitchlab_user_controller_{digest[:16]}", origin.split(" ", 1)[-1].rsplit(":", 1)[0],
+                              f"controller {reference!r}: the file does not import", WHOSE)
+    module.__file__ = origin
     cls = _attribute(module, cls_name, reference)
     source = ControllerSource(origin, digest, reference, code)
     kind = UserKind(cls, source)
@@ -112,15 +85,8 @@ def loaded_kind(cls: type) -> UserKind | None:
 
 
 def _attribute(module, cls_name: str, reference: str) -> type:
-    obj = module
-    for part in cls_name.split("."):
-        obj = getattr(obj, part, None)
-        if obj is None:
-            raise PitchlabError(f"controller {reference!r}: {module.__name__ if hasattr(module, '__name__') else ''} "
-                                f"has no {cls_name}")
-    if not isinstance(obj, type):
-        raise PitchlabError(f"controller {reference!r}: {cls_name} is not a class")
-    return obj
+    return class_in(module, cls_name, f"controller {reference!r}: {getattr(module, '__name__', '')} has no {cls_name}",
+                    f"controller {reference!r}: {cls_name} is not a class")
 
 
 def _register_pickling(cls: type, source: ControllerSource) -> None:

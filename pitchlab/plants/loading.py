@@ -17,21 +17,19 @@ not import, a missing class, a class that does not instantiate or lacks the prot
 
 from __future__ import annotations
 
-import hashlib
-import importlib
-import re
-import sys
-import types
 from importlib.metadata import entry_points
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.names import check_name
+from pitchlab.core.user_code import (class_in, code_digest, describe, import_user_module, is_reference,  # noqa: F401 - is_reference re-exported
+                                     module_from_code, read_user_file, split_reference)
 
 ENTRY_POINT_GROUP = "pitchlab.plants"
+WHOSE = "the plant's"
+"""Whose code a failure names (:func:`pitchlab.core.user_code.describe`)."""
 ALLOWED = "a user's plant is named package.module:Class or path/to/file.py:Class, a class implementing " \
           "pitchlab.plants.base.PlantKind"
-_REFERENCE = re.compile(r"(?P<target>[^:]+):(?P<cls>[A-Za-z_][A-Za-z0-9_.]*)")
 REQUIRED_ATTRIBUTES = ("name", "needs_models", "default_placement", "extra_columns", "column_places",
                        "plot_panels", "has_aircraft")
 REQUIRED_METHODS = ("build", "servo_and_load", "servo_params", "drive_output_limit_v", "untuned_gains",
@@ -41,67 +39,42 @@ _loaded: dict = {}
 """Kinds loaded in this process, by (origin, sha256)."""
 
 
-def is_reference(text: str) -> bool:
-    """Whether ``text`` names a user's plant by module or file (``target:Class``)."""
-    return isinstance(text, str) and _REFERENCE.fullmatch(text.strip()) is not None
-
-
 def canonical_reference(text: str) -> str:
     """``text`` with a file's path made absolute (what another process, in another folder, loads)."""
-    m = _REFERENCE.fullmatch(text.strip())
-    target = m["target"].strip()
-    if target.endswith(".py") or "/" in target or "\\" in target:
-        return f"{Path(target).resolve()}:{m['cls']}"
-    return text.strip()
+    target, cls_name, is_file = split_reference(text)
+    return f"{Path(target).resolve()}:{cls_name}" if is_file else text.strip()
 
 
 def load_reference(text: str, reserved=()):
     """The kind ``module:Class`` or ``file.py:Class`` names (PitchlabError, one line, if it cannot).
     ``reserved``: the registry's names, which a user's kind may not take."""
-    m = _REFERENCE.fullmatch(text.strip()) if isinstance(text, str) else None
-    if m is None:
+    parts = split_reference(text)
+    if parts is None:
         raise PitchlabError(f"plant {text!r}: {ALLOWED}")
-    target, cls_name = m["target"].strip(), m["cls"]
+    target, cls_name, is_file = parts
     reference = text.strip()
-    if target.endswith(".py") or "/" in target or "\\" in target:
+    if is_file:
         path = Path(target)
         if not path.is_file():
             raise PitchlabError(f"plant {reference!r}: file {path} does not exist; {ALLOWED}")
-        try:
-            code = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise PitchlabError(f"plant {reference!r}: cannot read {path}: {exc}") from None
-        return _code_kind(code, path, cls_name, reference, reserved)
+        return _code_kind(read_user_file(path, f"plant {reference!r}"), path, cls_name, reference, reserved)
     return _module_kind(target, cls_name, reference, reserved)
 
 
 def _code_kind(code: str, path: Path, cls_name: str, reference: str, reserved):
-    digest = hashlib.sha256(code.encode()).hexdigest()
+    digest = code_digest(code)
     key = (f"file {path.resolve()}:{cls_name}", digest)
     if key in _loaded:
         return _loaded[key]
-    module_name = f"pitchlab_user_plant_{digest[:16]}"
-    module = sys.modules.get(module_name)
-    if module is None:
-        module = types.ModuleType(module_name)
-        module.__file__ = str(path.resolve())
-        sys.modules[module_name] = module
-        try:
-            exec(compile(code, str(path), "exec"), module.__dict__)
-        except Exception as exc:  # noqa: BLE001 - any failure while importing is the user's input
-            del sys.modules[module_name]
-            raise PitchlabError(f"plant {reference!r}: file {path} does not import: "
-                                f"{type(exc).__name__}: {exc}") from None
+    module = module_from_code(code, f"pitchlab_user_plant_{digest[:16]}", str(path.resolve()),
+                              f"plant {reference!r}: file {path} does not import", WHOSE)
     _loaded[key] = _instantiate(_attribute(module, cls_name, reference), reference, reserved)
     return _loaded[key]
 
 
 def _module_kind(module_name: str, cls_name: str, reference: str, reserved):
-    try:
-        module = importlib.import_module(module_name)
-    except Exception as exc:  # noqa: BLE001 - any import failure is the user's input
-        raise PitchlabError(f"plant {reference!r}: module {module_name} does not import: "
-                            f"{type(exc).__name__}: {exc}") from None
+    module = import_user_module(module_name, f"plant {reference!r}: module {module_name} does not import",
+                                "the plant's")
     key = (f"module {module_name}:{cls_name}", None)
     if key not in _loaded:
         _loaded[key] = _instantiate(_attribute(module, cls_name, reference), reference, reserved)
@@ -109,21 +82,17 @@ def _module_kind(module_name: str, cls_name: str, reference: str, reserved):
 
 
 def _attribute(module, cls_name: str, reference: str) -> type:
-    obj = module
-    for part in cls_name.split("."):
-        obj = getattr(obj, part, None)
-        if obj is None:
-            raise PitchlabError(f"plant {reference!r}: {reference.rsplit(':', 1)[0]} has no class {cls_name}")
-    if not isinstance(obj, type):
-        raise PitchlabError(f"plant {reference!r}: {cls_name} is not a class; {ALLOWED}")
-    return obj
+    return class_in(module, cls_name, f"plant {reference!r}: {reference.rsplit(':', 1)[0]} has no class {cls_name}",
+                    f"plant {reference!r}: {cls_name} is not a class; {ALLOWED}")
 
 
 def _instantiate(cls: type, reference: str, reserved):
     try:
         kind = cls()
-    except Exception as exc:  # noqa: BLE001 - the user's class
-        raise PitchlabError(f"plant {reference!r}: {cls.__name__}() fails: {type(exc).__name__}: {exc}") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - the user's class, SystemExit too
+        raise PitchlabError(f"plant {reference!r}: {cls.__name__}() fails: {describe(exc, WHOSE)}") from None
     check_kind(kind, reference, reserved)
     return kind
 
