@@ -23,63 +23,18 @@ from pitchlab.controllers import (BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, PIDC
 from pitchlab.controllers.bus import MeasurementBus
 from pitchlab.core.errors import PitchlabError
 
+from user_code import p_only_source
+
 ROOT = Path(__file__).resolve().parent.parent
 SCHEDULED = "examples/gain_scheduled_pid.py:QbarScheduledPID"
 DAMPER = "examples/pitch_damper.py:PitchDamperAttitudeHold"
 
-P_ONLY = '''
-from dataclasses import dataclass
-import numpy as np
-
-
-@dataclass(frozen=True)
-class POnly:
-    """U = kp V_e, clipped: the simplest controller there is."""
-    name = "p-only"
-    bounds = (0.0, 4.0)
-    kp: float
-    limit_v: float
-
-    @classmethod
-    def design(cls, plant):
-        g = plant.pid_gains("pi")
-        return cls(g.kp, g.output_limit_v)
-
-    def build(self):
-        return _Block(self)
-
-    def as_dict(self):
-        return {"kp": self.kp, "limit_v": self.limit_v}
-
-    @classmethod
-    def from_dict(cls, data):
-        return cls(float(data["kp"]), float(data["limit_v"]))
-
-    def to_vector(self):
-        return np.array([self.kp])
-
-    def from_vector(self, x):
-        return POnly(float(x[0]), self.limit_v)
-
-
-class _Block:
-    def __init__(self, p):
-        self.p = p
-        self.reset()
-
-    def reset(self):
-        self.output = 0.0
-
-    def step(self, dt, u):
-        RAISE_AFTER
-        self.output = max(-self.p.limit_v, min(self.p.limit_v, self.p.kp * u))
-        return self.output
-'''
+P_ONLY = p_only_source()
 
 
 def _write(tmp_path: Path, name: str, raise_after: str = "pass") -> Path:
     path = tmp_path / name
-    path.write_text(textwrap.dedent(P_ONLY).replace("RAISE_AFTER", raise_after))
+    path.write_text(p_only_source(raise_after=raise_after))
     return path
 
 

@@ -19,54 +19,11 @@ import pytest
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.names import NAME_MAX, check_name, is_name, slug
 
+from user_code import p_only_source
+
 ROOT = Path(__file__).resolve().parent.parent
 
-CONTROLLER = '''
-from dataclasses import dataclass
-import numpy as np
-
-
-@dataclass(frozen=True)
-class POnly:
-    name = NAME
-    bounds = (0.0, 4.0)
-    kp: float
-    limit_v: float
-
-    @classmethod
-    def design(cls, plant):
-        g = plant.pid_gains("pi")
-        return cls(g.kp, g.output_limit_v)
-
-    def build(self):
-        return _Block(self)
-
-    def as_dict(self):
-        return {"kp": self.kp, "limit_v": self.limit_v}
-
-    @classmethod
-    def from_dict(cls, data):
-        return cls(float(data["kp"]), float(data["limit_v"]))
-
-    def to_vector(self):
-        return np.array([self.kp])
-
-    def from_vector(self, x):
-        return POnly(float(x[0]), self.limit_v)
-
-
-class _Block:
-    def __init__(self, p):
-        self.p = p
-        self.reset()
-
-    def reset(self):
-        self.output = 0.0
-
-    def step(self, dt, u):
-        self.output = max(-self.p.limit_v, min(self.p.limit_v, self.p.kp * u))
-        return self.output
-'''
+CONTROLLER = p_only_source(name="NAME")
 
 HOSTILE = ["../../../../escaped", "a/b", "..", ".hidden", "-rf", "x" * (NAME_MAX + 1), "a\\b", "", "tab\tname"]
 
