@@ -364,11 +364,8 @@ def analyse_to_folder(scenario: str | Scenario, *, out: Path | None = None, forc
     design_scenario_of(sc)
 
     with OutputFolder(out, force, ANALYSIS_FILES) as folder:
-        result = analyse(sc, settings.controller, settings.plant, band_rad_s=band_rad_s,
-                         injection_deg=injection_deg, identify=identify, category=category,
-                         gyro_preset=settings.gyro_preset, gyro_placement=settings.gyro_placement,
-                         seed=settings.seed, controller_rate_hz=settings.controller_rate_hz,
-                         fuzzy_reading=settings.fuzzy_reading,
+        result = analyse(sc, band_rad_s=band_rad_s, injection_deg=injection_deg, identify=identify,
+                         category=category, settings=settings,
                          gains=None if artefact is None else artefact.spec, progress=progress)
         _call(analysed)
         paths = folder.commit(lambda stage: write_analysis_files(result, stage, command))

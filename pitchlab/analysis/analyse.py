@@ -229,7 +229,8 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
             injection_deg: float = INJECTION_DEG, identify: bool = True, doublet: bool = True,
             category: str = DEFAULT_CATEGORY, gyro_preset: str | None = None, gyro_placement: str | None = None,
             seed: int | None = None, controller_rate_hz: float | None = None, fuzzy_reading: str | None = None,
-            gains=None, params_file=None, root=None, models=None, progress=None, airframe=None) -> Analysis:
+            gains=None, params_file=None, root=None, models=None, progress=None, airframe=None,
+            settings=None) -> Analysis:
     """Analyse a controller at a scenario's trim.
 
     Parameters
@@ -254,6 +255,9 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         ``progress(stage, fraction)``, as :func:`pitchlab.api.fly`'s.
     airframe : tuple, optional
         ``(airframe, linearisation)`` already made for this scenario (a campaign reuses it).
+    settings : RunSettings, optional
+        The run settings, already resolved for ``scenario`` (then the keyword overrides above are
+        not read): a command resolves them once.
 
     Returns
     -------
@@ -267,9 +271,10 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
         description.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, root)
-    settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
-                                gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
-                                fuzzy_reading=fuzzy_reading)
+    if settings is None:
+        settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
+                                    gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
+                                    fuzzy_reading=fuzzy_reading)
     if category not in handling.CATEGORIES:
         raise PitchlabError(f"flight-phase category {category!r}: allowed {', '.join(handling.CATEGORIES)}")
     if not (math.isfinite(injection_deg) and injection_deg > 0):
