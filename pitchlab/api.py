@@ -718,7 +718,7 @@ class Listing:
     plants: tuple
     aircraft: list[tuple[str, str]]
     gyro_presets: tuple
-    search_path: list[tuple[str, str]]
+    search_path: list[tuple[str, str]] = field(default_factory=list)
     """(folder, origin) of the data roots in the order names are looked up; an entry found in a
     user's folder has ``[from FOLDER]`` at the end of its description."""
 

@@ -39,9 +39,22 @@ import os
 import signal
 import sys
 import tomllib
+from multiprocessing import parent_process
 from pathlib import Path
 
-from pitchlab.core.blas import default_single_threaded
+
+
+def _interrupted_while_starting(signum, frame) -> None:
+    """Ctrl-C while the modules below load (a few seconds on a loaded machine): the same one
+    line and status as an interrupt later, with no traceback."""
+    print("pitchlab: interrupted", file=sys.stderr)
+    os._exit(130)
+
+
+if parent_process() is None and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    signal.signal(signal.SIGINT, _interrupted_while_starting)  # the command's process only: workers stay quiet
+
+from pitchlab.core.blas import default_single_threaded  # noqa: E402
 
 default_single_threaded()  # before numpy loads (pitchlab.core.blas)
 
@@ -53,6 +66,9 @@ from pitchlab.api import (BOUNDS, CLAIMS_METRIC_SET, CONTROLLERS, DEFAULT_NOISE,
                           METRIC_SETS, NOISE_MODES, OBJECTIVES, OPTIMISERS, PLACEMENTS, PLANTS, READINGS,
                           SET_OBJECTIVES, SUMMARY_METRIC_SET)
 from pitchlab.api import GYRO_PRESETS as PRESETS  # noqa: E402
+
+if signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # from here on, KeyboardInterrupt: main() reports it
 
 DEFAULT_SCENARIO = "thesis_12p5deg_aircraft"
 EXIT_TROUBLE = 1

@@ -273,7 +273,4 @@ def test_all_names_resolve():
 
 def test_py_typed_is_shipped():
     assert (ROOT / "pitchlab" / "py.typed").is_file()
-    import tomllib
-
-    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
-    assert "py.typed" in config["tool"]["setuptools"]["package-data"]["pitchlab"]
+    assert '"pitchlab": ["py.typed"]' in (ROOT / "setup.py").read_text()  # the wheel's (tests/test_wheel.py)

@@ -74,14 +74,15 @@ def test_list_prints_what_the_api_lists(monkeypatch, capsys):
         calls.append(1)
         return api.Listing(scenarios=[("s1", "a scenario")], sweeps=[], design_sets=[("d", "(does not load: x)")],
                            controllers=[("pi", ""), ("anfis", "(needs an artefact: none shipped)")],
-                           plants=("aircraft", "bench"), aircraft=[("c172x", "a Cessna")], gyro_presets=("thesis",))
+                           plants=("aircraft", "bench"), aircraft=[("c172x", "a Cessna")], gyro_presets=("thesis",),
+                           search_path=[("/mine", "/mine"), ("/bundled", "bundled")])
 
     monkeypatch.setattr(cli.api, "list_entries", listing)
     assert cli.main(["list"]) == 0
     out = capsys.readouterr().out
     assert calls == [1]
     assert out.splitlines() == [
-        "scenarios:", f"  {'s1':28s} a scenario", "sweeps:", "design sets (pitchlab tune --design-set):",
+        "search path: /mine, bundled (/bundled)", "scenarios:", f"  {'s1':28s} a scenario", "sweeps:", "design sets (pitchlab tune --design-set):",
         f"  {'d':28s} (does not load: x)", "controllers (or a user's: module:Class, file.py:Class):",
         "  pi", f"  {'anfis':28s} (needs an artefact: none shipped)", "plants:      aircraft, bench",
         "aircraft (--aircraft):", f"  {'c172x':28s} a Cessna", "gyro presets: thesis"]

@@ -18,9 +18,8 @@ from pitchlab.campaign import compare
 from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.worker import history_csv_gz
 from pitchlab.core.errors import PitchlabError
-from pitchlab.campaign.export import export_campaign
-from pitchlab.outputs.history import (KEY_COLUMNS, history_columns, history_mat, history_parquet,
-                             read_history, run_filter)
+from pitchlab.campaign.export import export_campaign, run_filter
+from pitchlab.outputs.history import KEY_COLUMNS, history_columns, history_mat, history_parquet, read_history
 from pitchlab.flight.metrics import run_metric_sets
 from pitchlab.core.files import _jsonable
 

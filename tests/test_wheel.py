@@ -17,10 +17,11 @@ CHECKOUT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(shutil.which("git") is None, reason="needs git to copy the checkout")
 
 
-def _env(**extra) -> dict:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("PITCHLAB_")}
-    env.update(extra)
-    return env
+def _env(installed: bool) -> dict:
+    """No PITCHLAB_ROOT or PITCHLAB_PATH; for the installed package no PYTHONPATH either (a source
+    tree on it would shadow the wheel)."""
+    return {k: v for k, v in os.environ.items()
+            if not k.startswith("PITCHLAB_") and not (installed and k == "PYTHONPATH")}
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +60,8 @@ def installed(wheel, tmp_path_factory) -> Path:
 
 
 def _run(command, cwd, timeout=900):
-    result = subprocess.run(command, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=timeout)
+    installed = command[0] != sys.executable
+    result = subprocess.run(command, cwd=cwd, env=_env(installed), capture_output=True, text=True, timeout=timeout)
     assert result.returncode == 0, (command, result.stdout[-2000:], result.stderr[-2000:])
     return result
 
