@@ -68,13 +68,13 @@ def linear_channel(scenario, settings, spec, root=None, models=None, airframe=No
 
     kind = plant_kind(settings.plant)
     plant = make_plant(scenario, settings, root, models, bench)
-    failures = tuple(getattr(plant, "FAILURES", ()))
+    failures = tuple(plant.FAILURES)
     try:
         theta0 = plant.engage(settings.seed)
     except (TrimError, *failures) as exc:
         raise PitchlabError(f"{scenario.path}: {' '.join(str(exc).split())}") from None
 
-    trim = dict(getattr(plant, "trim", None) or {"theta_deg": theta0 / DEG})
+    trim = dict(plant.trim or {"theta_deg": theta0 / DEG})
     travel = tuple(plant.servo_travel_deg())
     channel = make_channel(plant, settings, spec, scenario.dt_s, bench)
     small = boundary.small_signal(kind_of_spec(spec, settings.controller), spec)

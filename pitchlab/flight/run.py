@@ -240,7 +240,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
                                 f"{', '.join(n for n in SIGNALS if not unavailable_signals((n,), air, settings.placement))}")
         if set(kind.signals) & set(AIR_DATA_SIGNALS):
             air_of = plant.air_data
-    failures = tuple(getattr(plant, "FAILURES", ()))
+    failures = tuple(plant.FAILURES)
     meta = {
         "pitchlab_version": __version__, "scenario": scenario.name, "scenario_file": portable_path(scenario.path, root),
         **({"case": scenario.case, "ic_overrides": dict(scenario.ic_overrides)} if scenario.case != scenario.name else {}),
@@ -257,7 +257,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
                              index=pd.Index([], name="time_s"), dtype=float)
         message = str(exc) if isinstance(exc, TrimError) else f"JSBSim failed at engagement: {exc}"
         return RunResult(empty, ERROR, scenario.start_s, message.strip(), [], meta)
-    meta["trim"] = getattr(plant, "trim", {"theta_deg": theta0 / DEG})
+    meta["trim"] = plant.trim or {"theta_deg": theta0 / DEG}
 
     nodes = {name: plant.node(name) for name in P.SCENARIO_PROPERTIES}
     get_cmd, set_cmd = nodes[P.CMD_THETA_DEG]
@@ -283,8 +283,8 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     gyro, servo, controller = channel.gyro, channel.servo, channel.controller
     channel_step, plant_step = channel.step, plant.step
     reference_temperature = gyro.params.reference_temperature_K
-    envelope = EnvelopeMonitor(limits=getattr(plant, "limits", None) or EnvelopeLimits(), dt_s=dt)
-    stop_hold_limit = getattr(plant, "stop_hold_limit_s", math.inf)
+    envelope = EnvelopeMonitor(limits=plant.limits or EnvelopeLimits(), dt_s=dt)
+    stop_hold_limit = plant.stop_hold_limit_s
 
     rows: list[float] = []
     append = rows.extend  # one flat list, turned into an array once at the end

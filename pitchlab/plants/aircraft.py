@@ -97,6 +97,7 @@ class AircraftPlant:
                  limits: EnvelopeLimits | None = None, ic_overrides: tuple = ()):
         import jsbsim
 
+        self.stop_hold_limit_s = math.inf  # an aircraft may hold its elevator at a stop (its envelope watches)
         self.FAILURES = (jsbsim.BaseError,)  # what pitchlab.flight.run.simulate ends a run with status error on
         self.profile = profile = load_profile(aircraft, root)
         aircraft = profile.name

@@ -234,7 +234,7 @@ def _condition(table, index: int, where: str, default_seeds, default_plant, besi
     except PitchlabError as exc:
         raise PitchlabError(f"{label}: {exc}") from None
     if "aircraft" in table:
-        if not getattr(kind, "has_aircraft", False):
+        if not kind.has_aircraft:
             raise PitchlabError(f"{label}: aircraft = {table['aircraft']!r}, but the {plant} has no aircraft profiles")
 
         profile = table["aircraft"]
@@ -360,10 +360,10 @@ def load_design_set(name_or_path: str | Path, root: Path | None = None, plant: s
         except PitchlabError as exc:
             raise PitchlabError(f"{where}: design: {exc}") from None
     aircraft = {c.scenario.aircraft for c in conditions + heldout}
-    if len(aircraft) > 1 and getattr(_plant_kind(plants), "has_aircraft", False):
+    if len(aircraft) > 1 and _plant_kind(plants).has_aircraft:
         raise PitchlabError(f"{where}: conditions on several aircraft ({', '.join(sorted(aircraft))}); an artefact "
                             "is tuned for one aircraft profile")
-    if getattr(_plant_kind(plants), "has_aircraft", False) and design.aircraft not in aircraft:
+    if _plant_kind(plants).has_aircraft and design.aircraft not in aircraft:
         design = with_aircraft(design, next(iter(aircraft)), root)
     constraints = _constraints(doc.get("constraints", {}), where)
     description = TomlValues(where).string(doc.get("description", ""), "description", blank=True)

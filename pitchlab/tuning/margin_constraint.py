@@ -176,6 +176,6 @@ def check_constraints(kind, constraints, plant: str) -> None:
         raise PitchlabError(f"[constraints] {named[0]}: controller {kind.name} has no small-signal description "
                             "(its parameters give no small_signal()), so its margins cannot be computed; remove the "
                             "margin and Level constraints or tune another kind")
-    if constraints.handling_level is not None and not getattr(plant_kind(plant), "has_aircraft", False):
+    if constraints.handling_level is not None and not plant_kind(plant).has_aircraft:
         raise PitchlabError(f"[constraints] handling_level: the {plant} has no airframe, so no handling-qualities "
                             "Level; remove handling_level (the margins can still be constrained)")
