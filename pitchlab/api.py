@@ -238,6 +238,20 @@ class FlightFiles:
         return self.flight.run.ok
 
 
+def _request(scenario, aircraft, **overrides):
+    """(scenario, settings resolved once, controller kind) of a fly or analyse command; the
+    ``--aircraft`` on a plant without profiles refused."""
+    sc = _scenario(scenario, aircraft)
+    settings = resolve_settings(sc, **overrides)
+    _check_aircraft_plant(settings.plant, aircraft)
+    return sc, settings, controller_kind(settings.controller)
+
+
+def _default_out(prefix: str, sc, kind, settings, aircraft) -> Path:
+    """``results/PREFIXSCENARIO-CONTROLLER-PLANT[-AIRCRAFT]``, the folder a command writes by default."""
+    return results_folder(f"{prefix}{sc.name}-{kind.name}-{_plant_name(settings.plant)}{_aircraft_suffix(sc, aircraft)}")
+
+
 def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: bool = False,
                   plant: str | None = None, aircraft: str | None = None, controller: str | None = None,
                   gyro_preset: str | None = None, gyro_placement: str | None = None, seed: int | None = None,
@@ -284,13 +298,10 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
         Bad input or a refused folder (nothing written). OSError: an input/output failure (no
         half-written set kept).
     """
-    sc = _scenario(scenario, aircraft)
-    settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
-                                gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
-                                fuzzy_reading=fuzzy_reading)
-    _check_aircraft_plant(settings.plant, aircraft)
-    kind = controller_kind(settings.controller)
-    out = out or results_folder(f"{sc.name}-{kind.name}-{_plant_name(settings.plant)}{_aircraft_suffix(sc, aircraft)}")
+    sc, settings, kind = _request(scenario, aircraft, plant=plant, controller=controller, gyro_preset=gyro_preset,
+                                  gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
+                                  fuzzy_reading=fuzzy_reading)
+    out = out or _default_out("", sc, kind, settings, aircraft)
     files = every_flight_file()  # none left stale
     check_output_dir(out, force, files)  # every check before anything is made
     artefact = _checked_artefact(params_file, kind)
@@ -352,13 +363,10 @@ def analyse_to_folder(scenario: str | Scenario, *, out: Path | None = None, forc
     -------
     AnalysisFiles
     """
-    sc = _scenario(scenario, aircraft)
-    settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
-                                gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
-                                fuzzy_reading=fuzzy_reading)
-    _check_aircraft_plant(settings.plant, aircraft)
-    kind = controller_kind(settings.controller)
-    out = out or results_folder(f"analyse-{sc.name}-{kind.name}-{_plant_name(settings.plant)}{_aircraft_suffix(sc, aircraft)}")
+    sc, settings, kind = _request(scenario, aircraft, plant=plant, controller=controller, gyro_preset=gyro_preset,
+                                  gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
+                                  fuzzy_reading=fuzzy_reading)
+    out = out or _default_out("analyse-", sc, kind, settings, aircraft)
     check_output_dir(out, force, ANALYSIS_FILES)  # every check before anything is made
     artefact = _checked_artefact(params_file, kind)
     design_scenario_of(sc)
