@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from pitchlab.campaign import compare
-from pitchlab.campaign import report as campaign_report
+from pitchlab.campaign import rank_map, report as campaign_report
 from pitchlab.campaign.figures import DPI, seed_band, sweep_point, sweeps_of, thin
 from pitchlab.campaign.runner import _reader
 from pitchlab.campaign.store import CampaignStore
@@ -95,6 +95,20 @@ def test_every_sweep_has_one_figure_of_its_metrics_against_the_parameter(campaig
     assert _png_dpi(png) == pytest.approx(DPI, abs=0.1)
     ET.fromstring((out / "svg" / "sweep_bench--short_noise.svg").read_bytes())  # well-formed SVG
     assert campaign["page"].count("alt='sweep ") == 1
+
+
+def test_the_report_opens_with_a_rank_map_of_each_case(campaign):
+    out, page, summary = campaign["out"], campaign["page"], campaign["result"].summary
+    cases = list(dict.fromkeys(zip(summary["plant"], summary["case"])))
+    top = page.split("<h2>Answers</h2>", 1)[0]
+    assert top.count("alt='rank map ") == len(cases) == 3 and page.count("alt='rank map ") == len(cases)
+    assert "alt='rank map " in re.search(r"<img[^>]*>", page)[0]  # the first picture on the page
+    for plant, case in cases:
+        name = rank_map.file_stem(plant, case)
+        png = (out / "plots" / f"{name}.png").read_bytes()
+        assert _png_dpi(png) == pytest.approx(DPI, abs=0.1)
+        ET.fromstring((out / "svg" / f"{name}.svg").read_bytes())
+        assert f"width='{rank_map.display_width_px(png)}'" in top.split(f"alt='rank map {plant} {case}'", 1)[1][:40]
 
 
 def test_the_overlay_band_spans_every_seed(campaign):

@@ -61,8 +61,10 @@ def test_the_report_fits_the_window_and_shows_every_figure(browser, tmp_path):
     assert state["scroll"] <= state["inner"], state
     assert state["wide"] == 0
     alts = [alt for alt, _, _ in state["images"]]
-    assert len(alts) == 4 and sum(a.startswith("sweep ") for a in alts) == 1  # 3 overlays (case, 2 sweep points), 1 sweep
+    # 3 rank maps and 3 overlays (the case, 2 sweep points), 1 sweep
+    assert len(alts) == 7 and sum(a.startswith("sweep ") for a in alts) == 1
     assert all(complete and width > 0 for _, complete, width in state["images"]), state["images"]
+    _the_rank_maps_open_the_page_and_fit(browser, 3)
     assert state["claim"] >= 150  # the claim column does not wrap at a few characters
     shot = tmp_path / "report.png"
     assert browser.save_screenshot(str(shot))
@@ -93,4 +95,27 @@ def test_an_analysed_report_fits_the_window_and_shows_its_criterion_chart(browse
     alts = [alt for alt, _, _ in state["images"]]
     assert sum(a.startswith("criterion chart") for a in alts) == 1, alts
     assert all(complete and width > 0 for _, complete, width in state["images"]), state["images"]
+    _the_rank_maps_open_the_page_and_fit(browser, 1)
     assert browser.save_screenshot(str(tmp_path / "report_analysed.png"))
+
+
+def _the_rank_maps_open_the_page_and_fit(browser, n: int) -> None:
+    """The page's first pictures are its ``n`` rank maps, above the answers, the first one in the
+    first screen; each loads, is at most 1400 px wide and inside the window, shown at its own
+    width (not squeezed) and not enlarged past its pixels."""
+    maps = browser.execute_script(
+        "const answers = Array.from(document.querySelectorAll('h2')).find(h => h.textContent === 'Answers');"
+        "return Array.from(document.images).map((i, k) => { const r = i.getBoundingClientRect();"
+        " return {k: k, map: i.alt.startsWith('rank map '), complete: i.complete, natural: i.naturalWidth,"
+        "  width: r.width, left: r.left, right: r.right, top: r.top + window.scrollY, attr: i.getAttribute('width'),"
+        "  above: !!(answers && (i.compareDocumentPosition(answers) & Node.DOCUMENT_POSITION_FOLLOWING)),"
+        "  clipped: i.parentElement.scrollWidth > i.parentElement.clientWidth + 1}; });")
+    ranked = [m for m in maps if m["map"]]
+    assert len(ranked) == n and [m["k"] for m in ranked] == list(range(n)), maps
+    assert ranked[0]["top"] < WINDOW[1], ranked[0]
+    inner = browser.execute_script("return window.innerWidth")
+    for m in ranked:
+        assert m["complete"] and m["natural"] > 0, m
+        assert 0 < m["width"] <= 1400 and m["left"] >= 0 and m["right"] <= inner and not m["clipped"], m
+        assert m["above"], m
+        assert m["width"] == pytest.approx(float(m["attr"]), abs=0.5) and m["natural"] >= m["width"], m

@@ -308,4 +308,5 @@ class CampaignFigures:
     files: dict[str, bytes] = field(default_factory=dict)
     overlays: dict[tuple[str, str], bytes] = field(default_factory=dict)
     sweeps: dict[tuple[str, str, str, str], bytes] = field(default_factory=dict)
+    rank_maps: dict[tuple[str, str], bytes] = field(default_factory=dict)
     fault_costs: pd.DataFrame | None = None

@@ -2,7 +2,9 @@
 
 The HTML embeds its figures (:mod:`.figures`) as base64 PNG and its style inline, so it opens
 from disk in any browser, with no server and nothing beside it, and fits a 1400 px window
-(wide tables scroll in their own box). It opens with the answers: for each plant and case the
+(wide tables scroll in their own box). It opens with one picture per plant and case, the rank
+map (:mod:`.rank_map`: controllers by metrics, colour for rank, text for value, the winners
+framed), then the answers: for each plant and case the
 best controller per metric of each thesis group, and the best overall (lowest mean rank over
 the five metrics), one sentence each (:func:`answer_sentences`). Then the thesis's claims
 (:mod:`.claims`) with a verdict per plant and case, the comparison across aircraft, one figure
@@ -31,7 +33,7 @@ import pandas as pd
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.flight.metric_catalogue import lower_is_better, metric
 from pitchlab.flight.metrics import METRIC_SETS, metric_set_named
-from pitchlab.campaign import figures
+from pitchlab.campaign import figures, rank_map
 from pitchlab.campaign.claims import CLAIMS_METRIC_SET, FAILS, HOLDS, WITHIN_NOISE, check_claims
 from pitchlab.campaign.plan import slug
 from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, mean_interval, rank_label, runs_of
@@ -282,6 +284,21 @@ def _better_words() -> str:
     return "; ".join(f"{html.escape(metric(m).label)}: {metric(m).better} is better" for m in SUMMARY_METRICS)
 
 
+def rank_maps_html(rank_maps: dict[tuple[str, str], bytes], metric_set: str) -> str:
+    """The rank maps, one image per plant and case, each shown at its own width
+    (:func:`.rank_map.display_width_px`, within the page's column)."""
+    out = [f"<h2>Rank map</h2><p class='caption'><small>Faulted runs, metric set <b>{html.escape(metric_set)}</b>: "
+           "each controller's rank within its group (darker is better), its mean over the seeds and its rank "
+           "(= : shared within the noise), as in the tables below; the winner of each metric framed.</small></p>"
+           "<div class='rankmaps'>"]
+    for (plant, case), png in rank_maps.items():
+        data = base64.b64encode(png).decode()
+        out.append(f"<figure><img class='rankmap' alt='rank map {html.escape(plant, quote=True)} "
+                   f"{html.escape(case, quote=True)}' width='{rank_map.display_width_px(png)}' "
+                   f"src='data:image/png;base64,{data}'></figure>")
+    return "".join(out) + "</div>"
+
+
 def answers_html(part: pd.DataFrame) -> str:
     return "".join(f"<p>{s}</p>" for s in answer_sentences(part))
 
@@ -304,6 +321,8 @@ td.best{background:#dceafa;font-weight:600}
 table.claims td{text-align:left;max-width:22em}
 table.claims th:first-child{min-width:16em}
 p.caption{margin:0.2em 0}
+.rankmaps{display:flex;flex-wrap:wrap;gap:1em}
+.rankmaps figure{margin:0;min-width:0;max-width:100%}
 """
 
 
@@ -311,8 +330,10 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
                   overlays: dict[tuple[str, str], bytes], descriptions: dict[str, str],
                   metric_set: str = CLAIMS_METRIC_SET, across: str = "",
                   sweeps: dict[tuple[str, str, str, str], bytes] | None = None,
-                  fault_costs: pd.DataFrame | None = None, analysis: str = "") -> str:
-    """The whole report as one HTML document: the answers first (the best controller per
+                  fault_costs: pd.DataFrame | None = None, analysis: str = "",
+                  rank_maps: dict[tuple[str, str], bytes] | None = None) -> str:
+    """The whole report as one HTML document: the rank map of each case first (``rank_maps``:
+    (plant, case) -> PNG, :mod:`.rank_map`), then the answers (the best controller per
     metric and overall, per plant and case), headline tables and claims in ``metric_set``,
     the comparison across aircraft (``across``, :func:`.across.across_html`; empty without
     ``--aircraft``), a figure per sweep (``sweeps``: (plant, stem, parameter, suffix) -> PNG,
@@ -335,6 +356,8 @@ def campaign_html(request: dict, metrics: pd.DataFrame, summary: pd.DataFrame, c
                  f"{headline}, then every other set ({', '.join(others) or 'none'}). Cells: mean over the seeds "
                  "[its 95 % interval, when it has width], rank within the group (= : not distinguishable from "
                  "the one above within the noise, paired t-test at 5 %); units in the column headings.") + "</p>"]
+    if rank_maps:
+        parts.append(rank_maps_html(rank_maps, headline))
     head = faulted[faulted[SET_COLUMN] == headline]
     if len(head):
         parts.append("<h2>Answers</h2><div class='answers'><p><small>Faulted runs, metric set "
@@ -425,7 +448,8 @@ def case_runs(metrics: pd.DataFrame, read):
 def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenarios: dict,
                      metric_set: str = CLAIMS_METRIC_SET) -> figures.CampaignFigures:
     """Every figure of a campaign, PNG in ``plots/`` and SVG in ``svg/`` (:mod:`.figures`): an
-    overlay per plant and case, a figure per sweep; and the faults' cost per phase
+    overlay per plant and case, a figure per sweep, a rank map per plant and case
+    (:mod:`.rank_map`); and the faults' cost per phase
     (:func:`phase_costs`). ``scenarios``: (plant, case) -> scenario; ``read`` as :func:`case_runs`."""
     out = figures.CampaignFigures()
     styles = figures.controller_styles(runs_of(metrics)["controller"]) if len(metrics) else {}
@@ -453,4 +477,8 @@ def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenari
         name = f"sweep_{slug(plant)}--{slug(stem + suffix)}"
         out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
         out.sweeps[key] = png
+    for (plant, case), (png, svg) in rank_map.rank_map_figures(summary, headline).items():
+        name = rank_map.file_stem(plant, case)
+        out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
+        out.rank_maps[(plant, case)] = png
     return out

@@ -261,7 +261,7 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
     descriptions = {sc.case: sc.description for _, sc in cases}
     page = campaign_report.campaign_html(request, metrics, summary, claims, figs.overlays, descriptions, metric_set,
                                          across_html(ranking, claims_across, metric_set), figs.sweeps,
-                                         figs.fault_costs, analysis_section)
+                                         figs.fault_costs, analysis_section, figs.rank_maps)
     path = store.write_text(REPORT_FILE, page)
     return CampaignResult(store.out, metrics, summary, claims, 0, 0, path, metric_set)
 
