@@ -142,7 +142,7 @@ def text_colour(rgb) -> str:
     """Black or white, whichever reads on ``rgb`` (its relative luminance, sRGB)."""
     lin = [c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in rgb]
     luminance = 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
-    return "white" if luminance < 0.18 else "black"
+    return "white" if luminance < 0.14 else "black"
 
 
 def rank_map_data(part: pd.DataFrame, metrics=SUMMARY_METRICS) -> RankMap:

@@ -288,8 +288,9 @@ def rank_maps_html(rank_maps: dict[tuple[str, str], bytes], metric_set: str) -> 
     """The rank maps, one image per plant and case, each shown at its own width
     (:func:`.rank_map.display_width_px`, within the page's column)."""
     out = [f"<h2>Rank map</h2><p class='caption'><small>Faulted runs, metric set <b>{html.escape(metric_set)}</b>: "
-           "each controller's rank within its group (darker is better), its mean over the seeds and its rank "
-           "(= : shared within the noise), as in the tables below; the winner of each metric framed.</small></p>"
+           "the darker a cell, the better the controller's rank within its group; each cell the mean over the "
+           "seeds and the rank (#2= : shared within the noise), as in the tables below; the winners of each "
+           "metric framed.</small></p>"
            "<div class='rankmaps'>"]
     for (plant, case), png in rank_maps.items():
         data = base64.b64encode(png).decode()
