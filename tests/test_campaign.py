@@ -152,13 +152,14 @@ def test_small_campaign_tables_and_report(small):
     values = m[(m["plant"] == "aircraft") & (m["condition"] == "faulted") & (m["controller"] == "pi")]["rmse_deg"]
     assert one["mean"] == pytest.approx(values.mean()) and one["n_ok"] == 2
     page = (out / "report.html").read_text()
-    assert page.count("<img") == 2 and "data:image/png;base64," in page
+    assert page.count("<img") == 4 and "data:image/png;base64," in page  # an overlay and a rank map per case
     assert "Table 4.5 layout" in page and "claims" in page
     assert "Metric set <b>matlab</b>" in page and "The same runs in metric set python-control" in page
     # self-contained: nothing fetched from elsewhere
     assert not re.search(r"""(src|href)=["'](?!data:)""", page)
     assert {p.name for p in (out / "plots").iterdir()} == {
-        f"overlay_{plant}--{Path(sc).stem}.png" for plant, sc in zip(("aircraft", "bench"), small["scenarios"])}
+        f"{kind}_{plant}--{Path(sc).stem}.png" for plant, sc in zip(("aircraft", "bench"), small["scenarios"])
+        for kind in ("overlay", "rankmap")}
 
 
 def test_two_workers_and_dask_give_the_same_bytes(small):
