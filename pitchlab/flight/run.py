@@ -23,6 +23,7 @@ import pandas as pd
 from pitchlab import __version__
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.flight.channel import PitchChannel
+from pitchlab.flight.live import LiveRun
 from pitchlab.controllers.bus import AIR_DATA_SIGNALS, SIGNALS, MeasurementBus, unavailable_signals
 from pitchlab.controllers.boundary import UserCodeError, build_block
 from pitchlab.controllers.registry import kind_of_spec
@@ -195,7 +196,8 @@ class _Transition:
 
 def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None = None,
              models=None, progress: Callable[[float], None] | None = None, bench: BenchParams = BENCH,
-             channel_wrapper: Callable[[PitchChannel], PitchChannel] | None = None) -> RunResult:
+             channel_wrapper: Callable[[PitchChannel], PitchChannel] | None = None,
+             live: LiveRun | None = None) -> RunResult:
     """Fly ``scenario`` with ``settings`` and the controller ``gains`` describes.
 
     Parameters
@@ -216,6 +218,9 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     channel_wrapper : callable, optional
         Given the built channel before it is reset, returns the channel to fly (the frequency
         analysis injects its excitation so, :mod:`pitchlab.analysis.injection`).
+    live : LiveRun, optional
+        Real-time pacing and a FlightGear live view (:mod:`pitchlab.flight.live`): attached to
+        the plant before its engagement, called at the start of every frame, its report added to ``meta``.
 
     Returns
     -------
@@ -250,6 +255,8 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         "controller_rate_hz": settings.controller_rate_hz or 1.0 / dt, "gains": gains.as_dict(),
     }
     extra_columns = plant_kind(settings.plant).extra_columns
+    if live is not None:
+        live.attach(plant)  # before the engagement: JSBSim opens an output's socket at its initialisation
     try:
         theta0 = plant.engage(settings.seed)
     except (TrimError, *failures) as exc:
@@ -258,6 +265,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         message = str(exc) if isinstance(exc, TrimError) else f"JSBSim failed at engagement: {exc}"
         return RunResult(empty, ERROR, scenario.start_s, message.strip(), [], meta)
     meta["trim"] = plant.trim or {"theta_deg": theta0 / DEG}
+    live_frame = None if live is None else live.frame
 
     nodes = {name: plant.node(name) for name in P.SCENARIO_PROPERTIES}
     get_cmd, set_cmd = nodes[P.CMD_THETA_DEG]
@@ -302,6 +310,8 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     try:
         for k in range(n_frames):
             t = scenario.start_s + k * dt
+            if live_frame is not None:
+                live_frame(t)
             if next_event_time <= t + eps:
                 while bound_events[next_event][0] <= t + eps:
                     for (getter, setter), action in bound_events[next_event][1]:
@@ -363,5 +373,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         envelope.fail("diverged", "non-finite values in the channel")
     if progress is not None:
         progress(1.0)
+    if live is not None:
+        meta.update(live.finish())
     return RunResult(frame, envelope.status, envelope.status_time_s, envelope.message,
                      envelope.excursion_list(), meta, failure=user_failure)
