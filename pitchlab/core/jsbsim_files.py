@@ -16,8 +16,10 @@ checks an aircraft file's root (``<fdm_config>``), so a bad file is refused with
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 import math
 import re
+import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from xml.parsers import expat
@@ -168,3 +170,21 @@ def check_initial_conditions(path: Path) -> float:
     if "altitudeMSL" in values:
         return values["altitudeMSL"]
     raise PitchlabError(f"{path}: no altitude; give <altitude>, <altitudeAGL> or <altitudeMSL>")
+
+
+@contextmanager
+def flightgear_directive(address: str, port: int, rate_hz: float):
+    """A JSBSim output-directives file (a temporary file, removed on exit) that streams the
+    FlightGear native-FDM packet (JSBSim's ``FGOutputFG``, net_fdm version 24) over UDP to
+    ``address`` (a numeric IPv4 address: nothing in it is read as XML) and ``port``, ``rate_hz``
+    times a second."""
+    if not re.fullmatch(r"[0-9]{1,3}(\.[0-9]{1,3}){3}", address) or not 0 < int(port) < 65536:
+        raise PitchlabError(f"FlightGear output {address}:{port}: need a numeric IPv4 address and a port 1-65535")
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise PitchlabError(f"FlightGear output rate {rate_hz!r} Hz: need a positive number")
+    text = (f'<?xml version="1.0"?>\n<output name="{address}" type="FLIGHTGEAR" port="{int(port)}" '
+            f'protocol="UDP" rate="{float(rate_hz)!r}"/>\n')
+    with tempfile.TemporaryDirectory(prefix="pitchlab-fg-") as folder:
+        path = Path(folder) / "flightgear_output.xml"
+        path.write_text(text, encoding="utf-8")
+        yield path

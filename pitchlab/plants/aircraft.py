@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import math
 import re
+import socket
 from dataclasses import replace
 from pathlib import Path
 
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.plants.envelope import EnvelopeLimits
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.jsbsim_files import flightgear_directive
 from pitchlab.blocks.servo import ServoParams
 from pitchlab.core.units import DEG, FT, KT, PSF_TO_PA, RANKINE_TO_KELVIN
 from pitchlab.plants.base import PlantSample, TrimError  # noqa: F401 - TrimError re-exported
@@ -195,6 +197,19 @@ class AircraftPlant:
         self._trim_elevator_rad = self._elevator()
         self._update_sample()
         return self._sample.theta_rad
+
+    def stream_flightgear(self, host: str, port: int, rate_hz: float) -> None:
+        """Stream the flight to FlightGear from now on: JSBSim's own FLIGHTGEAR output (native-FDM
+        packets over UDP to ``host:port``, ``rate_hz`` a second). The model keeps it for its life:
+        give such a run a fresh model, not a shared :class:`ModelCache`'s."""
+        try:
+            address = socket.gethostbyname(host)
+        except (OSError, UnicodeError) as exc:
+            raise PitchlabError(f"--flightgear {host}:{port}: cannot resolve {host!r}: {exc}") from None
+        with flightgear_directive(address, port, rate_hz) as path:
+            if not self.fdm.set_output_directive(str(path)):
+                raise PitchlabError(f"--flightgear {host}:{port}: JSBSim refused the FLIGHTGEAR output")
+        self.fdm.enable_output()
 
     def node(self, name: str):
         """(getter, setter) of a JSBSim property; its fresh-model value is remembered, so the
