@@ -102,3 +102,25 @@ TRIMMED_CONTROLS = ("fcs/elevator-cmd-norm", "fcs/aileron-cmd-norm", "fcs/rudder
 """Controls zeroed before each trim, so a reused model trims exactly as a fresh one."""
 TRIM_ELEVATOR_RAD = "fcs/elevator-control"
 """The trim path's deflection, before pitchlab's servo is added."""
+
+# -- read and driven by the ArduPilot JSON backend (pitchlab.flight.sitl) ----------------------
+P_RAD_S = "velocities/p-rad_sec"
+R_RAD_S = "velocities/r-rad_sec"
+PSI_RAD = "attitude/psi-rad"
+LATITUDE_RAD = "position/lat-geod-rad"
+LONGITUDE_RAD = "position/long-gc-rad"
+V_NORTH_FPS = "velocities/v-north-fps"
+V_EAST_FPS = "velocities/v-east-fps"
+V_DOWN_FPS = "velocities/v-down-fps"
+VTRUE_FPS = "velocities/vt-fps"
+PILOT_ACCEL_FPS2 = ("accelerations/a-pilot-x-ft_sec2", "accelerations/a-pilot-y-ft_sec2",
+                    "accelerations/a-pilot-z-ft_sec2")
+"""Specific force at the pilot, body axes, ft/s^2 (about (0, 0, -32.2) in level flight)."""
+SITL_SERVO_CONTROL = "elevator"
+"""The channel-map control that drives the thesis's servo (servo amplifier and DC servo)."""
+SITL_DIRECT_CONTROLS = {
+    "aileron": ("fcs/aileron-cmd-norm", -1.0, 1.0),
+    "rudder": ("fcs/rudder-cmd-norm", -1.0, 1.0),
+    "throttle": ("fcs/throttle-cmd-norm", 0.0, 1.0),
+}
+"""Channel-map controls written straight to JSBSim: (property, value at the low PWM end, at the high)."""

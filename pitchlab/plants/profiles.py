@@ -21,6 +21,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from pitchlab.core.errors import PitchlabError
+from pitchlab.core.jsbsim_properties import SITL_DIRECT_CONTROLS, SITL_SERVO_CONTROL
 from pitchlab.core.names import check_name
 from pitchlab.core.paths import check_file_name, data_roots, jsbsim_data_dir
 from pitchlab.core.toml_values import TomlValues, read_toml, shown
@@ -56,6 +57,35 @@ class Condition:
 
 
 @dataclass(frozen=True)
+class ChannelMap:
+    """One servo output of ArduPilot's JSON SITL driving one control (``[sitl.channels]``).
+
+    ``pwm_channel`` counts from 1 (SERVO1 is ``pwm[0]``); ``pwm_range_us`` is the output's
+    (min, max) in microseconds; ``reversed`` flips the direction. ``control`` is
+    :data:`pitchlab.core.jsbsim_properties.SITL_SERVO_CONTROL` (through the thesis's servo) or
+    a key of :data:`pitchlab.core.jsbsim_properties.SITL_DIRECT_CONTROLS`.
+    """
+
+    control: str
+    pwm_channel: int
+    pwm_range_us: tuple = (1000.0, 2000.0)
+    reversed: bool = False
+
+    def normalised(self, pwm_us: float) -> float:
+        """The output as -1..1 (0 at the middle of the range), clipped."""
+        low, high = self.pwm_range_us
+        x = (2.0 * pwm_us - low - high) / (high - low)
+        x = -x if self.reversed else x
+        return -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
+
+
+DEFAULT_SITL_CHANNELS = (ChannelMap("aileron", 1), ChannelMap(SITL_SERVO_CONTROL, 2), ChannelMap("throttle", 3),
+                         ChannelMap("rudder", 4))
+"""ArduPlane's default outputs (SERVO1-4: aileron, elevator, throttle, rudder; 1000-2000 us), for
+a profile without ``[sitl.channels]``."""
+
+
+@dataclass(frozen=True)
 class AircraftProfile:
     """One aircraft, as ``aircraft/NAME/pitchlab.toml`` gives it (see the module docstring).
 
@@ -87,6 +117,8 @@ class AircraftProfile:
     attitude_max_deg: Sourced
     conditions: tuple
     aliases: tuple = ()
+    sitl_channels: tuple = DEFAULT_SITL_CHANNELS
+    """The ArduPilot JSON SITL channel map (:class:`ChannelMap` each)."""
 
     @property
     def path(self) -> Path:
@@ -124,7 +156,7 @@ class AircraftProfile:
 
 # -- validation ---------------------------------------------------------------------------
 
-_TOP = {"description", "aliases", "model", "attach", "elevator", "servo", "envelope", "conditions"}
+_TOP = {"description", "aliases", "model", "attach", "elevator", "servo", "envelope", "conditions", "sitl"}
 _SECTIONS = {
     "model": {"stock", "file", "source"},
     "attach": {"elevator_property", "roll_property", "roll_chain", "roll_engage_property", "mixture_properties",
@@ -259,6 +291,8 @@ def _parse(path: Path, name: str) -> AircraftProfile:
         note = c.string(entry.get("note", ""), f"{field}.note", blank=True)
         conditions.append(Condition(cname, stem, note))
 
+    sitl_channels = _sitl_channels(c, doc.get("sitl"))
+
     return AircraftProfile(
         name=name, folder=path.parent, description=description.strip(), stock=stock, model_file=file,
         model_source=source, elevator_property=elevator_property, roll_property=roll_property, roll_chain=roll_chain,
@@ -275,8 +309,42 @@ def _parse(path: Path, name: str) -> AircraftProfile:
         stall_speed_kcas=c.sourced_number(env, "stall_speed_kcas", "envelope"),
         category=Sourced(category["value"], category["source"]),
         attitude_max_deg=c.sourced_number(env, "attitude_max_deg", "envelope"),
-        conditions=tuple(conditions), aliases=tuple(aliases),
+        conditions=tuple(conditions), aliases=tuple(aliases), sitl_channels=sitl_channels,
     )
+
+
+def _sitl_channels(c: _Checker, sitl) -> tuple:
+    """``[sitl.channels.CONTROL]`` tables as :class:`ChannelMap`s (absent: ArduPlane's defaults)."""
+    if sitl is None:
+        return DEFAULT_SITL_CHANNELS
+    c.table(sitl, "sitl", allowed="a table with channels")
+    c.keys(sitl, {"channels", "note"}, "sitl")
+    controls = (SITL_SERVO_CONTROL, *SITL_DIRECT_CONTROLS)
+    table = c.table(sitl.get("channels"), "sitl.channels", allowed=f"a table of {', '.join(controls)}")
+    c.keys(table, set(controls), "sitl.channels")
+    if SITL_SERVO_CONTROL not in table:
+        c.fail("sitl.channels", f"has no {SITL_SERVO_CONTROL}; the thesis's servo needs its channel")
+    out, used = [], {}
+    for control, entry in table.items():
+        field = f"sitl.channels.{control}"
+        c.table(entry, field, allowed="a table with pwm_channel, pwm_range_us, reversed")
+        c.keys(entry, {"pwm_channel", "pwm_range_us", "reversed"}, field)
+        number = c.number(entry.get("pwm_channel"), f"{field}.pwm_channel", low=1, high=32,
+                          allowed="a whole number 1-32")
+        if number != int(number):
+            c.fail(f"{field}.pwm_channel", f"= {shown(number)}: allowed a whole number 1-32")
+        if int(number) in used:
+            c.fail(f"{field}.pwm_channel", f"= {int(number)} is {used[int(number)]}'s too")
+        used[int(number)] = control
+        low, high = c.numbers(entry.get("pwm_range_us", [1000.0, 2000.0]), f"{field}.pwm_range_us", length=2,
+                              allowed="[min, max] in microseconds")
+        if not 500.0 <= low < high <= 2500.0:
+            c.fail(f"{field}.pwm_range_us", f"= {shown([low, high])}: allowed 500 <= min < max <= 2500 us")
+        flip = entry.get("reversed", False)
+        if not isinstance(flip, bool):
+            c.fail(f"{field}.reversed", f"= {shown(flip)}: allowed true or false")
+        out.append(ChannelMap(control, int(number), (float(low), float(high)), flip))
+    return tuple(sorted(out, key=lambda m: m.pwm_channel))
 
 
 # -- discovery ----------------------------------------------------------------------------

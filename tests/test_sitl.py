@@ -1,0 +1,159 @@
+"""pitchlab as ArduPilot's JSON SITL backend, against a fake ArduPilot peer built from the
+readme's packet format (ArduPilot libraries/SITL/examples/JSON/readme.md), over loopback UDP."""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import struct
+import threading
+import time
+
+import pytest
+
+from pitchlab import api
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.units import DEG
+from pitchlab.flight.sitl import SitlBackend, open_socket, serve
+
+RATE_HZ = 50  # ArduPlane's loop rate: 60 s of lockstep is 3000 round trips
+SERVO_FORMAT = "<HHI16H"  # the readme: uint16 magic = 18458, uint16 frame_rate, uint32 frame_count, uint16 pwm[16]
+
+
+def servo_packet(count: int, pwm=(1500, 1500, 1500, 1500), rate: int = RATE_HZ, magic: int = 18458) -> bytes:
+    values = [int(round(p)) for p in pwm] + [0] * (16 - len(pwm))
+    return struct.pack(SERVO_FORMAT, magic, rate, count, *values)
+
+
+class Peer:
+    """The fake ArduPilot: sends servo packets, reads the newline-framed JSON replies."""
+
+    def __init__(self, port: int):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(5.0)
+        self.address = ("127.0.0.1", port)
+
+    def send(self, data: bytes) -> None:
+        self.sock.sendto(data, self.address)
+
+    def exchange(self, data: bytes) -> tuple[bytes, dict]:
+        self.send(data)
+        raw = self.sock.recv(8192)
+        assert raw.startswith(b"\n") and raw.endswith(b"\n")
+        return raw, json.loads(raw)
+
+
+@pytest.fixture(scope="module")
+def server():
+    """One backend on the 12.5 deg case's aircraft and condition, served in a thread."""
+    sc = api.load_scenario("thesis_12p5deg_aircraft")
+    settings = api.resolve_settings(sc)
+    lines: list[str] = []
+    backend = SitlBackend(sc, settings, log=lines.append)
+    sock = open_socket("127.0.0.1", 0)
+    done = threading.Event()
+    thread = threading.Thread(target=serve, args=(backend, sock), kwargs={"stop": done.is_set}, daemon=True)
+    thread.start()
+    yield backend, sock.getsockname()[1], lines
+    done.set()
+    thread.join(timeout=5)
+    sock.close()
+
+
+def fly_session(peer: Peer, frames: int, theta0: float, first: int = 1) -> list[dict]:
+    """A crude autopilot in the fake peer (wings level on the ailerons, attitude hold on the
+    elevator, from the reply's attitude and gyro): if a channel's sign were wrong it would diverge."""
+    phi, theta, q = 0.0, theta0, 0.0
+    replies = []
+    for k in range(first, first + frames):
+        aileron = max(-1.0, min(1.0, -1.0 * phi))
+        elevator = max(-1.0, min(1.0, 2.0 * (theta - theta0) + 0.5 * q))
+        _, state = peer.exchange(servo_packet(k, (1500 + 500 * aileron, 1500 + 500 * elevator, 1857, 1500)))
+        phi, theta, _ = state["attitude"]
+        q = state["imu"]["gyro"][1]
+        replies.append(state)
+    return replies
+
+
+def test_lockstep_holds_for_60_s_and_survives_a_restart(server):
+    backend, port, lines = server
+    peer = Peer(port)
+    theta0 = backend.plant.trim["theta_deg"] * DEG
+    start = dict(backend.stats.as_dict())
+    t0 = time.monotonic()
+    replies = fly_session(peer, 60 * RATE_HZ, theta0)
+    elapsed = time.monotonic() - t0
+    stats = backend.stats.as_dict()
+    # one step per frame: the physics time is the frame count over the rate, none lost or repeated
+    for k, state in enumerate(replies, start=1):
+        assert state["timestamp"] == pytest.approx(k / RATE_HZ, abs=1e-9)
+    assert stats["frames"] - start["frames"] == 60 * RATE_HZ
+    assert stats["lost"] == start["lost"] and stats["repeated"] == start["repeated"]
+    last = replies[-1]
+    # the aircraft is flown: level, at its trimmed speed, a specific force of about 1 g up
+    assert abs(last["attitude"][0]) < 5 * DEG and abs(last["attitude"][1] - theta0) < 3 * DEG
+    assert last["airspeed"] == pytest.approx(replies[0]["airspeed"], rel=0.05)
+    assert math.hypot(*last["imu"]["accel_body"]) == pytest.approx(9.81, rel=0.05)
+    assert last["position"][2] == pytest.approx(-3084.0, abs=60.0)  # down: minus the height above the ground
+    speed = math.hypot(*last["velocity"])
+    assert speed == pytest.approx(last["airspeed"], rel=0.05)  # no wind
+    assert elapsed < 60.0  # bounded: far faster than real time
+
+    # a repeated frame re-sends the last state, byte for byte, without a step
+    _, state = peer.exchange(servo_packet(60 * RATE_HZ, (1500, 1500, 1857, 1500)))
+    assert state == last and backend.stats.repeated == start["repeated"] + 1
+
+    # SITL restarts: the counter goes back, the aircraft is trimmed again, time starts over,
+    # and the new session's first frame is the first session's, to the byte
+    restarts = backend.stats.restarts
+    first_again = fly_session(peer, 3, theta0)
+    assert backend.stats.restarts == restarts + 1
+    assert first_again[0]["timestamp"] == pytest.approx(1.0 / RATE_HZ, abs=1e-12)
+    assert first_again[:3] == replies[:3]
+    assert any("SITL restarted" in line for line in lines)
+
+
+@pytest.mark.parametrize("data, reason", [
+    (servo_packet(5, magic=12345), "magic"),
+    (servo_packet(5)[:10], "size"),
+    (b"\x1a\x48", "short"),
+    (servo_packet(5, rate=0), "frame_rate"),
+    (servo_packet(5, rate=60000), "frame_rate"),
+    (servo_packet(5)[:-2] + b"\x00\x00\x00\x00", "size"),
+])
+def test_bad_packets_are_refused_and_logged_and_the_lockstep_goes_on(server, data, reason):
+    backend, port, lines = server
+    peer = Peer(port)
+    count = backend._last_count or 0
+    refused = backend.stats.refused.get(reason, 0)
+    n_lines = len(lines)
+    peer.send(data)
+    # the next good frame is answered: the refusal sent nothing and did not step
+    frames = backend.stats.frames
+    peer.exchange(servo_packet(count + 1, (1500, 1500, 1857, 1500)))
+    assert backend.stats.frames == frames + 1
+    assert backend.stats.refused[reason] == refused + 1
+    assert any(line.startswith("refused: ") for line in lines[n_lines:])
+
+
+def test_32_channel_packets_are_flown():
+    backend = SitlBackend(api.load_scenario("thesis_12p5deg_aircraft"),
+                          api.resolve_settings(api.load_scenario("thesis_12p5deg_aircraft")))
+    packet = struct.pack("<HHI32H", 29569, RATE_HZ, 1, *([1500] * 32))
+    reply = json.loads(backend.handle(packet))
+    assert reply["timestamp"] == pytest.approx(1.0 / RATE_HZ)
+
+
+def test_the_port_in_use_is_one_line():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        with pytest.raises(PitchlabError, match=rf"cannot listen on UDP 127\.0\.0\.1:{port}"):
+            open_socket("127.0.0.1", port)
+
+
+def test_the_bench_is_refused():
+    with pytest.raises(PitchlabError, match="no aircraft for ArduPilot"):
+        api.sitl("thesis_12p5deg_bench", port=0, max_frames=1)
