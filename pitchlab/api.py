@@ -47,7 +47,14 @@ from pitchlab.design.plant import drive_output_limit_v, pid_gains, plant_trim
 from pitchlab.design.ultimate_gain import (ZN_PROBE_DURATION_S, ZN_PROBE_SKIP_S, ZN_PROBE_STEP_DEG,
                                            aircraft_ultimate_gain, probe_scenario)
 from pitchlab.flight.metrics import METRIC_SETS, run_metrics
+from pitchlab.execution.pacing import Pacer, check_factor
+from pitchlab.flight.live import FlightGearTarget, LiveRun, parse_address
 from pitchlab.flight.run import RunResult, simulate
+from pitchlab.flight.sitl import DEFAULT_PORT as SITL_PORT
+from pitchlab.flight.sitl import SitlBackend, check_sitl, open_socket, serve
+from pitchlab.outputs.flightgear import DEFAULT_RATE_HZ as REPLAY_RATE_HZ
+from pitchlab.outputs.flightgear import read_replay_history
+from pitchlab.outputs.flightgear import replay as _replay
 from pitchlab.flight.scenarios import Scenario, load_scenario
 from pitchlab.flight.settings import PLACEMENTS, PLANTS, RunSettings
 from pitchlab.flight.sweeps import load_sweep
@@ -86,7 +93,8 @@ __all__ = ["fly", "Flight", "fly_to_folder", "FlightFiles", "analyse_to_folder",
            "NOISE_MODES", "DEFAULT_NOISE", "THESIS_SCENARIOS", "TEACHER", "EPOCHS", "TRAIN_STEPS",
            "resolve_settings", "design_scenario_of", "designed_controller", "controller_gains",
            "untuned_spec", "pid_gains", "plant_trim", "drive_output_limit_v", "aircraft_ultimate_gain",
-           "probe_scenario", "ZN_PROBE_STEP_DEG", "ZN_PROBE_DURATION_S", "ZN_PROBE_SKIP_S"]
+           "probe_scenario", "ZN_PROBE_STEP_DEG", "ZN_PROBE_DURATION_S", "ZN_PROBE_SKIP_S", "live_run", "sitl",
+           "replay", "SITL_PORT"]
 
 
 @dataclass
@@ -175,16 +183,17 @@ def _zn_stage_progress(progress):
 
 def _fly_resolved(sc: Scenario, settings: RunSettings, *, gains=None, artefact: Artefact | None = None,
                   params_file: Path | None = None, root: Path | None = None, models=None,
-                  progress: Callable[[str, float], None] | None = None) -> Flight:
+                  progress: Callable[[str, float], None] | None = None, live: LiveRun | None = None) -> Flight:
     """:func:`fly` with the scenario and its settings already resolved; ``gains`` and
-    ``artefact`` (an artefact already loaded, whose spec ``gains`` is) skip finding the controller."""
+    ``artefact`` (an artefact already loaded, whose spec ``gains`` is) skip finding the controller;
+    ``live`` paces the flight or streams it (:func:`live_run`)."""
     ultimate = None
     if gains is None:
         gains, ultimate, artefact = designed_controller(sc, settings.plant, settings.controller, root, models,
                                                         _zn_stage_progress(progress), params_file,
                                                         settings.fuzzy_reading)
     run_progress = None if progress is None else (lambda f: progress("flying", f))
-    result = simulate(sc, settings, gains, root=root, models=models, progress=run_progress)
+    result = simulate(sc, settings, gains, root=root, models=models, progress=run_progress, live=live)
     result.meta = _aircraft_meta(result.meta, sc, settings.plant, root)
     if artefact is not None:
         result.meta["artefact"] = portable_path(artefact.path, root)
@@ -259,7 +268,8 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
                   params_file: Path | None = None, history_formats=("csv",),
                   metric_set: str = SUMMARY_METRIC_SET,
                   progress: Callable[[str, float], None] | None = None,
-                  flown: Callable[[], None] | None = None) -> FlightFiles:
+                  flown: Callable[[], None] | None = None, realtime: float | None = None,
+                  flightgear: str | None = None) -> FlightFiles:
     """Fly a scenario and write its history, metrics and plot into a folder (``pitchlab fly``).
 
     The settings are resolved once and an artefact loaded once; every check (the folder, the
@@ -287,6 +297,11 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
         ``progress(stage, fraction)``, as :func:`fly`'s.
     flown : callable, optional
         Called once the flight is flown, before the files are written (the CLI ends its progress line).
+    realtime : float, optional
+        Pace the flight at this many times the wall clock; its overruns go into metrics.json
+        (``realtime``).
+    flightgear : str, optional
+        ``HOST:PORT``: stream the flight to FlightGear (JSBSim's FLIGHTGEAR output; an aircraft plant).
 
     Returns
     -------
@@ -306,14 +321,82 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
     check_output_dir(out, force, files)  # every check before anything is made
     artefact = _checked_artefact(params_file, kind)
     design_scenario_of(sc)  # a design scenario that cannot load is refused now
+    live = live_run(settings, realtime, flightgear)
 
     with OutputFolder(out, force, files) as folder:
         flight = _fly_resolved(sc, settings, gains=None if artefact is None else artefact.spec, artefact=artefact,
-                               progress=progress)
+                               progress=progress, live=live)
         _call(flown)
         metric_sets = flight_metric_sets(flight)
         paths = folder.commit(lambda stage: write_flight_files(flight, stage, metric_sets, history_formats))
     return FlightFiles(flight, Path(out), paths, metric_sets, summary_text(flight, metric_set, metric_sets))
+
+
+def live_run(settings: RunSettings, realtime: float | None = None, flightgear: str | None = None) -> LiveRun | None:
+    """The pacing (``realtime``, times the wall clock) and FlightGear live view (``HOST:PORT``) of a
+    flight, checked (an address, a plant with an aircraft); None when neither is asked for."""
+    if realtime is None and flightgear is None:
+        return None
+    pacer = None if realtime is None else Pacer(check_factor(realtime))
+    target = None
+    if flightgear is not None:
+        host, port = parse_address(flightgear, "--flightgear")
+        if not plant_kind(settings.plant).has_aircraft:
+            raise PitchlabError(f"--flightgear: the {settings.plant} plant has no aircraft to show; fly on an "
+                                "aircraft plant (--plant aircraft)")
+        target = FlightGearTarget(host, port)
+    return LiveRun(pacer, target)
+
+
+def sitl(scenario: str | Scenario, *, port: int = SITL_PORT, host: str = "127.0.0.1", plant: str | None = None,
+         aircraft: str | None = None, gyro_preset: str | None = None, seed: int | None = None,
+         realtime: float | None = None, log: Callable[[str], None] | None = None,
+         stop: Callable[[], bool] | None = None, max_frames: int | None = None,
+         idle_timeout_s: float | None = None, ready: Callable[[tuple], None] | None = None) -> dict:
+    """Be ArduPilot SITL's JSON physics backend (``pitchlab sitl --ardupilot``): fly ``scenario``'s
+    aircraft, condition and gyro faults for the servo packets that come to UDP ``host:port``.
+
+    ``host`` is 127.0.0.1 unless given (another address lets any host that reaches it fly the
+    aircraft: docs/integration.md). ``realtime`` paces the frames to the wall clock. Serves until
+    ``stop()`` is true, ``max_frames`` frames are flown, ``idle_timeout_s`` passes with no packet,
+    or Ctrl-C; ``ready`` is given the bound (host, port) before the first packet is read. Returns
+    the counts (:class:`pitchlab.flight.sitl.SitlStats`) and, if paced, the pacing's report.
+    """
+    sc = _scenario(scenario, aircraft)
+    settings = resolve_settings(sc, plant=plant, gyro_preset=gyro_preset, seed=seed)
+    _check_aircraft_plant(settings.plant, aircraft)
+    check_sitl(sc, settings)
+    pacer = None if realtime is None else Pacer(check_factor(realtime))
+    sock = open_socket(host, port)
+    bound = sock.getsockname()
+    try:
+        backend = SitlBackend(sc, settings, log=log, pacer=pacer)
+        if ready is not None:
+            ready(bound)
+        try:
+            stats = serve(backend, sock, stop=stop, max_frames=max_frames, idle_timeout_s=idle_timeout_s)
+        except KeyboardInterrupt:
+            if log is not None:
+                log(f"interrupted after {backend.stats.frames} frames")
+            raise
+    finally:
+        sock.close()
+    out = {"scenario": sc.name, "aircraft": sc.aircraft, "address": f"{bound[0]}:{bound[1]}", **stats.as_dict()}
+    if pacer is not None:
+        out["realtime"] = pacer.report().as_dict()
+    return out
+
+
+def replay(run_dir: Path, flightgear: str, *, speed: float = 1.0, rate_hz: float = REPLAY_RATE_HZ,
+           latitude_deg: float = 0.0, longitude_deg: float = 0.0, bind: str = "127.0.0.1",
+           progress: Callable[[float], None] | None = None) -> dict:
+    """Replay a stored run (``pitchlab fly``'s folder) to FlightGear at ``HOST:PORT``, ``speed``
+    times the wall clock, as native-FDM packets pitchlab writes (:mod:`pitchlab.outputs.flightgear`)."""
+    host, port = parse_address(flightgear, "--flightgear")
+    check_factor(speed)
+    history = read_replay_history(Path(run_dir))
+    return _replay(history, host, port, speed=speed, rate_hz=rate_hz, latitude_deg=latitude_deg,
+                   longitude_deg=longitude_deg, bind=bind, progress=progress)
 
 
 @dataclass

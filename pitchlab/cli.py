@@ -16,6 +16,9 @@
                      [--scheduler ADDRESS] [--scheduler-security FILE] [--workers N] [--out DIR]
     pitchlab analyse [SCENARIO] [--controller NAME] [--plant aircraft|bench] [--band LOW,HIGH]
                      [--injection-deg DEG] [--category A|B|C] [--linear-only] [--out DIR] [--force]
+    pitchlab fly ... [--realtime [FACTOR]] [--flightgear HOST:PORT]
+    pitchlab sitl [SCENARIO] --ardupilot [--port 9002] [--bind ADDRESS] [--realtime [FACTOR]]
+    pitchlab replay RUN_DIR --flightgear HOST:PORT [--speed X]
     pitchlab list
     pitchlab --version | pitchlab COMMAND --help
 
@@ -34,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import json
 import math
 import os
 import signal
@@ -116,6 +120,24 @@ def _seed(text: str) -> int:
     return value
 
 
+def _port(text: str) -> int:
+    if not text.isdigit() or not 0 <= int(text) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a port 0-65535 (0: any free port)")
+    return int(text)
+
+
+def _count(text: str) -> int:
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number of at least 1")
+    return int(text)
+
+
+def _add_realtime(parser) -> None:
+    parser.add_argument("--realtime", nargs="?", const=1.0, type=_finite_float, metavar="FACTOR",
+                        help="pace frames to the wall clock, FACTOR times real time (default 1); missed "
+                             "deadlines are counted (metrics.json: realtime)")
+
+
 def _add_flight_options(parser, verb: str, presets, placements) -> None:
     """The options of one flight's condition, shared by ``fly`` and ``analyse``."""
     parser.add_argument("--aircraft", help=f"{verb} on this aircraft profile (aircraft/NAME/pitchlab.toml) at its "
@@ -152,6 +174,32 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--history-format", type=_history_formats, default=("csv",), metavar="csv,parquet,mat",
                      help="the history's formats, comma-separated: history.csv is always written, history.parquet "
                           "and history.mat as asked (default csv)")
+    _add_realtime(fly)
+    fly.add_argument("--flightgear", metavar="HOST:PORT",
+                     help="stream the flight to FlightGear's native-FDM input (fgfs --native-fdm=socket,in,60,,PORT,udp)")
+
+    sitl = sub.add_parser("sitl", help="be ArduPilot SITL's physics backend (JSON protocol, UDP, lockstep)")
+    sitl.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
+                      help=f"scenario whose aircraft, condition and gyro faults are flown (default {DEFAULT_SCENARIO})")
+    sitl.add_argument("--ardupilot", action="store_true", required=True,
+                      help="ArduPilot's JSON SITL backend (sim_vehicle.py -v ArduPlane --model JSON:127.0.0.1)")
+    sitl.add_argument("--port", type=_port, default=api.SITL_PORT, help=f"UDP port (default {api.SITL_PORT}; 0: any)")
+    sitl.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
+                      help="address to listen on (default 127.0.0.1; another lets that network fly the aircraft)")
+    sitl.add_argument("--plant", choices=PLANTS, type=_plant, metavar=PLANT_METAVAR, help="an aircraft plant")
+    sitl.add_argument("--aircraft", help="aircraft profile (default: the scenario's)")
+    sitl.add_argument("--gyro-preset", choices=tuple(PRESETS), help="gyro fault severity (default thesis)")
+    sitl.add_argument("--seed", type=_seed, help="seed of every random draw (default: the scenario's, else 1)")
+    sitl.add_argument("--max-frames", type=_count, help="stop after this many frames (default: serve until Ctrl-C)")
+    sitl.add_argument("--idle-timeout", type=_finite_float, metavar="S",
+                      help="stop when no packet came for S seconds (default: wait)")
+    _add_realtime(sitl)
+
+    replay = sub.add_parser("replay", help="replay a stored flight to FlightGear at the wall clock")
+    replay.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder pitchlab fly wrote (history.csv)")
+    replay.add_argument("--flightgear", required=True, metavar="HOST:PORT", help="FlightGear's native-FDM input")
+    replay.add_argument("--speed", type=_finite_float, default=1.0, help="times the wall clock (default 1)")
+    replay.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS", help="address to send from (default 127.0.0.1)")
 
     tune = sub.add_parser("tune", help="tune fuzzy-PI, fuzzy-PID or ANFIS with PSO, FPA or GA")
     tune.add_argument("--controller", required=True, metavar="NAME|module:Class|file.py:Class",
@@ -308,10 +356,37 @@ def cmd_fly(args) -> int:
                                     seed=args.seed, controller_rate_hz=args.controller_rate_hz,
                                     fuzzy_reading=args.fuzzy_reading, params_file=args.params,
                                     history_formats=args.history_format, metric_set=args.metric_set,
-                                    progress=_stage_progress(progress), flown=progress.close)
+                                    progress=_stage_progress(progress), flown=progress.close,
+                                    realtime=args.realtime, flightgear=args.flightgear)
     print(written.summary)
+    paced = written.flight.run.meta.get("realtime")
+    if paced is not None:
+        print(f"  realtime      x{paced['factor']:g}: {paced['overruns']} of {paced['frames']} frames missed their "
+              f"deadline (worst {paced['max_late_s'] * 1000:.1f} ms late)")
     print(f"  wrote         {', '.join(str(p) for p in written.paths)}")
     return 0 if written.ok else EXIT_TROUBLE
+
+
+def cmd_sitl(args) -> int:
+    def log(line: str) -> None:
+        print(f"pitchlab sitl: {line}", file=sys.stderr, flush=True)
+
+    def ready(address) -> None:
+        log(f"listening on UDP {address[0]}:{address[1]}; start ArduPilot with --model JSON:{address[0]}")
+
+    result = api.sitl(args.scenario, port=args.port, host=args.bind, plant=args.plant, aircraft=args.aircraft,
+                      gyro_preset=args.gyro_preset, seed=args.seed, realtime=args.realtime, log=log,
+                      max_frames=args.max_frames, idle_timeout_s=args.idle_timeout, ready=ready)
+    print(json.dumps(result, sort_keys=True))
+    return 0
+
+
+def cmd_replay(args) -> int:
+    result = api.replay(args.run_dir, args.flightgear, speed=args.speed, bind=args.bind)
+    paced = result["realtime"]
+    print(f"sent {result['packets']} packets ({result['rows']} rows, every {result['every']}) to {args.flightgear}; "
+          f"{paced['overruns']} late")
+    return 0
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -601,7 +676,7 @@ def _main(argv: list[str] | None) -> int:
             return cmd_compare(args, argv)
         if args.command == "analyse":
             return cmd_analyse(args, argv)
-        handler = {"fly": cmd_fly, "list": cmd_list, "gyro": cmd_gyro, "export": cmd_export, "init": cmd_init}[args.command]
+        handler = {"fly": cmd_fly, "sitl": cmd_sitl, "replay": cmd_replay, "list": cmd_list, "gyro": cmd_gyro, "export": cmd_export, "init": cmd_init}[args.command]
         return handler(args)
     except PitchlabError as exc:
         print(f"pitchlab: error: {exc}", file=sys.stderr)
