@@ -5,18 +5,25 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import socket
 import struct
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
 from pitchlab import api
+from pitchlab.cli import main
+from pitchlab.core import jsbsim_properties as P
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.units import DEG
 from pitchlab.flight.sitl import SitlBackend, open_socket, serve
+from pitchlab.gyro.presets import make_gyro
+from pitchlab.plants.profiles import load_profile
 
+ROOT = Path(__file__).resolve().parent.parent
 RATE_HZ = 50  # ArduPlane's loop rate: 60 s of lockstep is 3000 round trips
 SERVO_FORMAT = "<HHI16H"  # the readme: uint16 magic = 18458, uint16 frame_rate, uint32 frame_count, uint16 pwm[16]
 
@@ -157,3 +164,75 @@ def test_the_port_in_use_is_one_line():
 def test_the_bench_is_refused():
     with pytest.raises(PitchlabError, match="no aircraft for ArduPilot"):
         api.sitl("thesis_12p5deg_bench", port=0, max_frames=1)
+
+
+def test_the_imu_pitch_rate_is_the_mems_gyro_with_the_scenarios_faults():
+    """The reply's q is the thesis's gyro (preset and seed of the settings) fed JSBSim's q, its
+    temperature fault on at 5 s and its noise at 7 s (the scenario's times); p and r are JSBSim's."""
+    sc = api.load_scenario("thesis_12p5deg_aircraft")
+    settings = api.resolve_settings(sc)
+    backend = SitlBackend(sc, settings)
+    reference = make_gyro(settings.gyro_preset, seed=settings.seed)
+    reference.reset(0.0)
+    q_of = backend.plant.node(P.Q_RAD_S)[0]
+    ambient_of = backend.plant.sample
+    errors = []
+    for k in range(1, 8 * RATE_HZ + 1):
+        t = (k - 1) / RATE_HZ  # the frame's start: its faults as the scenario has them then
+        reference.set_temperature(ambient_of().ambient_K if t >= 5.0 else reference.params.reference_temperature_K)
+        reference.set_noise(t >= 7.0)
+        state = json.loads(backend.handle(servo_packet(k, (1500, 1500, 1857, 1500))))
+        expected = reference.step(1.0 / RATE_HZ, q_of())
+        assert state["imu"]["gyro"][1] == pytest.approx(expected, rel=1e-12, abs=1e-15)
+        errors.append(state["imu"]["gyro"][1] - q_of())
+    # the faults show: the temperature's bias after 5 s, the noise after 7 s
+    before, warm, noisy = errors[RATE_HZ:4 * RATE_HZ], errors[5 * RATE_HZ + 25:7 * RATE_HZ], errors[7 * RATE_HZ:]
+    assert abs(sum(warm) / len(warm)) > 10 * abs(sum(before) / len(before))
+    spread = lambda xs: max(xs) - min(xs)  # noqa: E731
+    assert spread(noisy) > 3 * spread(warm)
+
+
+def test_the_channel_map_is_checked(tmp_path, monkeypatch):
+    shutil.copytree(ROOT / "aircraft", tmp_path / "aircraft")
+    monkeypatch.setenv("PITCHLAB_ROOT", str(tmp_path))
+    path = tmp_path / "aircraft" / "c172x" / "pitchlab.toml"
+    text = path.read_text()
+    path.write_text(text.replace("[sitl.channels.rudder]\npwm_channel = 4", "[sitl.channels.rudder]\npwm_channel = 2"))
+    with pytest.raises(PitchlabError, match=r"field sitl\.channels\.rudder\.pwm_channel.*= 2 is elevator's too"):
+        load_profile("c172x", tmp_path)
+    path.write_text(text.replace("[sitl.channels.rudder]", "[sitl.channels.flaps]"))
+    with pytest.raises(PitchlabError, match=r"sitl\.channels\.flaps.*allowed"):
+        load_profile("c172x", tmp_path)
+    mapped = [m for m in load_profile("c310").sitl_channels]  # no [sitl]: ArduPlane's outputs
+    assert [(m.control, m.pwm_channel) for m in mapped] == [("aileron", 1), ("elevator", 2), ("throttle", 3),
+                                                           ("rudder", 4)]
+    assert mapped[1].normalised(1000) == -1.0 and mapped[1].normalised(1750) == 0.5
+
+
+def test_the_cli_serves_until_its_frame_limit(capsys):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:  # a free port, for the CLI to bind
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    replies = []
+
+    def peer():
+        p = Peer(port)
+        p.sock.settimeout(0.5)
+        deadline = time.monotonic() + 60.0
+        k = 1
+        while k <= 5 and time.monotonic() < deadline:  # until the CLI listens, then five frames
+            try:
+                replies.append(p.exchange(servo_packet(k, (1500, 1500, 1857, 1500)))[1])
+                k += 1
+            except TimeoutError:
+                continue
+
+    thread = threading.Thread(target=peer, daemon=True)
+    thread.start()
+    code = main(["sitl", "--ardupilot", "--port", str(port), "--max-frames", "5", "--idle-timeout", "60"])
+    thread.join(timeout=10)
+    out, err = capsys.readouterr()
+    assert code == 0 and len(replies) == 5
+    summary = json.loads(out)
+    assert summary["frames"] == 5 and summary["lost"] == 0 and summary["address"] == f"127.0.0.1:{port}"
+    assert f"listening on UDP 127.0.0.1:{port}" in err
