@@ -117,3 +117,12 @@ def test_replay_and_flightgear_refusals_are_one_line(tmp_path, capsys):
     assert main(["fly", "thesis_12p5deg_bench", "--flightgear", "127.0.0.1:5550", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no aircraft to show" in err and not (tmp_path / "o").exists()
+
+
+def test_a_replay_from_loopback_to_another_host_is_refused_in_one_line(tmp_path, capsys):
+    (tmp_path / "history.csv").write_text("time_s,theta_deg,phi_deg,altitude_m,cas_kts,alpha_deg,q_dps\n"
+                                          "0,1,0,3084,100,1,0\n0.1,1,0,3084,100,1,0\n")
+    # 192.0.2.1 is TEST-NET-1 (RFC 5737): from a socket bound to 127.0.0.1 nothing can leave
+    assert main(["replay", str(tmp_path), "--flightgear", "192.0.2.1:5550", "--speed", "100"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "from 127.0.0.1" in err and "--bind" in err

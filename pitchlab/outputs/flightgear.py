@@ -153,8 +153,12 @@ def replay(history: pd.DataFrame, host: str, port: int, *, speed: float = 1.0, r
             pacer.wait(t)
             try:
                 sock.sendto(packet, (address, port))
-            except OSError:  # nothing listening (ICMP refused) is not an error for a viewer
+            except ConnectionRefusedError:  # nothing listening yet is not an error for a viewer
                 pass
+            except OSError as exc:
+                raise PitchlabError(f"replay: cannot send to {host}:{port} from {bind}: {exc.strerror or exc} "
+                                    "(a FlightGear on another host needs --bind with an address that reaches it)"
+                                    ) from None
             sent += 1
             if progress is not None and sent % 64 == 0:
                 progress(min(1.0, sent * every / n))
