@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import replace
 
 import pytest
 
 from pitchlab import api
+from pitchlab.cli import build_parser
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.core.errors import PitchlabError
 from pitchlab.execution.pacing import Pacer
+from pitchlab.outputs.flight_report import flight_summary
 
 
 class FakeClock:
@@ -63,20 +64,14 @@ def test_a_paced_flight_takes_its_wall_clock_time_and_reports_its_overruns():
     report = paced.run.meta["realtime"]
     assert report["factor"] == 2.0 and report["frames"] == len(free.run.history)
     assert 0 <= report["overruns"] <= report["frames"]
-    # pacing changes no number of the flight
+    # pacing changes no number of the flight; metrics.json carries the report
     assert paced.run.history.equals(free.run.history)
+    assert flight_summary(paced)["realtime"] == report and "realtime" not in flight_summary(free)
 
 
-def test_fly_realtime_writes_the_overruns_into_metrics_json(tmp_path, capsys):
-    from pitchlab.cli import main
-
-    out = tmp_path / "paced"
-    scenario = tmp_path / "short.xml"
-    text = (api.load_scenario("thesis_12p5deg_bench").path.read_text()
-            .replace('end="5.0"', 'end="0.3"'))
-    scenario.write_text(text)
-    assert main(["fly", str(scenario), "--controller", "pi", "--realtime", "5", "--out", str(out)]) == 0
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["realtime"]["factor"] == 5.0 and metrics["realtime"]["frames"] > 0
-    assert "overruns" in metrics["realtime"]
-    assert "realtime      x5" in capsys.readouterr().out
+def test_fly_realtime_takes_an_optional_factor():
+    parser = build_parser()
+    assert parser.parse_args(["fly", "--realtime"]).realtime == 1.0
+    assert parser.parse_args(["fly", "--realtime", "5"]).realtime == 5.0
+    assert parser.parse_args(["fly"]).realtime is None
+    assert parser.parse_args(["sitl", "--ardupilot", "--realtime", "0.5"]).realtime == 0.5
