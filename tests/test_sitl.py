@@ -236,3 +236,13 @@ def test_the_cli_serves_until_its_frame_limit(capsys):
     summary = json.loads(out)
     assert summary["frames"] == 5 and summary["lost"] == 0 and summary["address"] == f"127.0.0.1:{port}"
     assert f"listening on UDP 127.0.0.1:{port}" in err
+
+
+def test_a_non_finite_state_is_reported_not_sent():
+    sc = api.load_scenario("thesis_12p5deg_aircraft")
+    lines: list[str] = []
+    backend = SitlBackend(sc, api.resolve_settings(sc), log=lines.append)
+    assert backend.handle(servo_packet(1)) is not None
+    backend._read[P.V_NORTH_FPS] = lambda: math.nan  # as a diverged model reads
+    assert backend.handle(servo_packet(2)) is None
+    assert backend.stats.errors == 1 and "non-finite state" in lines[-1]

@@ -108,7 +108,7 @@ def decode_servo_packet(data: bytes) -> ServoPacket:
 
 def encode_state(state: dict) -> bytes:
     """The reply: the JSON object between newlines (the same state, the same bytes)."""
-    return ("\n" + json.dumps(state, separators=(",", ":")) + "\n").encode("ascii")
+    return ("\n" + json.dumps(state, separators=(",", ":"), allow_nan=False) + "\n").encode("ascii")
 
 
 @dataclass
@@ -229,7 +229,13 @@ class SitlBackend:
         self._last_count = count
         self._step(packet)
         self.stats.frames += 1
-        self._last_reply = encode_state(self.state())
+        state = self.state()
+        if not _finite(state):  # JSON has no NaN: SITL would stop on such a reply
+            self.stats.errors += 1
+            self.log(f"non-finite state at t = {self.time_s:g} s (the model diverged): not sent; "
+                     "restart SITL to trim again")
+            return None
+        self._last_reply = encode_state(state)
         return self._last_reply
 
     def _step(self, packet: ServoPacket) -> None:
@@ -290,6 +296,14 @@ class SitlBackend:
             "velocity": [r[P.V_NORTH_FPS]() * FT, r[P.V_EAST_FPS]() * FT, r[P.V_DOWN_FPS]() * FT],
             "airspeed": r[P.VTRUE_FPS]() * FT,
         }
+
+
+def _finite(value) -> bool:
+    if isinstance(value, dict):
+        return all(_finite(v) for v in value.values())
+    if isinstance(value, list):
+        return all(_finite(v) for v in value)
+    return math.isfinite(value)
 
 
 def _pwm(pwm: tuple, m) -> float:
