@@ -123,7 +123,8 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | N
         gyro_preset: str | None = None, gyro_placement: str | None = None, seed: int | None = None,
         controller_rate_hz: float | None = None, fuzzy_reading: str | None = None, gains=None,
         params_file: Path | None = None, root: Path | None = None, models=None,
-        progress: Callable[[str, float], None] | None = None) -> Flight:
+        progress: Callable[[str, float], None] | None = None, realtime: float | None = None,
+        flightgear: str | None = None) -> Flight:
     """Fly a scenario (a name, a path or a :class:`Scenario`).
 
     Keyword arguments override the scenario's ``<pitchlab>`` settings. The controller is
@@ -134,15 +135,18 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | N
     artefact. ``progress`` is called with a stage name and a fraction done: ``"flying"`` with
     the fraction of the run flown, and, while an aircraft's Ziegler-Nichols search runs (its
     length is not known in advance), ``"Ziegler-Nichols trial N, Kc X"`` with 0.0 (the CLI shows
-    the trial count and the time spent, :mod:`pitchlab.core.progress`).
+    the trial count and the time spent, :mod:`pitchlab.core.progress`). ``realtime`` (times the
+    wall clock) paces the flight and ``flightgear`` (``HOST:PORT``) streams it, as ``fly_to_folder``'s
+    (docs/integration.md; a streamed flight takes a fresh model, not ``models``).
     """
     sc = _scenario(scenario, aircraft, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
                                 fuzzy_reading=fuzzy_reading)
     _check_aircraft_plant(settings.plant, aircraft)
-    return _fly_resolved(sc, settings, gains=gains, params_file=params_file, root=root, models=models,
-                         progress=progress)
+    live = live_run(settings, realtime, flightgear)
+    return _fly_resolved(sc, settings, gains=gains, params_file=params_file, root=root,
+                         models=None if flightgear is not None else models, progress=progress, live=live)
 
 
 def _scenario(scenario: str | Scenario, aircraft: str | None = None, root: Path | None = None) -> Scenario:

@@ -56,9 +56,8 @@ def test_a_paced_flight_takes_its_wall_clock_time_and_reports_its_overruns():
     sc = replace(api.load_scenario("thesis_12p5deg_bench"), end_s=0.5)
     gains = PIDGains(kp=1.0, ki=0.5, output_limit_v=0.548)
     free = api.fly(sc, gains=gains)
-    live = api.live_run(free.settings, realtime=2.0)
     t0 = time.perf_counter()
-    paced = api._fly_resolved(sc, free.settings, gains=gains, live=live)
+    paced = api.fly(sc, gains=gains, realtime=2.0)
     elapsed = time.perf_counter() - t0
     assert elapsed >= 0.25 * 0.95  # 0.5 s flown at twice real time
     report = paced.run.meta["realtime"]
