@@ -354,27 +354,29 @@ def live_run(settings: RunSettings, realtime: float | None = None, flightgear: s
 
 def sitl(scenario: str | Scenario, *, port: int = SITL_PORT, host: str = "127.0.0.1", plant: str | None = None,
          aircraft: str | None = None, gyro_preset: str | None = None, seed: int | None = None,
-         realtime: float | None = None, log: Callable[[str], None] | None = None,
+         realtime: float | None = None, flightgear: str | None = None, log: Callable[[str], None] | None = None,
          stop: Callable[[], bool] | None = None, max_frames: int | None = None,
          idle_timeout_s: float | None = None, ready: Callable[[tuple], None] | None = None) -> dict:
     """Be ArduPilot SITL's JSON physics backend (``pitchlab sitl --ardupilot``): fly ``scenario``'s
     aircraft, condition and gyro faults for the servo packets that come to UDP ``host:port``.
 
     ``host`` is 127.0.0.1 unless given (another address lets any host that reaches it fly the
-    aircraft: docs/integration.md). ``realtime`` paces the frames to the wall clock. Serves until
+    aircraft: docs/integration.md). ``realtime`` paces the frames to the wall clock; ``flightgear``
+    (``HOST:PORT``) streams the flight to FlightGear. Serves until
     ``stop()`` is true, ``max_frames`` frames are flown, ``idle_timeout_s`` passes with no packet,
     or Ctrl-C; ``ready`` is given the bound (host, port) before the first packet is read. Returns
-    the counts (:class:`pitchlab.flight.sitl.SitlStats`) and, if paced, the pacing's report.
+    the counts (:class:`pitchlab.flight.sitl.SitlStats`) and, if paced or streamed, the
+    pacing's report and the FlightGear target.
     """
     sc = _scenario(scenario, aircraft)
     settings = resolve_settings(sc, plant=plant, gyro_preset=gyro_preset, seed=seed)
     _check_aircraft_plant(settings.plant, aircraft)
     check_sitl(sc, settings)
-    pacer = None if realtime is None else Pacer(check_factor(realtime))
+    live = live_run(settings, realtime, flightgear)
     sock = open_socket(host, port)
     bound = sock.getsockname()
     try:
-        backend = SitlBackend(sc, settings, log=log, pacer=pacer)
+        backend = SitlBackend(sc, settings, log=log, live=live)
         if ready is not None:
             ready(bound)
         try:
@@ -386,8 +388,8 @@ def sitl(scenario: str | Scenario, *, port: int = SITL_PORT, host: str = "127.0.
     finally:
         sock.close()
     out = {"scenario": sc.name, "aircraft": sc.aircraft, "address": f"{bound[0]}:{bound[1]}", **stats.as_dict()}
-    if pacer is not None:
-        out["realtime"] = pacer.report().as_dict()
+    if live is not None:
+        out.update(live.finish())
     return out
 
 

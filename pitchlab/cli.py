@@ -18,6 +18,7 @@
                      [--injection-deg DEG] [--category A|B|C] [--linear-only] [--out DIR] [--force]
     pitchlab fly ... [--realtime [FACTOR]] [--flightgear HOST:PORT]
     pitchlab sitl [SCENARIO] --ardupilot [--port 9002] [--bind ADDRESS] [--realtime [FACTOR]]
+                  [--flightgear HOST:PORT]
     pitchlab replay RUN_DIR --flightgear HOST:PORT [--speed X]
     pitchlab list
     pitchlab --version | pitchlab COMMAND --help
@@ -194,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--idle-timeout", type=_finite_float, metavar="S",
                       help="stop when no packet came for S seconds (default: wait)")
     _add_realtime(sitl)
+    sitl.add_argument("--flightgear", metavar="HOST:PORT", help="stream the flight to FlightGear's native-FDM input")
 
     replay = sub.add_parser("replay", help="replay a stored flight to FlightGear at the wall clock")
     replay.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder pitchlab fly wrote (history.csv)")
@@ -375,7 +377,8 @@ def cmd_sitl(args) -> int:
         log(f"listening on UDP {address[0]}:{address[1]}; start ArduPilot with --model JSON:{address[0]}")
 
     result = api.sitl(args.scenario, port=args.port, host=args.bind, plant=args.plant, aircraft=args.aircraft,
-                      gyro_preset=args.gyro_preset, seed=args.seed, realtime=args.realtime, log=log,
+                      gyro_preset=args.gyro_preset, seed=args.seed, realtime=args.realtime,
+                      flightgear=args.flightgear, log=log,
                       max_frames=args.max_frames, idle_timeout_s=args.idle_timeout, ready=ready)
     print(json.dumps(result, sort_keys=True))
     return 0

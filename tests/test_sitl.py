@@ -19,6 +19,7 @@ from pitchlab.cli import main
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.units import DEG
+from pitchlab.flight.live import FlightGearTarget, LiveRun
 from pitchlab.flight.sitl import SitlBackend, open_socket, serve
 from pitchlab.gyro.presets import make_gyro
 from pitchlab.plants.profiles import load_profile
@@ -246,3 +247,23 @@ def test_a_non_finite_state_is_reported_not_sent():
     backend._read[P.V_NORTH_FPS] = lambda: math.nan  # as a diverged model reads
     assert backend.handle(servo_packet(2)) is None
     assert backend.stats.errors == 1 and "non-finite state" in lines[-1]
+
+
+def test_a_sitl_flight_streams_to_flightgear():
+    sc = api.load_scenario("thesis_12p5deg_aircraft")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as viewer:
+        viewer.bind(("127.0.0.1", 0))
+        viewer.settimeout(0.3)
+        target = FlightGearTarget("127.0.0.1", viewer.getsockname()[1], rate_hz=RATE_HZ)  # one a frame
+        backend = SitlBackend(sc, api.resolve_settings(sc), live=LiveRun(flightgear=target))
+        replies = [json.loads(backend.handle(servo_packet(k, (1500, 1600, 1857, 1500)))) for k in range(1, 51)]
+        packets = []
+        try:
+            while True:
+                packets.append(viewer.recv(4096))
+        except TimeoutError:
+            pass
+    # FGNetFDM v24 (net_fdm.hxx, big-endian): phi, theta at bytes 36 and 40; the last 50 follow the frames
+    theta = [struct.unpack_from(">f", p, 40)[0] for p in packets[-50:]]
+    assert struct.unpack_from(">I", packets[-1])[0] == 24
+    assert theta == pytest.approx([r["attitude"][1] for r in replies], abs=1e-6)

@@ -58,6 +58,9 @@ def undrivable(name: str) -> bool:
 
 # -- JSBSim's own -------------------------------------------------------------------------
 SIM_TIME_S = "simulation/sim-time-sec"
+OUTPUT_RATE_HZ = "simulation/output/log_rate_hz"
+"""The first output's rate (the FlightGear stream's: pitchlab's models have no other); writing it
+recomputes the frames between packets from the current dt."""
 RANDOM_SEED = "simulation/randomseed"
 """JSBSim's random generator (turbulence); set from the run's seed at every engagement."""
 IC_ALTITUDE_FT = "ic/h-sl-ft"

@@ -49,7 +49,7 @@ from pitchlab.blocks.transmitters import ServoAmplifier
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.units import FT
-from pitchlab.execution.pacing import Pacer
+from pitchlab.flight.live import LiveRun
 from pitchlab.flight.run import _Transition, make_plant
 from pitchlab.flight.scenarios import Scenario
 from pitchlab.flight.settings import RunSettings
@@ -149,18 +149,22 @@ class SitlBackend:
         The transmitters, amplifier and motor (the aircraft's servo is the bench's motor geared).
     log : callable, optional
         Given one line for every refusal, restart and lost frame.
-    pacer : Pacer, optional
-        Holds frames to the wall clock (``--realtime``).
+    live : LiveRun, optional
+        Its pacer holds frames to the wall clock (``--realtime``; a restart starts a new
+        schedule); its FlightGear target is streamed by JSBSim (``--flightgear``).
     """
 
     def __init__(self, scenario: Scenario, settings: RunSettings, root=None, bench: BenchParams = BENCH,
-                 log: Callable[[str], None] | None = None, pacer: Pacer | None = None):
+                 log: Callable[[str], None] | None = None, live: LiveRun | None = None):
         check_sitl(scenario, settings)
         self.scenario, self.settings, self.bench = scenario, settings, bench
         self.log = log or (lambda line: None)
-        self.pacer = pacer
+        self.live = live
+        self.pacer = None if live is None else live.pacer
         self.root = root
         self.plant = make_plant(scenario, settings, root, None, bench)
+        if live is not None:
+            live.attach(self.plant)  # before the first trim, as a flight's
         self.profile = self.plant.profile
         self.stats = SitlStats()
         node = self.plant.node
@@ -241,7 +245,7 @@ class SitlBackend:
     def _step(self, packet: ServoPacket) -> None:
         dt = 1.0 / packet.frame_rate
         if dt != self._dt:
-            self.plant.fdm.set_dt(dt)
+            self.plant.set_frame_dt(dt)
             self._dt = dt
         t = self.scenario.start_s + self.time_s
         if self.pacer is not None:

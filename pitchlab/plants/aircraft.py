@@ -145,6 +145,7 @@ class AircraftPlant:
         self._roll_on = node(profile.roll_engage_property).set_double_value
         self._trim_controls = [(node(name).set_double_value, value) for name, value in profile.trim_controls]
         self.trim: dict = {}
+        self._stream_rate_hz = None
         self._sample = PlantSample(0.0, 0.0, 288.15, 0.0)
         self._stiffness_per_psf = hinge.stiffness(PSF_TO_PA)
         lim = limits
@@ -210,6 +211,14 @@ class AircraftPlant:
             if not self.fdm.set_output_directive(str(path)):
                 raise PitchlabError(f"--flightgear {host}:{port}: JSBSim refused the FLIGHTGEAR output")
         self.fdm.enable_output()
+        self._stream_rate_hz = float(rate_hz)
+
+    def set_frame_dt(self, dt_s: float) -> None:
+        """Change the frame step (JSBSim's dt), keeping a FlightGear stream's rate in Hz."""
+        self.fdm.set_dt(dt_s)
+        self.frame_dt_s = dt_s
+        if self._stream_rate_hz is not None:
+            self.fdm[P.OUTPUT_RATE_HZ] = self._stream_rate_hz
 
     def node(self, name: str):
         """(getter, setter) of a JSBSim property; its fresh-model value is remembered, so the
