@@ -126,3 +126,10 @@ def test_a_replay_from_loopback_to_another_host_is_refused_in_one_line(tmp_path,
     assert main(["replay", str(tmp_path), "--flightgear", "192.0.2.1:5550", "--speed", "100"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "from 127.0.0.1" in err and "--bind" in err
+
+
+def test_an_unresolvable_flightgear_host_is_refused_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["fly", "thesis_12p5deg_aircraft", "--flightgear", "no-such-host.invalid:5550", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot resolve 'no-such-host.invalid'" in err and not out.exists()

@@ -8,6 +8,7 @@ into metrics.json). Without one the run is what it always was, frame for frame.
 
 from __future__ import annotations
 
+import socket
 from dataclasses import dataclass
 
 from pitchlab.core.errors import PitchlabError
@@ -18,12 +19,17 @@ DEFAULT_FLIGHTGEAR_RATE_HZ = 60.0
 
 
 def parse_address(text: str, what: str) -> tuple[str, int]:
-    """``HOST:PORT`` as (host, port); PitchlabError naming ``what`` and what is allowed."""
+    """``HOST:PORT`` as (host, port), the host resolved (an IPv4 address); PitchlabError naming
+    ``what`` and what is allowed."""
     host, sep, port = str(text).rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise PitchlabError(f"{what} {text!r}: give HOST:PORT, a host name or address and a port 1-65535 "
                             "(e.g. 127.0.0.1:5550)")
-    return host.strip("[]"), int(port)
+    try:
+        socket.gethostbyname(host)
+    except (OSError, UnicodeError) as exc:
+        raise PitchlabError(f"{what} {text!r}: cannot resolve {host!r} ({exc})") from None
+    return host, int(port)
 
 
 @dataclass(frozen=True)
