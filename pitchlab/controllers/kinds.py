@@ -86,6 +86,8 @@ class ControllerKind:
     needs_artefact: bool = False
     bounds: tuple | None = None
     signals: tuple = ()
+    optional_signals: tuple = ()
+    """Bus signals read when the run gives them (NaN otherwise); never a reason to refuse a run."""
     rank: int = 100
     family: str = ""
     """Kinds tuned together in the thesis's tables (fuzzy-PI and fuzzy-PID: ``fuzzy``); default the name."""
@@ -112,6 +114,12 @@ class ControllerKind:
     def from_dict(self, data: dict):
         """The parameters ``as_dict()`` made (ValueError, one line, if unusable)."""
         return self.params_type.from_dict(data)
+
+    def block(self, spec, settings):
+        """A fresh controller block of ``spec`` for a run with ``settings`` (a
+        :class:`pitchlab.flight.settings.RunSettings`): ``spec.build()``, behind the boundary for
+        a user's kind (:func:`.boundary.build_block`)."""
+        return boundary.build_block(self, spec)
 
     def describe(self, spec) -> str:
         """One line for a flight's summary: the parameters that matter."""

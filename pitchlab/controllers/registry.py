@@ -52,14 +52,25 @@ def builtin_kinds() -> dict[str, ControllerKind]:
     return kinds
 
 
+@lru_cache(maxsize=1)
+def schemes() -> tuple:
+    """The reference resolvers of every module's ``SCHEMES`` (``name -> kind or None``; the
+    external controllers' ``exec:`` and ``tcp://``, :mod:`.external`)."""
+    found = []
+    for info in pkgutil.iter_modules([str(PACKAGE_DIR)]):
+        found.extend(getattr(importlib.import_module(f"{PACKAGE}.{info.name}"), "SCHEMES", ()))
+    return tuple(found)
+
+
 def names(group: str | None = None) -> tuple[str, ...]:
     """The built-in kinds' names (of one ``group``, if given), in listing order."""
     return tuple(n for n, k in builtin_kinds().items() if group is None or k.group == group)
 
 
 def controller_kind(name) -> ControllerKind:
-    """The kind ``name`` names: a built-in or entry-point name, ``module:Class``,
-    ``file.py:Class``, a kind, or a user's controller class. PitchlabError (one line) otherwise."""
+    """The kind ``name`` names: a built-in or entry-point name, an external controller
+    (``exec:COMMAND``, ``tcp://HOST:PORT``), ``module:Class``, ``file.py:Class``, a kind, or a
+    user's controller class. PitchlabError (one line) otherwise."""
     if isinstance(name, ControllerKind):
         return name
     if isinstance(name, type):
@@ -71,6 +82,10 @@ def controller_kind(name) -> ControllerKind:
     kinds = builtin_kinds()
     if name in kinds:
         return kinds[name]
+    for scheme in schemes():
+        kind = scheme(name)
+        if kind is not None:
+            return kind
     if is_reference(name):
         kind = load_reference(name)
         if kind.name in kinds:
@@ -82,7 +97,8 @@ def controller_kind(name) -> ControllerKind:
         return kind
     extra = entry_point_names()
     raise PitchlabError(f"unknown controller {name!r}; allowed: {', '.join(names() + extra)}, "
-                        "or a user's controller as package.module:Class or path/to/file.py:Class")
+                        "a user's controller as package.module:Class or path/to/file.py:Class, "
+                        "or an external one as exec:COMMAND or tcp://HOST:PORT")
 
 
 def kind_of_spec(spec, fallback: str | None = None) -> ControllerKind:

@@ -25,7 +25,7 @@ from pitchlab.core import jsbsim_properties as P
 from pitchlab.flight.channel import PitchChannel
 from pitchlab.flight.live import LiveRun
 from pitchlab.controllers.bus import AIR_DATA_SIGNALS, SIGNALS, MeasurementBus, unavailable_signals
-from pitchlab.controllers.boundary import UserCodeError, build_block
+from pitchlab.controllers.boundary import UserCodeError
 from pitchlab.controllers.registry import kind_of_spec
 from pitchlab.plants.envelope import ERROR, OK, EnvelopeLimits, EnvelopeMonitor
 from pitchlab.core.errors import PitchlabError
@@ -122,11 +122,12 @@ def make_channel(plant, settings: RunSettings, gains, frame_dt_s: float,
     aircraft's servo is the bench motor geared for the elevator's hinge moment.
     """
     servo_params, load = plant_kind(plant.name).servo_and_load(plant, bench)
+    kind = kind_of_spec(gains, settings.controller)
     return PitchChannel(
         gyro=make_gyro(settings.gyro_preset, seed=settings.seed),
         pitch_transmitter=Transmitter(bench.transmitter),
         followup_transmitter=Transmitter(bench.transmitter),
-        controller=build_block(kind_of_spec(gains, settings.controller), gains),
+        controller=kind.block(gains, settings),
         amplifier=ServoAmplifier(bench.amplifier),
         servo=DCServo(servo_params, load),
         placement=settings.placement,
@@ -234,17 +235,16 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     n_frames = int(round(ratio)) + 1
     kind = kind_of_spec(gains, settings.controller)
     plant = make_plant(scenario, settings, root, models, bench)
-    bus = MeasurementBus() if kind.signals else None
-    air_of = None
+    air = tuple(plant.AIR_DATA)
     if kind.signals:
-        air = tuple(plant.AIR_DATA)
         missing = unavailable_signals(kind.signals, air, settings.placement)
         if missing:
             raise PitchlabError(f"controller {kind.name} reads {missing[0]!r}, which the {settings.plant} "
                                 f"({settings.placement} placement) does not give; it gives: "
                                 f"{', '.join(n for n in SIGNALS if not unavailable_signals((n,), air, settings.placement))}")
-        if set(kind.signals) & set(AIR_DATA_SIGNALS):
-            air_of = plant.air_data
+    read = set(kind.signals) | {n for n in kind.optional_signals if not unavailable_signals((n,), air, settings.placement)}
+    bus = MeasurementBus() if read else None
+    air_of = plant.air_data if read & set(AIR_DATA_SIGNALS) else None
     failures = tuple(plant.FAILURES)
     meta = {
         "pitchlab_version": __version__, "scenario": scenario.name, "scenario_file": portable_path(scenario.path, root),
@@ -367,6 +367,9 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         envelope.time_s = t
         envelope.fail(ERROR, str(exc))
         user_failure = exc.reason
+    close = getattr(controller, "close", None)  # an external controller's peer is reaped now
+    if close is not None:
+        close()
 
     frame = _history_frame(rows, changes, scenario.start_s, dt, channel, plant)
     if envelope.status == OK and not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all():

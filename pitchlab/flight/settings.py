@@ -47,6 +47,9 @@ class RunSettings:
     fuzzy_reading : str
         How the untuned fuzzy controllers read their rule tables: a name from
         :data:`pitchlab.controllers.fuzzy_pid.READINGS` (artefacts carry their own).
+    controller_timeout_s : float or None
+        How long an external controller (:mod:`pitchlab.controllers.external`) may take to
+        answer one frame, s; None: :data:`pitchlab.controllers.external.DEFAULT_TIMEOUT_S`.
     """
 
     plant: str = DEFAULT_PLANT
@@ -56,6 +59,7 @@ class RunSettings:
     seed: int = 1
     controller_rate_hz: float | None = None
     fuzzy_reading: str = DEFAULT_READING
+    controller_timeout_s: float | None = None
 
     @property
     def placement(self) -> str:
@@ -80,13 +84,13 @@ class RunSettings:
                     raise PitchlabError(f"{source}: seed = {text!r} is not a whole number") from None
                 if value < 0:
                     raise PitchlabError(f"{source}: seed = {value} must not be negative")
-            elif key == "controller_rate_hz":
+            elif key in ("controller_rate_hz", "controller_timeout_s"):
                 try:
                     value = float(text)
                 except ValueError:
-                    raise PitchlabError(f"{source}: controller_rate_hz = {text!r} is not a number") from None
+                    raise PitchlabError(f"{source}: {key} = {text!r} is not a number") from None
                 if not (math.isfinite(value) and value > 0):
-                    raise PitchlabError(f"{source}: controller_rate_hz = {text} must be a positive finite number")
+                    raise PitchlabError(f"{source}: {key} = {text} must be a positive finite number")
             elif key == "plant":
                 try:
                     plant_kind(text)

@@ -1,0 +1,259 @@
+"""External pitch controllers: a peer process or server steps the controller, in lockstep.
+
+``exec:COMMAND`` starts COMMAND for each run (its stdin and stdout are one end of a socket
+pair, :mod:`.peer`); ``tcp://HOST:PORT`` connects to a peer already running (each run, and each
+``compare`` worker's run, opens its own connection). Per controller update pitchlab sends the
+measurement bus (:mod:`.bus`) and waits for the drive voltage (:mod:`.wire`); the hello gives
+the peer the step and the PID gains pitchlab's own PID would fly (:class:`.pid.PIDGains`,
+designed on the plant like ``pid``), so a PID peer needs no configuration.
+
+Any failure (the peer cannot start or be reached, dies, replies short, malformed, with a wrong
+counter or a non-finite value, or not within the timeout) raises a
+:class:`.boundary.UserCodeError`: the run ends with status ``error`` and that one line.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+from dataclasses import dataclass
+
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import NAME_MAX, slug
+from pitchlab.controllers import wire
+from pitchlab.controllers.boundary import UserCodeError
+from pitchlab.controllers.bus import SIGNALS, MeasurementBus
+from pitchlab.controllers.kinds import GROUP_OTHER, ControllerKind, ControllerSource, DesignContext, _pid_text
+from pitchlab.controllers.peer import Connection, PeerError, connect, parse_address, start_process
+from pitchlab.controllers.pid import PIDGains
+
+DEFAULT_TIMEOUT_S = 5.0
+"""The reply deadline when the run gives none (``--controller-timeout-s``)."""
+
+
+@dataclass(frozen=True)
+class ExternalSpec:
+    """An external controller's parameters: where it is, and the PID gains its hello carries.
+
+    Attributes
+    ----------
+    target : str
+        ``exec:COMMAND`` or ``tcp://HOST:PORT``.
+    gains : PIDGains
+        Sent in the hello (the peer may ignore them).
+    """
+
+    target: str
+    gains: PIDGains
+
+    def build(self, timeout_s: float = DEFAULT_TIMEOUT_S) -> "ExternalController":
+        """A fresh controller block (the peer is reached at its first reset)."""
+        return ExternalController(self, timeout_s)
+
+    def as_dict(self) -> dict:
+        return {"type": "external", "target": self.target, "pid": self.gains.as_dict()}
+
+
+class ExternalController:
+    """The controller block that forwards each update to the peer (module docstring).
+
+    Parameters
+    ----------
+    spec : ExternalSpec
+    timeout_s : float
+        The reply deadline, s.
+    """
+
+    def __init__(self, spec: ExternalSpec, timeout_s: float):
+        self.spec = spec
+        self.timeout_s = timeout_s
+        self.kind = kind_of_target(spec.target)
+        self.output = 0.0
+        self.connection: Connection | None = None
+        self._request = bytearray(wire.REQUEST_SIZE)
+        self._reply = bytearray(wire.REPLY_SIZE)
+        self._reply_view = memoryview(self._reply)
+        self._bus = MeasurementBus()
+        self._counter = 0
+        self._time_s = 0.0
+        self._dt_s = 0.0
+
+    def bind(self, bus) -> None:
+        self._bus = bus
+
+    def reset(self) -> None:
+        """(Re)connect, or start the peer afresh, and send the hello."""
+        self.close()
+        self._counter = 0
+        self._time_s = 0.0
+        self.output = 0.0
+        try:
+            self.connection = self.kind.open(self.spec.target, self.timeout_s)
+        except PeerError as exc:
+            raise UserCodeError(str(exc), exc.reason) from None
+        self.connection.set_timeout(self.timeout_s)
+        self._send = self.connection.send
+        self._recv_into = self.connection.recv_into
+        self._hello_pending = True
+
+    def _hello(self, dt_s: float) -> None:
+        wire.pack_hello(self._request, dt_s, self.spec.gains)
+        self.output = self._exchange(wire.HELLO, 0, "the hello")
+        self._hello_pending = False
+
+    def step(self, dt: float, u: float) -> float:
+        """Send the frame (the bus, ``dt`` s, the error voltage ``u`` V); return the drive voltage."""
+        if self._hello_pending:  # the step is known only now
+            self._hello(dt)
+        bus = self._bus
+        counter = self._counter = (self._counter + 1) & wire.COUNTER_MAX
+        wire.REQUEST.pack_into(self._request, 0, wire.MAGIC, wire.VERSION, wire.FRAME, counter, self._time_s, dt, u,
+                               bus.theta_cmd_rad, bus.theta_meas_rad, bus.q_meas_rad_s, bus.alpha_rad, bus.cas_m_s,
+                               bus.qbar_pa, bus.altitude_m)
+        self._time_s += dt
+        self.output = out = self._exchange(wire.FRAME, counter, "frame")
+        return out
+
+    def _exchange(self, kind: int, counter: int, what: str) -> float:
+        try:
+            try:
+                sent = self._send(self._request)
+            except OSError:
+                sent = 0
+            if sent != wire.REQUEST_SIZE:
+                self.connection.send_all(memoryview(self._request)[sent:])
+            label = what if kind == wire.HELLO else f"frame {counter}"
+            try:
+                got = self._recv_into(self._reply)
+            except (BlockingIOError, TimeoutError):
+                raise PeerError(f"controller {self.spec.target}: no reply to {label} within {self.timeout_s:g} s",
+                                "no reply") from None
+            except OSError:
+                got = -1
+            if got != wire.REPLY_SIZE:
+                self.connection.receive_rest(self._reply_view, max(got, 0), label)
+            magic, version, got_kind, got_counter, value = wire.REPLY.unpack_from(self._reply)
+            if (got_counter != counter or got_kind != kind or magic != wire.MAGIC or version != wire.VERSION
+                    or value - value != 0.0):
+                try:
+                    wire.unpack_reply(self._reply, kind, counter)
+                except wire.WireError as exc:
+                    raise PeerError(f"controller {self.spec.target}: a malformed reply to {label}: {exc}",
+                                    "malformed reply") from None
+            return value
+        except PeerError as exc:
+            self.close()
+            raise UserCodeError(f"{exc} (t = {self._time_s:g} s since the controller's reset)", exc.reason) from None
+
+    def close(self) -> None:
+        """End the conversation: a bye, the socket closed, a started peer reaped."""
+        connection, self.connection = self.connection, None
+        if connection is not None:
+            goodbye = bytearray(wire.REQUEST_SIZE)
+            wire.pack_request(goodbye, wire.BYE, self._counter + 1 & wire.COUNTER_MAX, (0.0,) * 10)
+            connection.close(bytes(goodbye))
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - at interpreter exit anything may be gone
+            pass
+
+
+class ExternalKind(ControllerKind):
+    """An external controller kind: ``exec:COMMAND`` or ``tcp://HOST:PORT`` (:func:`scheme_kind`).
+
+    Its untuned design is the plant's PID gains (``pid``'s), sent to the peer in the hello.
+    """
+
+    params_type = ExternalSpec
+    group = GROUP_OTHER
+    optional_signals = tuple(SIGNALS)
+    rank = 900
+
+    def __init__(self, target: str, name: str, opener, origin: str):
+        self.target = target
+        self.name = self.family = name
+        self._open = opener
+        self.source = ControllerSource(origin, None, target)
+
+    def open(self, target: str, timeout_s: float) -> Connection:
+        """A connection to the peer ``target`` names."""
+        return self._open(target, timeout_s)
+
+    def design(self, ctx: DesignContext) -> ExternalSpec:
+        return ExternalSpec(self.target, ctx.pid_gains("pid"))
+
+    def block(self, spec: ExternalSpec, settings) -> ExternalController:
+        timeout = getattr(settings, "controller_timeout_s", None)
+        return spec.build(DEFAULT_TIMEOUT_S if timeout is None else timeout)
+
+    def from_dict(self, data: dict) -> ExternalSpec:
+        if not isinstance(data, dict) or data.get("type") != "external" or not isinstance(data.get("pid"), dict):
+            raise ValueError(f"{self.name}: parameters are {{'type': 'external', 'target': ..., 'pid': {{...}}}}")
+        gains = {k: v for k, v in data["pid"].items() if k != "type"}
+        for key, value in gains.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{self.name}: pid {key} = {value!r} is not a number")
+        try:
+            pid = PIDGains(**gains)
+        except TypeError as exc:
+            raise ValueError(f"{self.name}: pid gains: {exc}") from None
+        pid.validate()
+        return ExternalSpec(self.target, pid)
+
+    def matches(self, spec) -> bool:
+        return spec.target == self.target
+
+    def small_signal(self, spec):
+        raise PitchlabError(f"controller {self.target}: an external controller has no linear model pitchlab can "
+                            "read; analyse it with the identification flight only (pitchlab analyse ... --no-linear "
+                            "is not offered: fly it, or analyse the in-process pid with the same gains)")
+
+    def describe(self, spec) -> str:
+        return f"{spec.target}, hello gains {_pid_text(spec.gains)}"
+
+
+def _exec_open(target: str, timeout_s: float) -> Connection:
+    return start_process(target[len(EXEC):], target)
+
+
+def _tcp_open(target: str, timeout_s: float) -> Connection:
+    host, port = parse_address(target[len(TCP):], target)
+    return connect(host, port, target, timeout_s)
+
+
+EXEC, TCP = "exec:", "tcp://"
+
+
+def _name(prefix: str, text: str) -> str:
+    return (prefix + slug(text))[:NAME_MAX].rstrip("_.-=+") or prefix.rstrip("-")
+
+
+def scheme_kind(name: str) -> ExternalKind | None:
+    """The external kind ``name`` names (``exec:COMMAND``, ``tcp://HOST:PORT``), or None."""
+    if name.startswith(EXEC):
+        command = name[len(EXEC):].strip()
+        if not command:
+            raise PitchlabError(f"controller {name!r}: give a command after exec:, e.g. exec:./pid_peer")
+        try:
+            first = shlex.split(command)[0]
+        except (ValueError, IndexError) as exc:
+            raise PitchlabError(f"controller {name!r}: the command does not split into words: {exc}") from None
+        return ExternalKind(name, _name("exec-", os.path.basename(first)), _exec_open, f"external {name}")
+    if name.startswith(TCP):
+        host, port = parse_address(name[len(TCP):], name)
+        return ExternalKind(name, _name("tcp-", f"{host}-{port}"), _tcp_open, f"external {name}")
+    return None
+
+
+def kind_of_target(target: str) -> ExternalKind:
+    """The kind of ``target`` (PitchlabError if it is neither scheme)."""
+    kind = scheme_kind(target)
+    if kind is None:
+        raise PitchlabError(f"controller {target!r}: an external controller is exec:COMMAND or tcp://HOST:PORT")
+    return kind
+
+
+SCHEMES = (scheme_kind,)
+"""Resolvers of controller references this module knows (:func:`.registry.controller_kind`)."""

@@ -1,0 +1,183 @@
+"""The transport to an external controller: a stream socket, a reply deadline, the process reaped.
+
+Two ways to a peer (docs/integration.md):
+
+- :func:`start_process` (``exec:COMMAND``): pitchlab starts the command (split as a shell would,
+  run without a shell) with one end of a Unix socket pair as its standard input *and* standard
+  output, and keeps the other end; the child's standard error is pitchlab's;
+- :func:`connect` (``tcp://HOST:PORT``): pitchlab connects to a peer already listening.
+
+Every failure is a :class:`PeerError` (one line). A reply must arrive within the timeout; the
+kernel enforces it (``SO_RCVTIMEO``), so the frame's round trip costs one ``send`` and one
+``recv_into``, no ``poll``.
+"""
+
+from __future__ import annotations
+
+import shlex
+import socket
+import struct
+import subprocess
+import time
+
+from pitchlab.core.errors import PitchlabError
+
+REAP_S = 2.0
+"""How long a started peer may take to exit once its socket is closed before it is killed."""
+
+
+class PeerError(PitchlabError):
+    """The peer could not be reached, broke the connection, or did not answer in time.
+
+    Attributes
+    ----------
+    reason : str
+        A short key for counting (``no reply``, ``peer closed``, ...).
+    """
+
+    def __init__(self, message: str, reason: str):
+        super().__init__(message)
+        self.reason = reason
+
+
+def parse_address(text: str, where: str) -> tuple[str, int]:
+    """(host, port) of ``HOST:PORT`` or ``[IPV6]:PORT`` (PitchlabError naming ``where`` otherwise)."""
+    host, sep, port_text = text.rpartition(":")
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise PitchlabError(f"controller {where}: give tcp://HOST:PORT with a port 1-65535, e.g. tcp://127.0.0.1:5760")
+    return host, int(port_text)
+
+
+class Connection:
+    """A connected stream socket to a peer (and the peer's process, when pitchlab started it).
+
+    Parameters
+    ----------
+    sock : socket.socket
+        Connected, blocking.
+    where : str
+        How messages name the peer (``exec:...``, ``tcp://...``).
+    process : subprocess.Popen, optional
+        The peer's process, reaped by :meth:`close`.
+    """
+
+    def __init__(self, sock: socket.socket, where: str, process: subprocess.Popen | None = None):
+        self.sock = sock
+        self.where = where
+        self.process = process
+        self.timeout_s = None
+        self.send = sock.send
+        self.recv_into = sock.recv_into
+
+    def set_timeout(self, timeout_s: float) -> None:
+        """Every later send and receive fails after ``timeout_s`` without progress."""
+        seconds = int(timeout_s)
+        micro = max(int((timeout_s - seconds) * 1e6), 0 if seconds else 1)  # 0 s 0 us: no timeout at all
+        value = struct.pack("ll", seconds, micro)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, value)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO, value)
+        self.timeout_s = timeout_s
+
+    def send_all(self, data) -> None:
+        """Send ``data`` (PeerError if the peer is gone or stalls)."""
+        try:
+            sent = self.send(data)
+            if sent != len(data):
+                self.sock.sendall(memoryview(data)[sent:])
+        except (BlockingIOError, TimeoutError):
+            raise PeerError(f"controller {self.where}: the peer took no data within {self.timeout_s:g} s",
+                            "peer stalled") from None
+        except OSError as exc:
+            raise PeerError(f"controller {self.where}: sending failed: {self._gone(exc)}", "peer gone") from None
+
+    def receive_rest(self, view: memoryview, got: int, what: str) -> None:
+        """Fill ``view`` after its first ``got`` bytes, within the timeout (PeerError otherwise)."""
+        size = len(view)
+        deadline = time.monotonic() + self.timeout_s
+        while got < size:
+            try:
+                n = self.recv_into(view[got:])
+            except (BlockingIOError, TimeoutError):
+                n = -1
+            except OSError as exc:
+                raise PeerError(f"controller {self.where}: receiving {what} failed: {self._gone(exc)}",
+                                "peer gone") from None
+            if n == 0:
+                detail = f"{got} of {size} bytes of {what}, then" if got else f"no reply to {what}:"
+                raise PeerError(f"controller {self.where}: {detail} {self._closed()}", "peer closed")
+            if n < 0 or time.monotonic() > deadline:
+                detail = f"a short reply to {what} ({got} of {size} bytes)" if got else f"no reply to {what}"
+                raise PeerError(f"controller {self.where}: {detail} within {self.timeout_s:g} s",
+                                "short reply" if got else "no reply")
+            got += n
+
+    def _closed(self) -> str:
+        status = self._exit_status(0.5)
+        return "the peer closed the connection" + ("" if status is None else f" (it exited with status {status})")
+
+    def _gone(self, exc: OSError) -> str:
+        status = self._exit_status(0.5)
+        return (exc.strerror or type(exc).__name__) + ("" if status is None else f" (the peer exited with status {status})")
+
+    def _exit_status(self, wait_s: float):
+        if self.process is None:
+            return None
+        try:
+            return self.process.wait(wait_s)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def close(self, goodbye: bytes | None = None) -> None:
+        """Send ``goodbye`` (best effort), close the socket, and reap the process (killed if it
+        has not exited within :data:`REAP_S`)."""
+        if self.sock.fileno() >= 0:
+            if goodbye is not None:
+                try:
+                    self.sock.send(goodbye)
+                except OSError:
+                    pass
+            self.sock.close()
+        process, self.process = self.process, None
+        if process is not None:
+            try:
+                process.wait(REAP_S)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+
+
+def start_process(command: str, where: str) -> Connection:
+    """Start ``command`` with a socket pair's end as its stdin and stdout (module docstring)."""
+    try:
+        argv = shlex.split(command)
+    except ValueError as exc:
+        raise PitchlabError(f"controller {where}: the command does not split into words: {exc}") from None
+    if not argv:
+        raise PitchlabError(f"controller {where}: give a command after exec:")
+    ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        process = subprocess.Popen(argv, stdin=theirs.fileno(), stdout=theirs.fileno(), close_fds=True,
+                                   start_new_session=True)
+    except OSError as exc:
+        ours.close()
+        raise PeerError(f"controller {where}: cannot start {argv[0]!r}: {exc.strerror or exc}", "cannot start") from None
+    finally:
+        theirs.close()
+    return Connection(ours, where, process)
+
+
+def connect(host: str, port: int, where: str, timeout_s: float) -> Connection:
+    """Connect to a listening peer within ``timeout_s``."""
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout_s)
+    except (TimeoutError, socket.timeout):
+        raise PeerError(f"controller {where}: no connection within {timeout_s:g} s", "cannot connect") from None
+    except OSError as exc:
+        raise PeerError(f"controller {where}: cannot connect: {exc.strerror or exc}", "cannot connect") from None
+    sock.settimeout(None)
+    if sock.family in (socket.AF_INET, socket.AF_INET6):
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    return Connection(sock, where)
+
