@@ -124,7 +124,7 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | N
         controller_rate_hz: float | None = None, fuzzy_reading: str | None = None, gains=None,
         params_file: Path | None = None, root: Path | None = None, models=None,
         progress: Callable[[str, float], None] | None = None, realtime: float | None = None,
-        flightgear: str | None = None) -> Flight:
+        flightgear: str | None = None, controller_timeout_s: float | None = None) -> Flight:
     """Fly a scenario (a name, a path or a :class:`Scenario`).
 
     Keyword arguments override the scenario's ``<pitchlab>`` settings. The controller is
@@ -138,11 +138,12 @@ def fly(scenario: str | Scenario, *, plant: str | None = None, aircraft: str | N
     the trial count and the time spent, :mod:`pitchlab.core.progress`). ``realtime`` (times the
     wall clock) paces the flight and ``flightgear`` (``HOST:PORT``) streams it, as ``fly_to_folder``'s
     (docs/integration.md; a streamed flight takes a fresh model, not ``models``).
+    ``controller_timeout_s`` bounds an external controller's reply to each frame.
     """
     sc = _scenario(scenario, aircraft, root)
     settings = resolve_settings(sc, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                 gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
-                                fuzzy_reading=fuzzy_reading)
+                                fuzzy_reading=fuzzy_reading, controller_timeout_s=controller_timeout_s)
     _check_aircraft_plant(settings.plant, aircraft)
     live = live_run(settings, realtime, flightgear)
     return _fly_resolved(sc, settings, gains=gains, params_file=params_file, root=root,
@@ -273,7 +274,8 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
                   metric_set: str = SUMMARY_METRIC_SET,
                   progress: Callable[[str, float], None] | None = None,
                   flown: Callable[[], None] | None = None, realtime: float | None = None,
-                  flightgear: str | None = None) -> FlightFiles:
+                  flightgear: str | None = None,
+                  controller_timeout_s: float | None = None) -> FlightFiles:
     """Fly a scenario and write its history, metrics and plot into a folder (``pitchlab fly``).
 
     The settings are resolved once and an artefact loaded once; every check (the folder, the
@@ -306,6 +308,8 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
         (``realtime``).
     flightgear : str, optional
         ``HOST:PORT``: stream the flight to FlightGear (JSBSim's FLIGHTGEAR output; an aircraft plant).
+    controller_timeout_s : float, optional
+        How long an external controller may take to answer a frame, s (docs/integration.md).
 
     Returns
     -------
@@ -319,7 +323,7 @@ def fly_to_folder(scenario: str | Scenario, *, out: Path | None = None, force: b
     """
     sc, settings, kind = _request(scenario, aircraft, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                   gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
-                                  fuzzy_reading=fuzzy_reading)
+                                  fuzzy_reading=fuzzy_reading, controller_timeout_s=controller_timeout_s)
     out = out or _default_out("", sc, kind, settings, aircraft)
     files = every_flight_file()  # none left stale
     check_output_dir(out, force, files)  # every check before anything is made
@@ -422,7 +426,8 @@ def analyse_to_folder(scenario: str | Scenario, *, out: Path | None = None, forc
                       params_file: Path | None = None, band_rad_s=None, injection_deg: float = 0.2,
                       category: str = "A", identify: bool = True, command: str = "",
                       progress: Callable[[str, float], None] | None = None,
-                      analysed: Callable[[], None] | None = None) -> AnalysisFiles:
+                      analysed: Callable[[], None] | None = None,
+                      controller_timeout_s: float | None = None) -> AnalysisFiles:
     """Analyse a controller at a scenario's trim and write the tables and figures (``pitchlab analyse``).
 
     Parameters
@@ -447,6 +452,8 @@ def analyse_to_folder(scenario: str | Scenario, *, out: Path | None = None, forc
         ``progress(stage, fraction)``, as :func:`pitchlab.analysis.analyse.analyse`'s.
     analysed : callable, optional
         Called once the analysis is done, before the files are written.
+    controller_timeout_s : float, optional
+        As for :func:`fly_to_folder`.
 
     Returns
     -------
@@ -454,7 +461,7 @@ def analyse_to_folder(scenario: str | Scenario, *, out: Path | None = None, forc
     """
     sc, settings, kind = _request(scenario, aircraft, plant=plant, controller=controller, gyro_preset=gyro_preset,
                                   gyro_placement=gyro_placement, seed=seed, controller_rate_hz=controller_rate_hz,
-                                  fuzzy_reading=fuzzy_reading)
+                                  fuzzy_reading=fuzzy_reading, controller_timeout_s=controller_timeout_s)
     out = out or _default_out("analyse-", sc, kind, settings, aircraft)
     check_output_dir(out, force, ANALYSIS_FILES)  # every check before anything is made
     artefact = _checked_artefact(params_file, kind)
@@ -756,7 +763,7 @@ def compare(scenarios=(), *, controllers="all", aircraft=None, workers: int | No
     **options :
         ``plant``, ``seeds``, ``seed``, ``executor``, ``scheduler``, ``scheduler_security``,
         ``out``, ``gyro_preset``, ``noise``, ``fuzzy_reading``, ``metric_set``, ``progress``
-        (``progress(line)``), ``command``, ``analyse``.
+        (``progress(line)``), ``command``, ``analyse``, ``controller_timeout_s``.
 
     Returns
     -------

@@ -1,6 +1,6 @@
 """The command line: a thin layer over :mod:`pitchlab.api`.
 
-    pitchlab fly [SCENARIO] [--controller pi|pid] [--plant aircraft|bench] [--seed N]
+    pitchlab fly [SCENARIO] [--controller pi|pid|exec:COMMAND|tcp://HOST:PORT] [--plant aircraft|bench] [--seed N]
                  [--gyro-preset NAME] [--gyro-placement feedback|reference]
                  [--controller-rate-hz HZ] [--fuzzy-reading NAME] [--metric-set matlab|python-control]
                  [--out DIR] [--force]
@@ -148,6 +148,12 @@ def _add_flight_options(parser, verb: str, presets, placements) -> None:
     parser.add_argument("--gyro-placement", choices=placements, help="feedback (aircraft default) or reference (thesis)")
     parser.add_argument("--controller-rate-hz", type=_finite_float,
                         help="controller update rate, Hz (default: every frame)")
+    _add_timeout_option(parser)
+
+
+def _add_timeout_option(parser) -> None:
+    parser.add_argument("--controller-timeout-s", type=_finite_float, metavar="S",
+                        help="an external controller's (exec:, tcp://) reply deadline per frame, s (default 5)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -275,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--metric-set", choices=tuple(METRIC_SETS), default=CLAIMS_METRIC_SET,
                          help=f"the metric set of the report's headline tables and the claims "
                               f"(default {CLAIMS_METRIC_SET}); the tables hold every set")
+    _add_timeout_option(compare)
     compare.add_argument("--analyse", action="store_true",
                          help="also the linear margins, bandwidth and Level of every controller on every case "
                               "(analysis.csv, a section of the report)")
@@ -359,7 +366,8 @@ def cmd_fly(args) -> int:
                                     fuzzy_reading=args.fuzzy_reading, params_file=args.params,
                                     history_formats=args.history_format, metric_set=args.metric_set,
                                     progress=_stage_progress(progress), flown=progress.close,
-                                    realtime=args.realtime, flightgear=args.flightgear)
+                                    realtime=args.realtime, flightgear=args.flightgear,
+                                    controller_timeout_s=args.controller_timeout_s)
     print(written.summary)
     paced = written.flight.run.meta.get("realtime")
     if paced is not None:
@@ -418,7 +426,7 @@ def cmd_analyse(args, argv=None) -> int:
                                         band_rad_s=args.band, injection_deg=args.injection_deg,
                                         category=args.category, identify=not args.linear_only,
                                         command=_command_line(argv), progress=_stage_progress(progress),
-                                        analysed=analysed)
+                                        analysed=analysed, controller_timeout_s=args.controller_timeout_s)
     print(written.summary)
     print(f"  wrote         {', '.join(str(p) for p in written.paths)}")
     return 0
@@ -564,7 +572,8 @@ def cmd_compare(args, argv=None) -> int:
                              out=args.out, gyro_preset=args.gyro_preset,
                              noise=args.noise, fuzzy_reading=args.fuzzy_reading, metric_set=args.metric_set,
                              progress=_campaign_progress(line), command=command,
-                             aircraft=args.aircraft, analyse=args.analyse)
+                             aircraft=args.aircraft, analyse=args.analyse,
+                             controller_timeout_s=args.controller_timeout_s)
     m = result.runs
     bad = int((m["status"] != "ok").sum()) if len(m) else 0
     print(f"{len(m)} runs ({result.flown} flown now, {result.skipped} already finished), {bad} not ok")

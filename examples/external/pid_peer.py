@@ -85,7 +85,7 @@ def serve(read, write, fault=None):
             pid = PID(kp, ki, kd, tf, limit)
             write(REPLY.pack(MAGIC, VERSION, HELLO, counter, 0.0))
             continue
-        time_s, dt, error_v = values[:3]
+        _time_s, dt, error_v = values[:3]
         out = pid.step(dt, error_v)
         if fault is not None and counter == fault[1]:
             what = fault[0]

@@ -146,12 +146,12 @@ def parse_controllers(text: str) -> tuple[str, ...]:
 
 def plan_runs(cases: list[tuple[str, Scenario]], controllers: tuple[str, ...], seeds: int, campaign_seed: int,
               specs: dict, gyro_preset: str | None = None, noise: str = DEFAULT_NOISE,
-              fuzzy_reading: str | None = None) -> list[RunTask]:
+              fuzzy_reading: str | None = None, controller_timeout_s: float | None = None) -> list[RunTask]:
     """Every run of the campaign, in a fixed order (plant, case, controller, condition, seed).
 
     ``cases`` are (plant, scenario) pairs; ``controllers`` names or references of kinds;
     ``specs`` maps (plant, case, kind name) to the parameters flown; ``noise`` is a name of :data:`NOISE_MODES`; ``fuzzy_reading`` (None: each
-    scenario's) goes into every run's settings.
+    scenario's) and ``controller_timeout_s`` go into every run's settings.
     """
     if seeds < 1:
         raise PitchlabError(f"--seeds {seeds}: must be at least 1")
@@ -168,7 +168,8 @@ def plan_runs(cases: list[tuple[str, Scenario]], controllers: tuple[str, ...], s
                 for k in range(seeds):
                     seed = run_seed(campaign_seed, plant, sc.case if mode.per_case else None, k)
                     settings = resolve_settings(sc, plant=plant, controller=reference, gyro_preset=gyro_preset,
-                                                seed=seed, fuzzy_reading=fuzzy_reading)
+                                                seed=seed, fuzzy_reading=fuzzy_reading,
+                                                controller_timeout_s=controller_timeout_s)
                     tasks.append(RunTask(run_id(plant, sc.case, controller, condition, k), plant, sc.case,
                                          controller, condition, k, flown[condition], settings, spec))
     return tasks

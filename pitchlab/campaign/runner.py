@@ -271,7 +271,8 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
             out: Path = Path("results") / "compare", gyro_preset: str | None = None, noise: str = DEFAULT_NOISE,
             fuzzy_reading: str | None = None, metric_set: str = CLAIMS_METRIC_SET, root: Path | None = None,
             progress: Callable[[str], None] | None = None, command: str = "", runner=None,
-            scheduler_security: Path | None = None, aircraft=None, analyse: bool = False) -> CampaignResult:
+            scheduler_security: Path | None = None, aircraft=None, analyse: bool = False,
+            controller_timeout_s: float | None = None) -> CampaignResult:
     """Fly a comparison campaign and write its tables and report into ``out``.
 
     Parameters
@@ -313,6 +314,8 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
     analyse : bool
         Also the linear margins, bandwidth and Level of every controller on every case
         (:mod:`.analysis`): ``analysis.csv``, a section of the report and of results.md.
+    controller_timeout_s : float, optional
+        An external controller's reply deadline per frame, s, in every run's settings.
     """
     kinds = [controller_kind(c) for c in controllers]
     names = [k.name for k in kinds]
@@ -350,7 +353,7 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: s
         except ProcessDied as exc:
             raise PitchlabError(f"campaign refused, nothing was run: the process analysing the controllers died: "
                                 f"{exc}") from None
-    tasks = plan_runs(cases, controllers, seeds, seed, specs, gyro_preset, noise, fuzzy_reading)
+    tasks = plan_runs(cases, controllers, seeds, seed, specs, gyro_preset, noise, fuzzy_reading, controller_timeout_s)
     store.open(request)
     records = store.finished()
     if store.damaged and progress is not None:

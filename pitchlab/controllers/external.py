@@ -18,15 +18,30 @@ import os
 import shlex
 from dataclasses import dataclass
 
-from pitchlab.core.errors import PitchlabError
-from pitchlab.core.names import NAME_MAX, slug
 from pitchlab.controllers import wire
 from pitchlab.controllers.boundary import UserCodeError
 from pitchlab.controllers.bus import SIGNALS, MeasurementBus
-from pitchlab.controllers.kinds import GROUP_OTHER, ControllerKind, ControllerSource, DesignContext, _pid_text
-from pitchlab.controllers.peer import Connection, PeerError, connect, parse_address, start_process
-from pitchlab.controllers.pid import PIDGains
+from pitchlab.controllers.kinds import (
+    GROUP_OTHER,
+    ControllerKind,
+    ControllerSource,
+    DesignContext,
+    _pid_text,
+)
+from pitchlab.controllers.peer import (
+    REAP_S,
+    Connection,
+    PeerError,
+    connect,
+    parse_address,
+    start_process,
+)
+from pitchlab.controllers.pid import PIDGains, PIDKind
+from pitchlab.core.errors import PitchlabError
+from pitchlab.core.names import NAME_MAX, slug
 
+_PID = PIDKind("pid", 2)
+"""Reads the hello's gains as ``pid`` reads its own."""
 DEFAULT_TIMEOUT_S = 5.0
 """The reply deadline when the run gives none (``--controller-timeout-s``)."""
 
@@ -46,7 +61,7 @@ class ExternalSpec:
     target: str
     gains: PIDGains
 
-    def build(self, timeout_s: float = DEFAULT_TIMEOUT_S) -> "ExternalController":
+    def build(self, timeout_s: float = DEFAULT_TIMEOUT_S) -> ExternalController:
         """A fresh controller block (the peer is reached at its first reset)."""
         return ExternalController(self, timeout_s)
 
@@ -110,8 +125,8 @@ class ExternalController:
         wire.REQUEST.pack_into(self._request, 0, wire.MAGIC, wire.VERSION, wire.FRAME, counter, self._time_s, dt, u,
                                bus.theta_cmd_rad, bus.theta_meas_rad, bus.q_meas_rad_s, bus.alpha_rad, bus.cas_m_s,
                                bus.qbar_pa, bus.altitude_m)
-        self._time_s += dt
         self.output = out = self._exchange(wire.FRAME, counter, "frame")
+        self._time_s += dt
         return out
 
     def _exchange(self, kind: int, counter: int, what: str) -> float:
@@ -142,21 +157,22 @@ class ExternalController:
                                     "malformed reply") from None
             return value
         except PeerError as exc:
-            self.close()
+            self.close(grace_s=0.0)  # a peer that broke the protocol is not waited for
             raise UserCodeError(f"{exc} (t = {self._time_s:g} s since the controller's reset)", exc.reason) from None
 
-    def close(self) -> None:
-        """End the conversation: a bye, the socket closed, a started peer reaped."""
+    def close(self, grace_s: float = REAP_S) -> None:
+        """End the conversation: a bye, the socket closed, a started peer reaped (killed if it
+        has not exited within ``grace_s``)."""
         connection, self.connection = self.connection, None
         if connection is not None:
             goodbye = bytearray(wire.REQUEST_SIZE)
             wire.pack_request(goodbye, wire.BYE, self._counter + 1 & wire.COUNTER_MAX, (0.0,) * 10)
-            connection.close(bytes(goodbye))
+            connection.close(bytes(goodbye), grace_s)
 
     def __del__(self):
         try:
-            self.close()
-        except Exception:  # noqa: BLE001 - at interpreter exit anything may be gone
+            self.close(grace_s=0.0)
+        except Exception:  # noqa: BLE001, S110 - at interpreter exit anything may be gone
             pass
 
 
@@ -191,24 +207,19 @@ class ExternalKind(ControllerKind):
     def from_dict(self, data: dict) -> ExternalSpec:
         if not isinstance(data, dict) or data.get("type") != "external" or not isinstance(data.get("pid"), dict):
             raise ValueError(f"{self.name}: parameters are {{'type': 'external', 'target': ..., 'pid': {{...}}}}")
-        gains = {k: v for k, v in data["pid"].items() if k != "type"}
-        for key, value in gains.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{self.name}: pid {key} = {value!r} is not a number")
         try:
-            pid = PIDGains(**gains)
-        except TypeError as exc:
-            raise ValueError(f"{self.name}: pid gains: {exc}") from None
-        pid.validate()
+            pid = _PID.from_dict(data["pid"])
+        except ValueError as exc:
+            raise ValueError(f"{self.name}: {exc}") from None
         return ExternalSpec(self.target, pid)
 
     def matches(self, spec) -> bool:
         return spec.target == self.target
 
     def small_signal(self, spec):
-        raise PitchlabError(f"controller {self.target}: an external controller has no linear model pitchlab can "
-                            "read; analyse it with the identification flight only (pitchlab analyse ... --no-linear "
-                            "is not offered: fly it, or analyse the in-process pid with the same gains)")
+        raise PitchlabError(f"controller {self.target}: an external controller has no linear model, and analyse "
+                            "reads the controller's to linearise the loop and to choose its injections; fly it "
+                            "(pitchlab fly), or analyse pid, whose gains its hello carries")
 
     def describe(self, spec) -> str:
         return f"{spec.target}, hello gains {_pid_text(spec.gains)}"

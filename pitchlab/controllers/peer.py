@@ -129,9 +129,9 @@ class Connection:
         except subprocess.TimeoutExpired:
             return None
 
-    def close(self, goodbye: bytes | None = None) -> None:
+    def close(self, goodbye: bytes | None = None, grace_s: float = REAP_S) -> None:
         """Send ``goodbye`` (best effort), close the socket, and reap the process (killed if it
-        has not exited within :data:`REAP_S`)."""
+        has not exited within ``grace_s``; 0: at once)."""
         if self.sock.fileno() >= 0:
             if goodbye is not None:
                 try:
@@ -142,8 +142,11 @@ class Connection:
         process, self.process = self.process, None
         if process is not None:
             try:
-                process.wait(REAP_S)
+                if grace_s > 0:
+                    process.wait(grace_s)
             except subprocess.TimeoutExpired:
+                pass
+            if process.poll() is None:
                 process.kill()
                 process.wait()
 
@@ -172,7 +175,7 @@ def connect(host: str, port: int, where: str, timeout_s: float) -> Connection:
     """Connect to a listening peer within ``timeout_s``."""
     try:
         sock = socket.create_connection((host, port), timeout=timeout_s)
-    except (TimeoutError, socket.timeout):
+    except TimeoutError:
         raise PeerError(f"controller {where}: no connection within {timeout_s:g} s", "cannot connect") from None
     except OSError as exc:
         raise PeerError(f"controller {where}: cannot connect: {exc.strerror or exc}", "cannot connect") from None

@@ -1,0 +1,279 @@
+"""External pitch controllers (issue 23, section 1): the wire format, the reference peers flying
+pitchlab's PID frame for frame, and every failure ending the run in bounded time."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import shutil
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pitchlab import api, cli
+from pitchlab.controllers import controller_kind
+from pitchlab.controllers.external import ExternalSpec
+from pitchlab.controllers.pid import PIDGains
+from pitchlab.controllers import wire
+from pitchlab.core.errors import PitchlabError
+from pitchlab.flight.scenarios import load_scenario
+from pitchlab.flight.settings import RunSettings
+
+ROOT = Path(__file__).resolve().parent.parent
+PEER_C = ROOT / "examples" / "external" / "pid_peer.c"
+PEER_PY = ROOT / "examples" / "external" / "pid_peer.py"
+PY_PEER = f"exec:{sys.executable} {PEER_PY}"
+AIRCRAFT_GAINS = PIDGains(kp=1.06, ki=2.25, kd=0.125, output_limit_v=0.548)
+"""Gains of the aircraft's order (bench/loop_overhead.py's), given so no Ziegler-Nichols search runs."""
+TOLERANCE_DEG = 1e-9
+
+
+@contextlib.contextmanager
+def deadline(seconds: float):
+    """Fail (instead of hanging) if the block takes longer than ``seconds``."""
+    def expired(signum, frame):
+        raise TimeoutError(f"the test took more than {seconds:g} s")
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@pytest.fixture(scope="session")
+def c_peer(tmp_path_factory) -> Path:
+    cc = shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler (cc) on this machine")
+    exe = tmp_path_factory.mktemp("peer") / "pid_peer"
+    subprocess.run([cc, "-O2", "-ffp-contract=off", "-o", str(exe), str(PEER_C)], check=True, timeout=60)
+    return exe
+
+
+@lru_cache(maxsize=None)
+def bench_case():
+    return replace(load_scenario("thesis_12p5deg_bench"), end_s=1.5)
+
+
+@lru_cache(maxsize=None)
+def aircraft_case():
+    return replace(load_scenario("thesis_12p5deg_aircraft"), end_s=3.0)  # the step at 1.0 s, two seconds of it
+
+
+@lru_cache(maxsize=None)
+def in_process(case: str):
+    """The in-process PID's flight of ``case`` (the reference every peer must match)."""
+    if case == "bench":
+        return api.fly(bench_case(), controller="pid")
+    return api.fly(aircraft_case(), controller="pid", gains=AIRCRAFT_GAINS)
+
+
+def fly_external(case: str, target: str, **options):
+    if case == "bench":
+        return api.fly(bench_case(), controller=target, **options)
+    return api.fly(aircraft_case(), controller=target, gains=ExternalSpec(target, AIRCRAFT_GAINS), **options)
+
+
+def assert_same_history(reference, flown) -> None:
+    assert flown.run.status == "ok", flown.run.message
+    a, b = reference.run.history, flown.run.history
+    assert len(a) == len(b) and len(a) > 100
+    for column in ("theta_deg", "servo_angle_deg"):
+        assert np.max(np.abs(a[column].to_numpy() - b[column].to_numpy())) <= TOLERANCE_DEG, column
+    # the drive voltage, frame by frame, is the PID's to the last bit
+    np.testing.assert_array_equal(a["controller_output_v"].to_numpy(), b["controller_output_v"].to_numpy())
+    assert reference.run.history["theta_deg"].max() > 5.0  # the step was flown
+
+
+def no_zombies() -> list[int]:
+    """This process's children that have exited and not been reaped."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if fields[0] == "Z" and int(fields[1]) == os.getpid():
+                out.append(int(entry.name))
+    return out
+
+
+# -- the wire format ------------------------------------------------------------------------------
+
+def test_request_matches_a_hand_packed_frame():
+    values = (0.5, 1 / 120, 0.25, 0.2, 0.1, 0.01, 0.05, 51.4, 1200.0, 3084.0)
+    buffer = bytearray(wire.REQUEST_SIZE)
+    wire.pack_request(buffer, wire.FRAME, 7, values)
+    expected = b"PLXC" + (1).to_bytes(2, "little") + (2).to_bytes(2, "little") + (7).to_bytes(4, "little")
+    expected += b"".join(struct.pack("<d", v) for v in values)
+    assert bytes(buffer) == expected and len(expected) == 92
+    assert wire.unpack_request(expected) == (wire.FRAME, 7, values)
+
+
+def test_hello_carries_the_pid_gains():
+    gains = PIDGains(kp=0.207, ki=2.067, kd=1.7e-3, derivative_filter_s=0.01, output_limit_v=1.5)
+    buffer = bytearray(wire.REQUEST_SIZE)
+    wire.pack_hello(buffer, 0.001, gains)
+    kind, counter, values = wire.unpack_request(bytes(buffer))
+    assert (kind, counter) == (wire.HELLO, 0)
+    assert values == (0.001, 0.207, 2.067, 1.7e-3, 0.01, 1.5, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_reply_codec_and_its_refusals():
+    reply = b"PLXC" + (1).to_bytes(2, "little") + (2).to_bytes(2, "little") + (9).to_bytes(4, "little")
+    reply += struct.pack("<d", -0.75)
+    assert wire.pack_reply(wire.FRAME, 9, -0.75) == reply
+    assert wire.unpack_reply(reply, wire.FRAME, 9) == -0.75
+    bad = {
+        "a reply is 20 bytes": reply[:19],
+        "magic": b"XXXX" + reply[4:],
+        "version": reply[:4] + (2).to_bytes(2, "little") + reply[6:],
+        "counter 9, expected type 2 counter 10": None,
+        "not finite": reply[:12] + struct.pack("<d", math.nan),
+    }
+    for words, data in bad.items():
+        with pytest.raises(wire.WireError, match=words):
+            wire.unpack_reply(reply if data is None else data, wire.FRAME, 10 if data is None else 9)
+
+
+# -- naming one -----------------------------------------------------------------------------------
+
+def test_the_registry_resolves_external_references():
+    kind = controller_kind("exec:./build/pid_peer --verbose")
+    assert kind.name == "exec-pid_peer" and kind.reference == "exec:./build/pid_peer --verbose"
+    assert controller_kind("tcp://127.0.0.1:5760").name == "tcp-127.0.0.1-5760"
+    for bad, words in (("exec:", "give a command"), ("tcp://localhost", "HOST:PORT"), ("tcp://h:70000", "1-65535"),
+                       ("exec:'unclosed", "does not split")):
+        with pytest.raises(PitchlabError, match=words):
+            controller_kind(bad)
+    with pytest.raises(PitchlabError, match="controller_timeout_s"):
+        RunSettings().with_text_values({"controller_timeout_s": "-1"}, "option")
+
+
+# -- the reference peers fly pitchlab's PID -------------------------------------------------------
+
+def test_c_peer_flies_the_in_process_pid_on_the_bench(c_peer):
+    with deadline(60):
+        assert_same_history(in_process("bench"), fly_external("bench", f"exec:{c_peer}"))
+
+
+def test_c_peer_flies_the_in_process_pid_in_the_aircraft(c_peer):
+    with deadline(120):
+        flown = fly_external("aircraft", f"exec:{c_peer}")
+        assert_same_history(in_process("aircraft"), flown)
+        assert flown.run.meta["gains"]["target"] == f"exec:{c_peer}"
+
+
+def test_python_peer_flies_the_in_process_pid_in_the_aircraft():
+    with deadline(120):
+        assert_same_history(in_process("aircraft"), fly_external("aircraft", PY_PEER))
+
+
+@contextlib.contextmanager
+def listening_peer(command: list[str]):
+    """A peer started with ``--listen 0``; yields its port."""
+    process = subprocess.Popen(command + ["--listen", "0"], stdout=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline()
+        assert line.startswith("pid_peer: listening on 127.0.0.1:"), line
+        yield int(line.rsplit(":", 1)[1])
+    finally:
+        process.kill()
+        process.wait()
+
+
+def test_tcp_peers_fly_the_in_process_pid_on_the_bench(c_peer):
+    with deadline(60):
+        for command in ([str(c_peer)], [sys.executable, str(PEER_PY)]):
+            with listening_peer(command) as port:
+                flown = fly_external("bench", f"tcp://127.0.0.1:{port}")
+                assert_same_history(in_process("bench"), flown)
+                assert flown.run.meta["gains"]["target"] == f"tcp://127.0.0.1:{port}"
+
+
+# -- failures end the run, never hang it ----------------------------------------------------------
+
+@pytest.mark.parametrize("fault, words", [
+    ("die@40", "the peer closed the connection (it exited with status 3)"),
+    ("garbage@40", "malformed reply to frame 40: magic"),
+    ("short@40", "a short reply to frame 40 (7 of 20 bytes) within 0.4 s"),
+    ("stall@40", "no reply to frame 40 within 0.4 s"),
+    ("counter@40", "echoes type 2 counter 41, expected type 2 counter 40"),
+    ("nan@40", "the drive voltage nan is not finite"),
+])
+def test_a_misbehaving_peer_ends_the_run(fault, words):
+    """Each failure: status error, one line, the history up to the failed frame, the peer reaped.
+    (The files of such a run: the command-line and port-in-use tests below.)"""
+    start = time.monotonic()
+    with deadline(20):
+        flight = api.fly(bench_case(), controller=f"{PY_PEER} --fault {fault}", controller_timeout_s=0.4)
+    assert time.monotonic() - start < 10
+    run = flight.run
+    assert run.status == "error" and words in run.message and "\n" not in run.message
+    assert len(run.history) == 39  # the frames before the one that failed
+    assert run.status_time_s == pytest.approx(39 * bench_case().dt_s)
+    assert not no_zombies()
+
+
+def test_unreachable_peers_end_the_run_before_its_first_frame():
+    with deadline(20):
+        missing = api.fly(bench_case(), controller="exec:/nonexistent/pid_peer")
+        holder = socket.socket()
+        holder.bind(("127.0.0.1", 0))  # bound, not listening: connecting is refused
+        try:
+            refused = api.fly(bench_case(), controller=f"tcp://127.0.0.1:{holder.getsockname()[1]}")
+        finally:
+            holder.close()
+    assert missing.run.status == "error" and "cannot start '/nonexistent/pid_peer'" in missing.run.message
+    assert refused.run.status == "error" and "cannot connect" in refused.run.message
+    assert len(missing.run.history) == 0 and len(refused.run.history) == 0
+
+
+def test_a_port_in_use(c_peer, tmp_path):
+    """A peer cannot listen on a port in use (one line, exit 2); pitchlab connected to a
+    listener that is not a peer (it accepts and says nothing) ends the run on the timeout."""
+    holder = socket.socket()
+    holder.bind(("127.0.0.1", 0))
+    holder.listen()
+    port = holder.getsockname()[1]
+    try:
+        with deadline(30):
+            for command in ([str(c_peer)], [sys.executable, str(PEER_PY)]):
+                done = subprocess.run(command + ["--listen", str(port)], capture_output=True, text=True, timeout=20)
+                assert done.returncode == 2
+                assert done.stderr.strip().count("\n") == 0 and f"cannot listen on 127.0.0.1:{port}" in done.stderr
+            written = api.fly_to_folder(bench_case(), out=tmp_path / "run", controller=f"tcp://127.0.0.1:{port}",
+                                        controller_timeout_s=0.3)
+    finally:
+        holder.close()
+    run = written.flight.run
+    assert run.status == "error" and "no reply to the hello within 0.3 s" in run.message
+    assert (tmp_path / "run" / "history.csv").is_file()
+
+
+def test_the_command_line_reports_a_failed_peer_in_one_line(tmp_path, capsys, c_peer):
+    with deadline(30):
+        code = cli.main(["fly", "thesis_12p5deg_bench", "--controller", f"{PY_PEER} --fault die@5",
+                         "--out", str(tmp_path / "run")])
+        out = capsys.readouterr().out
+        assert code == 1 and "ERROR at" in out and "exited with status 3" in out
+        assert (tmp_path / "run" / "metrics.json").is_file()
+        code = cli.main(["analyse", "thesis_12p5deg_bench", "--plant", "bench", "--controller", f"exec:{c_peer}",
+                         "--out", str(tmp_path / "analysis")])
+        err = capsys.readouterr().err
+    assert code == 2 and "an external controller has no linear model" in err.strip().splitlines()[-1]
+    assert "Traceback" not in err and not (tmp_path / "analysis").exists()
