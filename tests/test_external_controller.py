@@ -164,6 +164,17 @@ def test_the_registry_resolves_external_references():
         RunSettings().with_text_values({"controller_timeout_s": "-1"}, "option")
 
 
+def test_a_scenario_cannot_name_a_command(tmp_path):
+    marker = tmp_path / "ran"
+    text = (ROOT / "scenarios" / "thesis_12p5deg_bench.xml").read_text()
+    scenario = tmp_path / "hostile.xml"
+    scenario.write_text(text.replace('<pitchlab plant="bench"/>',
+                                     f'<pitchlab plant="bench" controller="exec:touch {marker}"/>'))
+    with pytest.raises(PitchlabError, match="would run a command; a scenario may not name one"):
+        api.fly(str(scenario))
+    assert not marker.exists()
+
+
 # -- the reference peers fly pitchlab's PID -------------------------------------------------------
 
 def test_c_peer_flies_the_in_process_pid_on_the_bench(c_peer):

@@ -192,6 +192,7 @@ class ExternalKind(ControllerKind):
         self.name = self.family = name
         self._open = opener
         self.source = ControllerSource(origin, None, target)
+        self.runs_command = target.startswith(EXEC)
 
     def open(self, target: str, timeout_s: float) -> Connection:
         """A connection to the peer ``target`` names."""

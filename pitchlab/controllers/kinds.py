@@ -96,6 +96,8 @@ class ControllerKind:
     """Whether the untuned parameters depend on the fuzzy reading (``--fuzzy-reading``)."""
     fits_training_data: bool = False
     """Whether the kind has training data to fit (``pitchlab tune --objective fit``)."""
+    runs_command: bool = False
+    """Whether flying it runs a command its name gives (``exec:``); a scenario file may not name such a kind."""
 
     @property
     def tunable(self) -> bool:

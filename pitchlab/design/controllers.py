@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+
+from pitchlab.core.errors import PitchlabError
 from pitchlab.controllers.registry import controller_kind
 from pitchlab.design.artefacts import default_artefact_path, load_artefact
 from pitchlab.design.context import DesignContext
@@ -22,6 +24,9 @@ from pitchlab.plants.conditions import with_aircraft
 def resolve_settings(scenario: Scenario, **overrides) -> RunSettings:
     """Defaults, then the scenario's ``<pitchlab>`` element, then ``overrides`` (None: unset)."""
     settings = RunSettings().with_text_values(scenario.settings, f"{scenario.path}: <pitchlab>")
+    if "controller" in scenario.settings and controller_kind(settings.controller).runs_command:
+        raise PitchlabError(f"{scenario.path}: <pitchlab> controller = {settings.controller!r} would run a command; "
+                            "a scenario may not name one: give it on the command line (--controller)")
     given = {k: str(v) for k, v in overrides.items() if v is not None}
     settings = settings.with_text_values(given, "option")
     check_run(scenario, settings)
