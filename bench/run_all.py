@@ -31,6 +31,7 @@ BENCHMARKS = {
     "campaign_scaling": {"campaign_parallel_efficiency": (">=", 0.85)},
     "campaign_time": {"campaign_time_s": ("<=", 15.0), "campaign_floor_ratio": None},
     "robust_tune_time": {"robust_tune_2worker_s": ("<=", 900.0), "robust_tune_dask_efficiency": (">=", 0.8)},
+    "external_loop": {"external_loop_ratio": ("<=", 1.5)},
 }
 """Each script's ratio lines (``name: value``) and their targets (None: printed for information)."""
 COMPARE = {"<=": operator.le, ">=": operator.ge}
