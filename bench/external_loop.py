@@ -26,15 +26,15 @@ import _common  # first: single-threaded BLAS before numpy loads
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from pitchlab.controllers.external import ExternalSpec  # noqa: E402
-from pitchlab.controllers.pid import PIDGains  # noqa: E402
-from pitchlab.flight.run import simulate  # noqa: E402
-from pitchlab.flight.scenarios import load_scenario  # noqa: E402
-from pitchlab.flight.settings import RunSettings  # noqa: E402
-from pitchlab.plants.aircraft import AircraftPlant  # noqa: E402
-from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
+from pitchlab.controllers.external import ExternalSpec
+from pitchlab.controllers.pid import PIDGains
+from pitchlab.flight.run import simulate
+from pitchlab.flight.scenarios import load_scenario
+from pitchlab.flight.settings import RunSettings
+from pitchlab.plants.aircraft import AircraftPlant
+from pitchlab.plants.jsbsim_model import ModelCache
 
 REPEATS = 7
 QUICK_DURATION_S, QUICK_REPEATS = 3.0, 2
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     repeats = REPEATS
     if quick:
         scenario, repeats = replace(scenario, end_s=scenario.start_s + QUICK_DURATION_S), QUICK_REPEATS
-    frames = int(round(scenario.duration_s / scenario.dt_s)) + 1
+    frames = round(scenario.duration_s / scenario.dt_s) + 1
     models = ModelCache()
     with tempfile.TemporaryDirectory() as folder:
         target = f"exec:{build_peer(Path(folder))}"

@@ -14,17 +14,16 @@ import subprocess
 import sys
 import time
 from dataclasses import replace
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pitchlab import api, cli
-from pitchlab.controllers import controller_kind
+from pitchlab.controllers import controller_kind, wire
 from pitchlab.controllers.external import ExternalSpec
 from pitchlab.controllers.pid import PIDGains
-from pitchlab.controllers import wire
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.flight.settings import RunSettings
@@ -63,17 +62,17 @@ def c_peer(tmp_path_factory) -> Path:
     return exe
 
 
-@lru_cache(maxsize=None)
+@cache
 def bench_case():
     return replace(load_scenario("thesis_12p5deg_bench"), end_s=1.5)
 
 
-@lru_cache(maxsize=None)
+@cache
 def aircraft_case():
     return replace(load_scenario("thesis_12p5deg_aircraft"), end_s=3.0)  # the step at 1.0 s, two seconds of it
 
 
-@lru_cache(maxsize=None)
+@cache
 def in_process(case: str):
     """The in-process PID's flight of ``case`` (the reference every peer must match)."""
     if case == "bench":
@@ -264,7 +263,7 @@ def test_a_port_in_use(c_peer, tmp_path):
     try:
         with deadline(30):
             for command in ([str(c_peer)], [sys.executable, str(PEER_PY)]):
-                done = subprocess.run(command + ["--listen", str(port)], capture_output=True, text=True, timeout=20)
+                done = subprocess.run(command + ["--listen", str(port)], capture_output=True, text=True, timeout=20, check=False)
                 assert done.returncode == 2
                 assert done.stderr.strip().count("\n") == 0 and f"cannot listen on 127.0.0.1:{port}" in done.stderr
             written = api.fly_to_folder(bench_case(), out=tmp_path / "run", controller=f"tcp://127.0.0.1:{port}",

@@ -38,7 +38,7 @@ from pitchlab.controllers.peer import (
 )
 from pitchlab.controllers.pid import PIDGains, PIDKind
 from pitchlab.core.errors import PitchlabError
-from pitchlab.core.names import NAME_MAX, slug
+from pitchlab.core.names import NAME_MAX, is_name, slug
 
 _PID = PIDKind("pid", 2)
 """Reads the hello's gains as ``pid`` reads its own."""
@@ -239,7 +239,9 @@ EXEC, TCP = "exec:", "tcp://"
 
 
 def _name(prefix: str, text: str) -> str:
-    return (prefix + slug(text))[:NAME_MAX].rstrip("_.-=+") or prefix.rstrip("-")
+    """``prefix`` and ``text`` as a kind's name (it becomes part of file names)."""
+    name = (prefix + slug(text).replace("..", "_"))[:NAME_MAX].rstrip("_.-=+")
+    return name if is_name(name) else prefix + "peer"
 
 
 def scheme_kind(name: str) -> ExternalKind | None:
