@@ -91,13 +91,14 @@ class ExternalController:
         self._bus = MeasurementBus()
         self._counter = 0
         self._time_s = 0.0
-        self._dt_s = 0.0
+        self._hello_pending = True
 
     def bind(self, bus) -> None:
         self._bus = bus
 
     def reset(self) -> None:
-        """(Re)connect, or start the peer afresh, and send the hello."""
+        """(Re)connect, or start the peer afresh; the hello goes with the first update (whose
+        step it gives)."""
         self.close()
         self._counter = 0
         self._time_s = 0.0
@@ -112,6 +113,9 @@ class ExternalController:
         self._hello_pending = True
 
     def _hello(self, dt_s: float) -> None:
+        if self.connection is None:
+            raise UserCodeError(f"controller {self.spec.target}: stepped before its reset (or after its close)",
+                                "stepped unconnected")
         wire.pack_hello(self._request, dt_s, self.spec.gains)
         self.output = self._exchange(wire.HELLO, 0, "the hello")
         self._hello_pending = False
@@ -164,6 +168,7 @@ class ExternalController:
         """End the conversation: a bye, the socket closed, a started peer reaped (killed if it
         has not exited within ``grace_s``)."""
         connection, self.connection = self.connection, None
+        self._hello_pending = True
         if connection is not None:
             goodbye = bytearray(wire.REQUEST_SIZE)
             wire.pack_request(goodbye, wire.BYE, self._counter + 1 & wire.COUNTER_MAX, (0.0,) * 10)
