@@ -191,6 +191,7 @@ class ExternalKind(ControllerKind):
     group = GROUP_OTHER
     optional_signals = tuple(SIGNALS)
     rank = 900
+    has_linear_model = False
 
     def __init__(self, target: str, name: str, opener, origin: str):
         self.target = target
@@ -223,9 +224,12 @@ class ExternalKind(ControllerKind):
         return spec.target == self.target
 
     def small_signal(self, spec):
-        raise PitchlabError(f"controller {self.target}: an external controller has no linear model, and analyse "
-                            "reads the controller's to linearise the loop and to choose its injections; fly it "
-                            "(pitchlab fly), or analyse pid, whose gains its hello carries")
+        raise PitchlabError(f"controller {self.target}: an external controller has no linear model; pitchlab "
+                            "cannot linearise the loop with it (analyse identifies it in the nonlinear loop)")
+
+    def linear_stand_in(self, spec: ExternalSpec):
+        """The in-process PID with the gains the hello carries (``analyse`` plans the excitation from it)."""
+        return _PID.name, spec.gains
 
     def describe(self, spec) -> str:
         return f"{spec.target}, hello gains {_pid_text(spec.gains)}"

@@ -98,6 +98,9 @@ class ControllerKind:
     """Whether the kind has training data to fit (``pitchlab tune --objective fit``)."""
     runs_command: bool = False
     """Whether flying it runs a command its name gives (``exec:``); a scenario file may not name such a kind."""
+    has_linear_model: bool = True
+    """Whether :meth:`small_signal` describes the controller; False (an external peer): ``analyse``
+    plans its excitation from :meth:`linear_stand_in` and reports only what the flights measure."""
 
     @property
     def tunable(self) -> bool:
@@ -141,6 +144,11 @@ class ControllerKind:
                                 "small_signal() (a SmallSignal: kp, ki, kd, derivative filter), so it cannot be "
                                 "linearised (docs/analysis.md)")
         return method()
+
+    def linear_stand_in(self, spec):
+        """For a kind without a linear model, ``(reference, parameters)`` of an in-process
+        controller whose linear model plans ``analyse``'s excitation (never reported as this
+        kind's); None for a kind that has its own (:meth:`small_signal`)."""
 
     def tuned_base(self):
         """For a tuned variant, the kind it tunes; else None."""
