@@ -13,12 +13,19 @@
   bandwidth and phase delay, CAP and damping, Gibson's dropback, and the Level.
 
 The bench, with no airframe, gives the servo loop's margins and bandwidth and no modes or Level.
+
+A controller kind without a linear model (an external peer: ``has_linear_model`` False) is
+flown in the identification flights only: the band and the injection's amplitude are planned
+from its :meth:`~pitchlab.controllers.kinds.ControllerKind.linear_stand_in` (the in-process PID
+with the hello's gains), and the result holds what the flights measure (the identified
+responses and the margins read off them) and the airframe's modes; every linear-only quantity
+is None.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -55,6 +62,8 @@ DEFAULT_CATEGORY = "A"
 STEP_RESPONSE_S = 20.0
 """Length of the step response the dropback is taken from, s."""
 G0 = 9.80665
+NO_LINEAR_MODEL = "no linear model"
+"""What the outputs show where a linear-only value would be, for a controller without a linear model."""
 
 
 @dataclass
@@ -68,14 +77,16 @@ class Analysis:
     controller : str
         The controller kind's name.
     model : ChannelModel
-        The linear channel and the trim.
+        The linear channel and the trim (for a controller without a linear model, the stand-in's:
+        it plans the excitation only).
     omega : numpy.ndarray
         The linear responses' frequencies, rad/s.
-    loop, attitude : numpy.ndarray
-        Linear broken loop at the servo input and ``theta / theta_cmd``, complex.
-    margins : Margins
+    loop, attitude : numpy.ndarray or None
+        Linear broken loop at the servo input and ``theta / theta_cmd``, complex; None without
+        a linear model.
+    margins : Margins or None
         Of the linear broken loop.
-    bandwidth_rad_s : float
+    bandwidth_rad_s : float or None
         The linear closed loop's -3 dB bandwidth (attitude), rad/s.
     loop_identified, attitude_identified : Identified or None
         Measured in the nonlinear loop, at the excitation's lines.
@@ -88,6 +99,11 @@ class Analysis:
         Airframe (linearisation, doublet) and closed-loop short period; empty on the bench.
     handling : dict or None
         Handling-qualities parameters and Levels; None on the bench.
+    identified_margins : Margins or None
+        Read off the identified broken loop's coherent lines.
+    stand_in : dict or None
+        For a controller without a linear model, what planned the excitation (``controller``,
+        ``parameters``, ``note``); None when the controller's own linear model did.
     """
 
     scenario: object
@@ -107,6 +123,12 @@ class Analysis:
     modes: list = field(default_factory=list)
     handling: dict | None = None
     identified_margins: Margins | None = None
+    stand_in: dict | None = None
+
+    @property
+    def linear(self) -> bool:
+        """Whether the controller's own linear model is in the result."""
+        return self.stand_in is None
 
 
 def frequency_grid(dt: float, points: int = GRID_POINTS) -> np.ndarray:
@@ -293,15 +315,32 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
                                           settings.fuzzy_reading)
 
     kind = kind_of_spec(gains, settings.controller)
+    stand_in = None if kind.has_linear_model else kind.linear_stand_in(gains)
+    if not kind.has_linear_model and not identify:
+        raise PitchlabError(f"controller {kind.reference}: it has no linear model, so a linear-only analysis "
+                            "(analyse --linear-only, compare --analyse's margins table) has nothing to report; "
+                            "pitchlab analyse without --linear-only measures it in the nonlinear loop")
     report("linearising", 0.0)
-    model = linear_channel(sc, settings, gains, root, models, airframe=airframe)
+    if stand_in is None:
+        model = linear_channel(sc, settings, gains, root, models, airframe=airframe)
+    else:  # the stand-in's linear model plans the excitation, nothing more
+        model = linear_channel(sc, replace(settings, controller=stand_in[0]), stand_in[1], root, models,
+                               airframe=airframe)
     ch = model.channel
     omega = frequency_grid(ch.dt)
     loop = ch.broken_loop(omega)
     attitude = ch.attitude_response(omega)
     m = margins(omega, loop)
-    result = Analysis(sc, settings, gains, kind.name, model, omega, loop, attitude, m,
-                      closed_loop_bandwidth(omega, attitude))
+    if stand_in is None:
+        result = Analysis(sc, settings, gains, kind.name, model, omega, loop, attitude, m,
+                          closed_loop_bandwidth(omega, attitude))
+    else:
+        result = Analysis(sc, settings, gains, kind.name, model, omega, None, None, None, None,
+                          stand_in={"controller": stand_in[0], "parameters": stand_in[1].as_dict(),
+                                    "note": f"{kind.reference} has no linear model: the identification band and "
+                                            f"the injection amplitudes were planned from the in-process "
+                                            f"{stand_in[0]} with these parameters (the hello's); every figure "
+                                            "here is measured in the nonlinear loop with the external controller"})
     band = tuple(band_rad_s) if band_rad_s is not None else default_band(m, ch.dt, ch.controller_every)
     x = design(ch.dt, band, ch.dt * ch.controller_every)  # refused before any flight
     report("linearising", 1.0)
@@ -312,7 +351,7 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
             report("doublet", 0.0)
             result.modes += doublet_modes(sc, root=root, models=models)
             report("doublet", 1.0)
-        sp = closed_loop_short_period(model, result.modes[0])
+        sp = closed_loop_short_period(model, result.modes[0]) if result.linear else None
         if sp is not None:
             result.modes.append(sp)
     if identify:
@@ -332,14 +371,33 @@ def analyse(scenario, controller: str | None = None, plant: str | None = None, *
                                        "rms_servo_deflection_deg": injection_deg}
         result.loop_identified = runs[SERVO]
         result.attitude_identified = runs[COMMAND]
-        result.agreement = compare_responses(runs[SERVO], ch.broken_loop(runs[SERVO].omega))
-        result.agreement["attitude"] = compare_responses(runs[COMMAND], ch.attitude_response(runs[COMMAND].omega))
+        if result.linear:
+            result.agreement = compare_responses(runs[SERVO], ch.broken_loop(runs[SERVO].omega))
+            result.agreement["attitude"] = compare_responses(runs[COMMAND], ch.attitude_response(runs[COMMAND].omega))
         good = runs[SERVO].coherence >= COHERENCE_MIN
         if good.sum() >= 2:
             result.identified_margins = margins(runs[SERVO].omega[good], runs[SERVO].response[good])
     if lin is not None:
-        result.handling = handling_qualities(model, omega, attitude, result.modes, result.attitude_identified, category)
+        if result.linear:
+            result.handling = handling_qualities(model, omega, attitude, result.modes, result.attitude_identified,
+                                                 category)
+        else:
+            result.handling = identified_handling(result.attitude_identified, category)
     return result
+
+
+def identified_handling(attitude_identified: Identified, category: str = DEFAULT_CATEGORY) -> dict:
+    """The handling qualities measured in the nonlinear loop alone: the pitch-attitude bandwidth
+    and phase delay of the identified ``theta / theta_cmd`` (its coherent lines). No Level: CAP,
+    damping and dropback need the linear closed loop."""
+    out: dict = {"category": category, "linear": NO_LINEAR_MODEL, "level": None}
+    good = attitude_identified.coherence >= COHERENCE_MIN
+    try:
+        bw = handling.pitch_bandwidth(attitude_identified.omega[good], attitude_identified.response[good])
+        out["identified"] = {"omega_bw_rad_s": bw.omega_bw, "tau_p_s": bw.tau_p, "omega_180_rad_s": bw.omega_180}
+    except ValueError as exc:
+        out["identified"] = {"error": str(exc)}
+    return out
 
 
 def _limits(model: ChannelModel, spec) -> dict:

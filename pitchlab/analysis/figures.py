@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from pitchlab.analysis import handling
-from pitchlab.analysis.frequency import gain_db, phase_deg
+from pitchlab.analysis.frequency import gain_db, lines_phase_deg, phase_deg
 
 
 def _pyplot():
@@ -30,19 +30,21 @@ def _near(phase_id: np.ndarray, omega_id: np.ndarray, omega: np.ndarray, phase: 
 
 def bode_figure(a):
     """Broken loop at the servo input and closed-loop ``theta/theta_cmd``: gain, phase and the
-    identification's coherence, linear curves against identified lines."""
+    identification's coherence, linear curves against identified lines (the identified lines
+    alone for a controller without a linear model)."""
     plt = _pyplot()
     fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex="col", gridspec_kw={"height_ratios": [3, 3, 1.4]})
     panels = ((a.loop, a.loop_identified, "broken loop at the servo input, L"),
               (a.attitude, a.attitude_identified, "closed loop, theta / theta_cmd"))
     for col, (lin, est, title) in enumerate(panels):
-        g, p = gain_db(lin), phase_deg(lin)
-        axes[0, col].semilogx(a.omega, g, color="tab:blue", label="linear")
-        axes[1, col].semilogx(a.omega, p, color="tab:blue", label="linear")
         axes[0, col].set_title(title, fontsize=10)
+        if lin is not None:
+            g, p = gain_db(lin), phase_deg(lin)
+            axes[0, col].semilogx(a.omega, g, color="tab:blue", label="linear")
+            axes[1, col].semilogx(a.omega, p, color="tab:blue", label="linear")
         if est is not None:
             good = est.coherence >= 0.9
-            pid = _near(phase_deg(est.response), est.omega, a.omega, p)
+            pid = _near(phase_deg(est.response), est.omega, a.omega, p) if lin is not None else lines_phase_deg(est.response)
             for mask, style, label in ((good, dict(marker="o", color="tab:red"), "identified, coherence >= 0.9"),
                                        (~good, dict(marker="x", color="tab:gray"), "identified, coherence < 0.9")):
                 if mask.any():
@@ -63,32 +65,37 @@ def bode_figure(a):
     axes[0, 0].axhline(0.0, color="0.4", lw=0.8)
     axes[1, 0].axhline(-180.0, color="0.4", lw=0.8)
     axes[0, 0].legend(fontsize=8, loc="lower left")
-    fig.suptitle(f"{a.controller} on the {a.settings.plant}, {a.scenario.name}: linear against the nonlinear loop",
-                 fontsize=11)
+    what = "linear against the nonlinear loop" if a.linear else "the nonlinear loop (no linear model)"
+    fig.suptitle(f"{a.controller} on the {a.settings.plant}, {a.scenario.name}: {what}", fontsize=11)
     fig.tight_layout()
     return fig
 
 
 def nichols_figure(a):
     """The broken loop on the Nichols chart (phase deg, gain dB), with the gain and phase margins
-    marked; the identified lines over it."""
+    marked; the identified lines over it. Without a linear model: the identified lines, and the
+    margins read off them."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 6))
-    g, p = gain_db(a.loop), phase_deg(a.loop)
-    ax.plot(p, g, color="tab:blue", label="linear L")
+    if a.linear:
+        g, p = gain_db(a.loop), phase_deg(a.loop)
+        ax.plot(p, g, color="tab:blue", label="linear L")
     if a.loop_identified is not None:
         est = a.loop_identified
         good = est.coherence >= 0.9
-        pid = _near(phase_deg(est.response), est.omega, a.omega, p)
+        if a.linear:
+            pid = _near(phase_deg(est.response), est.omega, a.omega, p)
+        else:
+            pid = lines_phase_deg(est.response)
         ax.plot(pid[good], gain_db(est.response[good]), "o", ms=4, color="tab:red", label="identified, coherence >= 0.9")
-    m = a.margins
+    m = a.margins if a.linear else a.identified_margins
     ax.plot([-180.0], [0.0], "k+", ms=12)
-    if math.isfinite(m.gain_margin_db):
+    if m is not None and math.isfinite(m.gain_margin_db):
         ax.annotate("", xy=(-180.0, 0.0), xytext=(-180.0, -m.gain_margin_db),
                     arrowprops=dict(arrowstyle="<->", color="tab:green"))
         ax.text(-200.0, -m.gain_margin_db / 2.0, f"GM {m.gain_margin_db:.2f} dB\nat {m.phase_crossover:.3g} rad/s",
                 color="tab:green", fontsize=9, ha="right")
-    if math.isfinite(m.phase_margin_deg):
+    if m is not None and math.isfinite(m.phase_margin_deg):
         ax.annotate("", xy=(-180.0, 0.0), xytext=(-180.0 + m.phase_margin_deg, 0.0),
                     arrowprops=dict(arrowstyle="<->", color="tab:purple"))
         ax.text(-180.0 + m.phase_margin_deg / 2.0, 3.0,
@@ -100,7 +107,8 @@ def nichols_figure(a):
     ax.set_ylabel("gain, dB")
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    ax.set_title(f"Nichols: {a.controller} on the {a.settings.plant}, {a.scenario.name}", fontsize=10)
+    note = "" if a.linear else " (no linear model; margins identified)"
+    ax.set_title(f"Nichols: {a.controller} on the {a.settings.plant}, {a.scenario.name}{note}", fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -182,18 +190,20 @@ def handling_figure(points: dict, title: str, category: str = "A", styles: dict 
         colour = style.colour if style is not None else f"C{i % 10}"
         marker = style.marker if style is not None else markers[i % len(markers)]
         w, tau = hq.get("omega_bw_rad_s"), hq.get("tau_p_s")
-        if w is not None and tau is not None and math.isfinite(w) and math.isfinite(tau):
+        linear = w is not None and tau is not None and math.isfinite(w) and math.isfinite(tau)
+        if linear:
             ax1.plot([w], [min(tau, 0.29)], marker=marker, color=colour, ls="none", ms=8, label=f"{name} (linear)")
-            ident = hq.get("identified") or {}
-            if "omega_bw_rad_s" in ident:
-                ax1.plot([ident["omega_bw_rad_s"]], [min(ident["tau_p_s"], 0.29)], marker=marker, mfc="none",
-                         color=colour, ls="none", ms=11, label=f"{name} (identified)")
+        ident = hq.get("identified") or {}
+        if "omega_bw_rad_s" in ident and (linear or hq.get("linear") is not None):  # identified alone: no linear model
+            ax1.plot([ident["omega_bw_rad_s"]], [min(ident["tau_p_s"], 0.29)], marker=marker, mfc="none",
+                     color=colour, ls="none", ms=11, label=f"{name} (identified)")
         z, c = hq.get("short_period_zeta"), hq.get("cap_per_s2_g")
         if z is not None and c is not None and z > 0 and c > 0:
             ax2.plot([min(max(z, 0.11), 2.9)], [min(max(c, 0.011), 19.0)], marker=marker, color=colour, ls="none",
                      ms=8, label=name)
-    ax1.legend(fontsize=7, loc="upper right")
-    ax2.legend(fontsize=7, loc="upper left")
+    for ax, where in ((ax1, "upper right"), (ax2, "upper left")):
+        if ax.get_legend_handles_labels()[0]:  # a controller without a linear model has no CAP point
+            ax.legend(fontsize=7, loc=where)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     return fig

@@ -165,6 +165,13 @@ def phase_deg(response: np.ndarray) -> np.ndarray:
     return np.degrees(np.unwrap(np.angle(response)))
 
 
+def lines_phase_deg(response: np.ndarray) -> np.ndarray:
+    """Phase of identified lines with no linear curve to place them by, deg: unwrapped along
+    the lines, moved by whole turns so the first lies in [-360, 0) (a lagging loop's range)."""
+    p = phase_deg(response)
+    return p - 360.0 * np.floor(p[0] / 360.0 + 1.0)
+
+
 def margins(omega: np.ndarray, response: np.ndarray) -> Margins:
     """Gain, phase and delay margins of a broken-loop response.
 

@@ -28,6 +28,7 @@ from pitchlab.core.errors import PitchlabError
 from pitchlab.analysis.excitation import Multisine
 from pitchlab.analysis.identify import Identified, broken_loop, identify
 from pitchlab.flight.run import simulate
+from pitchlab.plants.envelope import ERROR
 
 SERVO, COMMAND = "servo input", "attitude command"
 """Where an excitation is injected."""
@@ -119,6 +120,9 @@ def fly_injection(scenario, settings, spec, excitation: Multisine, where: str, r
     r = excitation.signal()
     run = simulate(hold_scenario(scenario, excitation.frames), settings, spec, root=root, models=models,
                    progress=progress, channel_wrapper=lambda ch: InjectedChannel(ch, r, where))
+    if run.status == ERROR:  # the run failed (a controller, JSBSim), not the envelope
+        raise PitchlabError(f"the identification flight with the injection at the {where} failed at "
+                            f"t = {run.status_time_s:g} s: {run.message}")
     if not run.ok:
         raise PitchlabError(f"the injection at the {where} drives the run out of the envelope: {run.status} at "
                             f"t = {run.status_time_s:g} s ({run.message}); not an identification: use a smaller "
