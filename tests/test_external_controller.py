@@ -4,6 +4,7 @@ pitchlab's PID frame for frame, and every failure ending the run in bounded time
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import shutil
@@ -18,9 +19,12 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from pitchlab import api, cli
+from pitchlab.analysis.analyse import analyse
+from pitchlab.analysis.report import frequency_frame, summary_text, write_analysis_files
 from pitchlab.controllers import controller_kind, wire
 from pitchlab.controllers.external import ExternalSpec
 from pitchlab.controllers.pid import PIDGains
@@ -283,7 +287,81 @@ def test_the_command_line_reports_a_failed_peer_in_one_line(tmp_path, capsys, c_
         assert code == 1 and "ERROR at" in out and "exited with status 3" in out
         assert (tmp_path / "run" / "metrics.json").is_file()
         code = cli.main(["analyse", "thesis_12p5deg_bench", "--plant", "bench", "--controller", f"exec:{c_peer}",
-                         "--out", str(tmp_path / "analysis")])
+                         "--linear-only", "--out", str(tmp_path / "analysis")])
         err = capsys.readouterr().err
-    assert code == 2 and "an external controller has no linear model" in err.strip().splitlines()[-1]
+    assert code == 2 and "it has no linear model, so a linear-only analysis" in err.strip().splitlines()[-1]
     assert "Traceback" not in err and not (tmp_path / "analysis").exists()
+    with deadline(30):
+        code = cli.main(["analyse", "thesis_12p5deg_bench", "--plant", "bench", "--controller",
+                         f"{PY_PEER} --fault die@40", "--band", "1,20", "--out", str(tmp_path / "analysis")])
+        err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]
+    assert code == 2 and "identification flight" in last and "exited with status 3" in last
+    assert "Traceback" not in err and not (tmp_path / "analysis").exists() and not no_zombies()
+
+
+# -- analyse flies the identification flights with the peer --------------------------------------
+
+IDENTIFICATION = {"band_rad_s": (1.0, 20.0)}
+"""A short excitation (16 s periods) that still identifies coherent lines on both plants."""
+
+
+def assert_same_identification(reference, external) -> None:
+    """Same gains, same excitation, same flights: the same identified responses."""
+    assert external.injection == reference.injection
+    for ref, got in ((reference.loop_identified, external.loop_identified),
+                     (reference.attitude_identified, external.attitude_identified)):
+        np.testing.assert_array_equal(got.omega, ref.omega)
+        assert np.max(np.abs(got.response - ref.response)) <= 1e-9 * np.max(np.abs(ref.response))
+        np.testing.assert_allclose(got.coherence, ref.coherence, rtol=0, atol=1e-9)
+        assert (ref.coherence >= 0.9).sum() >= 8  # lines that identify something
+    assert external.identified_margins == reference.identified_margins
+
+
+def test_analyse_flies_the_c_peer_in_the_identification_flights_on_the_bench(c_peer, tmp_path):
+    """No linear model: the files hold what the flights measured, equal to the in-process PID's."""
+    options = dict(injection_deg=1.0, **IDENTIFICATION)
+    with deadline(90):
+        ext = api.analyse_to_folder("thesis_12p5deg_bench", out=tmp_path / "ext", plant="bench",
+                                    controller=f"exec:{c_peer}", **options)
+        pid = analyse(bench_case(), "pid", "bench", **options)
+    assert_same_identification(pid, ext.analysis)
+    assert not no_zombies()
+    assert sorted(p.name for p in ext.paths) == ["bode.png", "frequency_response.csv", "margins.json", "nichols.png"]
+    margins = json.loads((tmp_path / "ext" / "margins.json").read_text())
+    for key in ("broken_loop_servo_input", "closed_loop_bandwidth_rad_s", "controller_small_signal"):
+        assert margins[key] == "no linear model"
+    assert margins["identified"]["agreement_broken_loop"] == "no linear model"
+    assert margins["identified"]["broken_loop_servo_input"]["phase_margin_deg"] == pytest.approx(
+        pid.identified_margins.phase_margin_deg, abs=1e-9)
+    assert margins["excitation_planned_from"]["controller"] == "pid"
+    assert margins["excitation_planned_from"]["parameters"]["kp"] == pid.model.small_signal.kp
+    frame = pd.read_csv(tmp_path / "ext" / "frequency_response.csv")
+    reference = frequency_frame(pid)
+    assert set(frame["source"]) == {"identified"} and "linear_gain_db" not in frame
+    identified_rows = reference[reference["source"] == "identified"]
+    np.testing.assert_allclose(frame["gain_db"], identified_rows["gain_db"], atol=1e-6)
+    turns = (frame["phase_deg"].to_numpy() - identified_rows["phase_deg"].to_numpy()) / 360.0
+    np.testing.assert_allclose(turns, np.round(turns), atol=1e-8)  # the same phase, placed without a linear curve
+    assert "no linear model" in ext.summary and "margins       GM" not in ext.summary
+
+
+def test_analyse_flies_the_python_peer_in_the_identification_flights_in_the_aircraft(tmp_path):
+    """The aircraft: the airframe's modes stay, the closed loop's (linear) short period and the
+    Level do not; the identified responses are the in-process PID's."""
+    sc = load_scenario("thesis_12p5deg_aircraft")
+    with deadline(120):
+        ext = analyse(sc, PY_PEER, "aircraft", gains=ExternalSpec(PY_PEER, AIRCRAFT_GAINS), doublet=False,
+                      **IDENTIFICATION)
+        pid = analyse(sc, "pid", "aircraft", gains=AIRCRAFT_GAINS, doublet=False, **IDENTIFICATION)
+    assert_same_identification(pid, ext)
+    assert ext.loop is None and ext.margins is None and ext.agreement == {}
+    assert [m.source for m in ext.modes] == [m.source for m in pid.modes if m.source != "closed loop"]
+    assert [m.natural_frequency_rad_s for m in ext.modes] == [m.natural_frequency_rad_s for m in pid.modes][:2]
+    assert ext.handling["level"] is None and "cap_per_s2_g" not in ext.handling
+    assert ext.handling["identified"] == pid.handling["identified"]
+    names = sorted(p.name for p in write_analysis_files(ext, tmp_path))
+    assert names == ["bode.png", "frequency_response.csv", "handling_qualities.png", "margins.json", "modes.csv",
+                     "nichols.png"]
+    assert set(pd.read_csv(tmp_path / "modes.csv")["source"]) == {"linearisation"}
+    assert "no Level (no linear model" in summary_text(ext)
