@@ -77,7 +77,8 @@ from pitchlab.tuning.robust import RobustOutcome, check_set_request, optimiser_o
 from pitchlab.tuning.robust import tune_over_set as _tune_over_set
 from pitchlab.tuning.set_objective import SET_OBJECTIVES
 from pitchlab.tuning.training import EPOCHS, TEACHER, TRAIN_STEPS, train_anfis_artefact
-from pitchlab.tuning.tune import BOUNDS, OBJECTIVES, TuneOutcome, check_request, tunable_kind
+from pitchlab.tuning.fit import FIT_READINGS
+from pitchlab.tuning.tune import BOUNDS, OBJECTIVES, TuneOutcome, check_request, tunable_kind, tuned_name
 from pitchlab.tuning.tune import tune as _tune
 from pitchlab.flight.sweeps import sweep_origins
 from pitchlab.core.paths import BUNDLED, data_roots
@@ -210,6 +211,7 @@ def _fly_resolved(sc: Scenario, settings: RunSettings, *, gains=None, artefact: 
 CHOICES = {"controllers": CONTROLLERS, "readings": tuple(READINGS), "gyro_presets": tuple(GYRO_PRESETS),
            "metric_sets": tuple(METRIC_SETS), "placements": PLACEMENTS, "plants": PLANTS,
            "optimisers": tuple(OPTIMISERS), "objectives": OBJECTIVES, "set_objectives": SET_OBJECTIVES,
+           "fit_readings": tuple(FIT_READINGS),
            "tunable": tuple(BOUNDS), "history_formats": HISTORY_FORMATS, "noise_modes": tuple(NOISE_MODES)}
 """The names each option accepts, by what they name (the CLI's ``choices``); each is also
 re-exported under its own name (``CONTROLLERS``, ``PLANTS``, ``GYRO_PRESETS``...)."""
@@ -496,9 +498,9 @@ class TuneFiles:
 
 
 def tune(controller: str, optimiser: str, scenario: str | Scenario, *, plant: str | None = None,
-         aircraft: str | None = None, objective: str = "flight", workers: int = 1, seed: int = 1,
+         aircraft: str | None = None, objective: str | None = None, workers: int = 1, seed: int = 1,
          population: int | None = None, iterations: int | None = None, fuzzy_reading: str | None = None,
-         out: Path | None = None, force: bool = False, command: str = "",
+         fit_reading: str | None = None, out: Path | None = None, force: bool = False, command: str = "",
          start: Callable[[str, str], None] | None = None,
          progress: Callable[[str, int, int | None, float], None] | None = None,
          tuned: Callable[[], None] | None = None) -> TuneFiles:
@@ -514,8 +516,12 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, *, plant: st
         The scenario tuned on.
     plant, aircraft, fuzzy_reading : str, optional
         As for :func:`fly` (None: the scenario's).
-    objective : str
-        A name of :data:`OBJECTIVES`: ``flight`` (flight cost on the training seeds) or ``fit`` (anfis).
+    objective : str, optional
+        A name of :data:`OBJECTIVES`: ``fit`` (the appendix's RMSE against the teacher's recording:
+        ``KIND-OPTIMISER``, the default for the built-ins) or ``flight`` (flight cost on the training
+        seeds: ``KIND-OPTIMISER-flight``, the default for a user's kind).
+    fit_reading : str, optional
+        A fuzzy controller's fit reading (:data:`pitchlab.tuning.fit.FIT_READINGS`; default ``controller``).
     workers : int
         Worker processes (1: serial).
     seed : int
@@ -539,12 +545,12 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, *, plant: st
     -------
     TuneFiles
     """
-    check_request(controller, optimiser, objective, workers, population, iterations)
+    check_request(controller, optimiser, objective, workers, population, iterations, fit_reading)
     sc = _scenario(scenario, aircraft)
     plant = plant or sc.settings.get("plant", DEFAULT_PLANT)
     resolve_settings(sc, plant=plant, controller=controller, fuzzy_reading=fuzzy_reading)
     _check_aircraft_plant(plant, aircraft)
-    name = f"{tunable_kind(controller).name}-{optimiser}"
+    name = tuned_name(controller, optimiser, objective)
     out = out or results_folder(f"tune-{name}-{_plant_name(plant)}{_aircraft_suffix(sc, aircraft)}")
     files = convergence_files(name)
     check_output_dir(out, force, files)  # every check before anything is made
@@ -562,7 +568,7 @@ def tune(controller: str, optimiser: str, scenario: str | Scenario, *, plant: st
         report = None if progress is None else (lambda i, cost: progress(stage, i, total, cost))
         outcome = _tune(controller, optimiser, sc, plant=plant, objective=objective, workers=workers, seed=seed,
                         population=population, iterations=iterations, progress=report, command=command,
-                        fuzzy_reading=fuzzy_reading)
+                        fuzzy_reading=fuzzy_reading, fit_reading=fit_reading)
         _call(tuned)
         folder.commit(write)
     return TuneFiles(outcome, name, plant, sc, Path(out), files)
@@ -745,7 +751,7 @@ def characterise_gyro(design: Path | None, out: Path, *, force: bool = False,
     return run_characterisation(str(design) if design else None, out, force=force, progress=progress)
 
 
-def compare(scenarios=(), *, controllers="all", aircraft=None, workers: int | None = None,
+def compare(scenarios=(), *, controllers="thesis", aircraft=None, workers: int | None = None,
             **options) -> CampaignResult:
     """Fly a comparison campaign and write its tables and report (``pitchlab compare``;
     :func:`pitchlab.campaign.compare`, whose keyword options ``options`` are).
@@ -755,7 +761,8 @@ def compare(scenarios=(), *, controllers="all", aircraft=None, workers: int | No
     scenarios : sequence of str
         Scenario or sweep names or files (empty: the thesis's two cases on both plants).
     controllers : str or sequence of str
-        ``"all"`` (the eleven), a comma-separated list, or a list of names.
+        ``"thesis"`` (the eleven: the five and the six fit-made variants), ``"all"`` (those and the six
+        flight-tuned, ``KIND-OPTIMISER-flight``), a comma-separated list, or a list of names.
     aircraft : str or sequence of str, optional
         Aircraft profiles every aircraft case is also flown on (``"a,b,c"`` or a list).
     workers : int, optional

@@ -67,7 +67,7 @@ from pitchlab.core.errors import PitchlabError  # noqa: E402
 from pitchlab.core.paths import PATH_VARIABLE  # noqa: E402
 from pitchlab.core.progress import ProgressLine  # noqa: E402
 from pitchlab import __version__, api  # noqa: E402
-from pitchlab.api import (BOUNDS, CLAIMS_METRIC_SET, CONTROLLERS, DEFAULT_NOISE, HISTORY_FORMATS,  # noqa: E402
+from pitchlab.api import (BOUNDS, CLAIMS_METRIC_SET, CONTROLLERS, DEFAULT_NOISE, FIT_READINGS, HISTORY_FORMATS,  # noqa: E402
                           METRIC_SETS, NOISE_MODES, OBJECTIVES, OPTIMISERS, PLACEMENTS, PLANTS, READINGS,
                           SET_OBJECTIVES, SUMMARY_METRIC_SET)
 from pitchlab.api import GYRO_PRESETS as PRESETS  # noqa: E402
@@ -225,10 +225,15 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--aircraft", help="tune on this aircraft profile, at its own equivalent of the scenario's "
                                           "condition (default: the scenario's)")
     tune.add_argument("--objective", choices=OBJECTIVES + SET_OBJECTIVES,
-                      help="flight: the cost of flights on the training seeds (default with --scenario); fit (anfis "
-                           "only): the RMSE of a fit to a fuzzy-PID teacher's flight (the thesis appendix's); with "
-                           "--design-set, mean (default): the weighted mean of the conditions' costs relative to the "
-                           "untuned controller, or worst: the largest (minimax)")
+                      help="fit (default with --scenario for the built-ins): the RMSE of a fit to the fuzzy-PID "
+                           "teacher's recording of the scenario (the thesis appendix's), writing KIND-OPTIMISER; "
+                           "flight (a user's controller's default): the cost of flights on the training seeds, "
+                           "writing KIND-OPTIMISER-flight; with --design-set, mean (default): the weighted mean of "
+                           "the conditions' costs relative to the untuned controller, or worst: the largest (minimax)")
+    tune.add_argument("--fit-reading", choices=tuple(FIT_READINGS),
+                      help="with --objective fit, a fuzzy controller's fitted output: controller (default: the "
+                           "whole controller replayed on the recorded errors) or first-output (its first rule "
+                           "table's proportional term)")
     tune.add_argument("--workers", type=_seed, default=1, help="worker processes (default 1: serial)")
     tune.add_argument("--executor", choices=("local", "dask"),
                       help="with --design-set: where the flights are flown, local processes (default) or dask "
@@ -259,7 +264,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare = sub.add_parser("compare", help="compare controllers over scenarios, sweeps and seeds: tables and an HTML report")
     compare.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                          help="scenario or sweep names or files (default: the thesis's two cases on both plants)")
-    compare.add_argument("--controllers", default="all", help="all (the eleven) or a comma-separated list")
+    compare.add_argument("--controllers", default="thesis",
+                         help="thesis (default: the five and the six fit-made variants), all (those and the six "
+                              "flight-tuned, KIND-OPTIMISER-flight) or a comma-separated list")
     compare.add_argument("--plant", choices=PLANTS, type=_plant, metavar=PLANT_METAVAR, help="fly every scenario on this plant (default: each scenario's own)")
     compare.add_argument("--aircraft", metavar="A,B,C",
                          help="fly every aircraft case on each of these profiles (aircraft/NAME/pitchlab.toml), "
@@ -450,19 +457,23 @@ def cmd_tune(args, argv=None) -> int:
 
     if args.objective in SET_OBJECTIVES:
         raise PitchlabError(f"--objective {args.objective} needs --design-set (it combines a design set's conditions)")
-    if args.objective is None:
-        args.objective = "flight"
 
     with ProgressLine(sys.stderr) as line:
         written = api.tune(args.controller, args.optimiser, args.scenario, plant=args.plant, aircraft=args.aircraft,
                            objective=args.objective, workers=args.workers, seed=args.seed,
                            population=args.population, iterations=args.iterations,
-                           fuzzy_reading=args.fuzzy_reading, out=args.out, force=args.force,
+                           fuzzy_reading=args.fuzzy_reading, fit_reading=args.fit_reading, out=args.out, force=args.force,
                            command=_command_line(argv), start=line.start, progress=_iteration_progress(line),
                            tuned=line.close)
     outcome, name, plant, out, files = written.outcome, written.name, written.plant, written.out, written.files
     cost = outcome.artefact["flight_cost"]
-    print(f"{name} on the {plant} ({written.scenario.name}, {args.objective} objective, {outcome.result.n_evaluations} evaluations)")
+    print(f"{name} on the {plant} ({written.scenario.name}, {outcome.artefact['objective']} objective, "
+          f"{outcome.result.n_evaluations} evaluations)")
+    fit = outcome.artefact.get("fit")
+    if fit is not None:
+        print(f"  fit RMSE against the {fit['teacher']} teacher (split seed {fit['split_seed']}): training "
+              f"{fit['untuned_train_rmse_v']:.4g} -> {fit['train_rmse_v']:.4g} V, test "
+              f"{fit['untuned_test_rmse_v']:.4g} -> {fit['test_rmse_v']:.4g} V")
     print(f"  flight cost, training seeds {outcome.artefact['training_seeds']}: "
           f"untuned {cost['untuned_training']:.5g} -> tuned {cost['tuned_training']:.5g}")
     print(f"  flight cost, held-out seeds {outcome.artefact['heldout_seeds']}: "
@@ -491,6 +502,8 @@ def _iteration_progress(line):
 def cmd_tune_set(args, argv=None) -> int:
     """``pitchlab tune --design-set``: a robust variant (pitchlab.tuning.robust)."""
     objective = args.objective or "mean"
+    if args.fit_reading is not None:
+        raise PitchlabError("--fit-reading applies to --objective fit on one --scenario, not to a design set")
     if args.aircraft is not None:
         raise PitchlabError("--aircraft does not apply with --design-set: each condition names its aircraft "
                             "profile (aircraft = NAME in the design set)")

@@ -288,7 +288,7 @@ def test_bad_input_is_refused_before_any_run(small, tmp_path):
 
 
 def test_parse_controllers():
-    assert len(parse_controllers("all")) == 11
+    assert len(parse_controllers("thesis")) == 11 and len(parse_controllers("all")) == 17
     assert parse_controllers("pi, anfis-pso") == ("pi", "anfis-pso")
     with pytest.raises(PitchlabError, match="twice"):
         parse_controllers("pi,pi")

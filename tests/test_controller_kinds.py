@@ -49,13 +49,13 @@ def test_registry_holds_the_thesis_kinds_in_its_tables_order():
     assert BASE_CONTROLLERS == ("pi", "pid", "fuzzy-pi", "fuzzy-pid", "anfis")  # Table 4.5
     assert OPTIMISED == ("fuzzy-pi-pso", "fuzzy-pid-pso", "fuzzy-pi-fpa", "fuzzy-pid-fpa", "anfis-pso",
                          "anfis-fpa")  # Tables 5.1/5.2
-    single = tuple(n for n in CONTROLLERS if not n.endswith("-robust"))  # the robust variants come after
-    assert CONTROLLERS[:len(single)] == single
-    assert single[-3:] == ("fuzzy-pi-ga", "fuzzy-pid-ga", "anfis-ga")
+    fit = tuple(n for n in CONTROLLERS if not n.endswith(("-robust", "-flight")))  # the other styles come after
+    assert CONTROLLERS[:len(fit)] == fit
+    assert fit[-3:] == ("fuzzy-pi-ga", "fuzzy-pid-ga", "anfis-ga")
     kinds = builtin_kinds()
     assert [n for n, k in kinds.items() if k.needs_artefact][:10] == ["anfis", *OPTIMISED[:], "fuzzy-pi-ga",
                                                                        "fuzzy-pid-ga", "anfis-ga"]
-    assert CONTROLLERS[len(single):] == tuple(f"{n}-robust" for n in OPTIMISED + single[-3:])
+    assert CONTROLLERS[len(fit):] == tuple(f"{n}-{style}" for style in ("flight", "robust") for n in OPTIMISED + fit[-3:])
     assert {n: k.bounds for n, k in kinds.items() if k.tunable and k.tuned_base() is None} == {
         "fuzzy-pi": (0.0, 4.0), "fuzzy-pid": (0.0, 4.0), "anfis": (-40.0, 40.0)}  # the appendix's, and [0, 4]
     assert kinds["anfis-pso"].tuned_base() is kinds["anfis"]
@@ -163,11 +163,11 @@ def test_a_user_controller_tunes_and_its_artefact_flies(tmp_path):
     reference = f"{path}:POnly"
     outcome = tune(reference, "pso", "thesis_12p5deg_bench", population=3, iterations=2, seed=3)
     art = outcome.artefact
-    assert art["controller"] == "p-only-pso" and art["bounds"] == [0.0, 4.0]
+    assert art["controller"] == "p-only-pso-flight" and art["objective"] == "flight" and art["bounds"] == [0.0, 4.0]
     assert art["controller_source"]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     # the optimiser starts at the untuned controller: the tuned one is no worse on its training seeds
     assert art["flight_cost"]["tuned_training"] <= art["flight_cost"]["untuned_training"] + 1e-12
-    file = tmp_path / "p-only-pso.json"
+    file = tmp_path / "p-only-pso-flight.json"
     file.write_text(json.dumps(art))
     flight = fly("thesis_12p5deg_bench", controller=reference, params_file=file)
     assert flight.gains == outcome.spec

@@ -153,8 +153,8 @@ def test_every_file_lands_inside_nested_out_and_results(tmp_path):
     assert all(any(f.is_relative_to(folder) for f in made) for folder in folders)
     assert {f.name for f in made if f.parts[1] == "results"} == flight
     assert {f.name for f in made if f.parts[1] == "f1"} == flight
-    assert {f.name for f in made if f.parts[1] == "nt2"} == {"p-only-pso.json", "p-only-pso_convergence.csv",
-                                                              "p-only-pso_convergence.png"}
+    assert {f.name for f in made if f.parts[1] == "nt2"} == {"p-only-pso-flight.json", "p-only-pso-flight_convergence.csv",
+                                                              "p-only-pso-flight_convergence.png"}
     runs = {f.name for f in made if f.parts[1] == "c" and "runs" in f.parts}
     assert "bench--thesis_12p5deg_bench--p-only--faulted--seed0.json" in runs
     # nothing beside the folders: no lock file, no staging folder left

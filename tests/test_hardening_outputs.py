@@ -93,15 +93,16 @@ def _refusals(tmp_path):
                           "thesis_12p5deg_bench", "--population", "0"], "--population 0"),
         "iterations 0": (["tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--scenario",
                           "thesis_12p5deg_bench", "--iterations", "0"], "--iterations 0"),
-        "fit for fuzzy": (["tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--scenario",
-                           "thesis_12p5deg_bench", "--objective", "fit"], "--objective fit tunes a controller trained on data (anfis), not fuzzy-pi"),
+        "fit reading for anfis": (["tune", "--controller", "anfis", "--optimiser", "pso", "--scenario",
+                                   "thesis_12p5deg_bench", "--fit-reading", "first-output"],
+                                  "--fit-reading first-output applies to the fit of a fuzzy controller, not to anfis"),
         "fpa population 1": (["tune", "--controller", "fuzzy-pi", "--optimiser", "fpa", "--scenario",
                               "thesis_12p5deg_bench", "--population", "1"], "at least 3 for fpa"),
     }
 
 
 REFUSALS = ["malformed", "nan", "wrong controller", "params a list", "base a list", "bench property",
-            "design outside", "population 0", "iterations 0", "fit for fuzzy", "fpa population 1"]
+            "design outside", "population 0", "iterations 0", "fit reading for anfis", "fpa population 1"]
 
 
 @pytest.mark.parametrize("case", REFUSALS)

@@ -176,7 +176,7 @@ def test_a_failing_candidate_costs_a_failed_flight_and_is_counted(workers, tmp_p
             "--out", str(out))
     assert p.returncode == 0, p.stderr[-3000:]
     assert "Traceback" not in p.stderr
-    artefact = json.loads((out / "uc-pso.json").read_text())
+    artefact = json.loads((out / "uc-pso-flight.json").read_text())
     failed = artefact["failed_candidates"]
     assert list(failed) == ["step() raised RuntimeError"] and 1 <= failed["step() raised RuntimeError"] <= 3
     n = failed["step() raised RuntimeError"]  # every candidate away from x = 1 (4 evaluations, one at x = 1)

@@ -11,7 +11,7 @@ import pytest
 
 from pitchlab.api import drive_output_limit_v, resolve_settings, untuned_spec
 from pitchlab.design.artefacts import default_artefact_path, load_artefact
-from pitchlab.controllers import OPTIMISED
+from pitchlab.controllers import FLIGHT_TUNED, OPTIMISED
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.tuning.flight_cost import TROUBLE_COST, FlightObjective
 from pitchlab.tuning.tune import tune
@@ -47,7 +47,7 @@ def test_every_controller_flies_33_deg_with_a_status(flight, controller):
 
 
 @pytest.mark.parametrize("plant", ["aircraft", "bench"])
-@pytest.mark.parametrize("controller", OPTIMISED)
+@pytest.mark.parametrize("controller", OPTIMISED + FLIGHT_TUNED)
 def test_shipped_artefacts_record_how_they_were_made(plant, controller):
     a = load_artefact(default_artefact_path(controller, plant), controller=controller, plant=plant)
     d = a.data
@@ -56,7 +56,11 @@ def test_shipped_artefacts_record_how_they_were_made(plant, controller):
     assert d["history"][0]["iteration"] == 0
     costs = [h["best_cost"] for h in d["history"]]
     assert costs == sorted(costs, reverse=True)  # the best cost never rises
-    assert d["flight_cost"]["tuned_training"] <= d["flight_cost"]["untuned_training"] + 1e-12
+    assert d["best_search_cost"] == costs[-1]
+    if d["objective"] == "flight":  # the flight-tuned style: its search cost is the flight cost
+        assert d["flight_cost"]["tuned_training"] <= d["flight_cost"]["untuned_training"] + 1e-12
+    else:  # the fit-made: its search cost is the fit's training RMSE
+        assert d["fit"]["train_rmse_v"] == pytest.approx(d["best_search_cost"], rel=1e-12)
 
 
 def test_flight_objective_is_the_untuned_controller_at_ones():
@@ -76,9 +80,11 @@ def test_tune_is_seeded_and_reproducible_across_workers():
     kw = dict(scenario="thesis_12p5deg_bench", plant="bench", population=4, iterations=2, seed=3)
     a = tune("fuzzy-pi", "pso", workers=1, **kw)
     b = tune("fuzzy-pi", "pso", workers=2, **kw)
-    assert a.artefact["factors"] == b.artefact["factors"]
-    assert a.artefact["history"] == b.artefact["history"]
-    assert a.artefact["flight_cost"]["tuned_training"] == pytest.approx(a.artefact["best_search_cost"], rel=1e-12)
+    assert json.dumps(a.artefact) == json.dumps(b.artefact)  # the fit, the same bytes alone or in a pool
+    assert a.artefact["objective"] == "fit" and a.artefact["fit"]["train_rmse_v"] == a.artefact["best_search_cost"]
+    c = tune("fuzzy-pi", "pso", workers=1, objective="flight", **kw)
+    assert c.artefact["controller"] == "fuzzy-pi-pso-flight"
+    assert c.artefact["flight_cost"]["tuned_training"] == pytest.approx(c.artefact["best_search_cost"], rel=1e-12)
 
 
 def test_tune_cli_writes_artefact_convergence_and_plot(tmp_path):

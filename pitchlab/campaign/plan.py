@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.design.controllers import resolve_settings
-from pitchlab.controllers import BASE_CONTROLLERS, CONTROLLERS, OPTIMISED, controller_kind
+from pitchlab.controllers import BASE_CONTROLLERS, CONTROLLERS, FLIGHT_TUNED, OPTIMISED, controller_kind
 from pitchlab.core.errors import PitchlabError
 from pitchlab.core.names import slug
 from pitchlab.flight.scenarios import Scenario
@@ -32,8 +32,11 @@ from pitchlab.core.identity import file_digest, tree_digest  # noqa: F401 - re-e
 CONDITIONS = ("faulted", "fault-free")
 """Every case is flown with its faults and, as the baseline, without them."""
 FAULT_PROPERTIES = (props.FAULT_TEMPERATURE_ON, props.FAULT_NOISE_ON)
-ALL_CONTROLLERS = BASE_CONTROLLERS + OPTIMISED
-"""``--controllers all``: the thesis's five and its six optimised variants."""
+DEFAULT_CONTROLLERS = BASE_CONTROLLERS + OPTIMISED
+"""The default campaign's (``--controllers thesis``): the thesis's five and its six fit-made variants."""
+ALL_CONTROLLERS = DEFAULT_CONTROLLERS + FLIGHT_TUNED
+"""``--controllers all``: those and the six flight-tuned ones (``KIND-OPTIMISER-flight``)."""
+CONTROLLER_SETS = {"thesis": DEFAULT_CONTROLLERS, "all": ALL_CONTROLLERS}
 
 
 @dataclass(frozen=True)
@@ -120,14 +123,14 @@ def without_faults(sc: Scenario) -> Scenario:
 
 
 def parse_controllers(text: str) -> tuple[str, ...]:
-    """``all`` or a comma-separated list of names and users' references (``module:Class``,
-    ``file.py:Class``); unknown names are refused, all of them at once, and a reference that does
-    not load in one line."""
-    if text.strip() == "all":
-        return ALL_CONTROLLERS
+    """``thesis``, ``all`` (:data:`CONTROLLER_SETS`) or a comma-separated list of names and users'
+    references (``module:Class``, ``file.py:Class``); unknown names are refused, all of them at once,
+    and a reference that does not load in one line."""
+    if text.strip() in CONTROLLER_SETS:
+        return CONTROLLER_SETS[text.strip()]
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
-        raise PitchlabError("--controllers is empty; give 'all' or a comma-separated list")
+        raise PitchlabError("--controllers is empty; give 'thesis', 'all' or a comma-separated list")
     unknown = []
     for n in names:
         if ":" not in n:
@@ -137,7 +140,7 @@ def parse_controllers(text: str) -> tuple[str, ...]:
                 unknown.append(n)
     if unknown:
         raise PitchlabError(f"unknown controller{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
-                            f"in --controllers; allowed: all, {', '.join(CONTROLLERS)}, or module:Class / file.py:Class")
+                            f"in --controllers; allowed: thesis, all, {', '.join(CONTROLLERS)}, or module:Class / file.py:Class")
     kinds = [controller_kind(n) for n in names]
     if len({k.name for k in kinds}) != len(kinds):
         raise PitchlabError("--controllers names a controller twice")

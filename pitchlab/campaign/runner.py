@@ -34,7 +34,7 @@ from pitchlab.campaign.across import across_html, across_markdown, claims_across
 from pitchlab.campaign.claims import CLAIMS_METRIC_SET
 from pitchlab.campaign.executors import make_executor
 from pitchlab.campaign.markdown import results_markdown
-from pitchlab.campaign.plan import ALL_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id
+from pitchlab.campaign.plan import DEFAULT_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id
 from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.tables import metrics_table, runs_of, summary_table, to_csv_text
 from pitchlab.core.identity import code_digest, library_versions
@@ -266,7 +266,7 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
     return CampaignResult(store.out, metrics, summary, claims, 0, 0, path, metric_set)
 
 
-def compare(scenarios=THESIS_SCENARIOS, *, controllers=ALL_CONTROLLERS, plant: str | None = None, seeds: int = 5,
+def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plant: str | None = None, seeds: int = 5,
             seed: int = 1, executor: str = "local", workers: int | None = None, scheduler: str | None = None,
             out: Path = Path("results") / "compare", gyro_preset: str | None = None, noise: str = DEFAULT_NOISE,
             fuzzy_reading: str | None = None, metric_set: str = CLAIMS_METRIC_SET, root: Path | None = None,

@@ -13,16 +13,19 @@ from pitchlab.controllers.bus import SIGNALS, MeasurementBus
 from pitchlab.controllers.fuzzy_pid import FuzzyPIDController, FuzzyPIDParams
 from pitchlab.controllers.kinds import GROUP_BASE, GROUP_OPTIMISED, ControllerKind, DesignContext, UserKind
 from pitchlab.controllers.pid import TABLE_4_1_PI, TABLE_4_1_PID, PIDController, PIDGains
-from pitchlab.controllers.registry import builtin_kinds, controller_kind, kind_of_spec, names, spec_from_dict, thesis_groups
+from pitchlab.controllers.registry import (builtin_kinds, controller_kind, kind_of_spec, names, spec_from_dict,
+                                           styled_variants, thesis_groups)
 
 BASE_CONTROLLERS = names(GROUP_BASE)
 """The thesis's five controllers."""
 OPTIMISED = names(GROUP_OPTIMISED)
-"""The six optimised variants (Chapter 5): a base controller tuned by PSO or FPA."""
+"""The six optimised variants (Chapter 5): a base controller fitted by PSO or FPA as the appendix fits."""
+FLIGHT_TUNED = styled_variants()
+"""The same six tuned by a flight cost instead (``KIND-OPTIMISER-flight``), flown in ``--controllers all``."""
 CONTROLLERS = names()
 """Built-in controller names the CLI accepts (users' own are named by reference)."""
 
 __all__ = ["PIDController", "PIDGains", "TABLE_4_1_PI", "TABLE_4_1_PID", "FuzzyPIDController", "FuzzyPIDParams",
            "AnfisController", "AnfisControllerParams", "AnfisParams", "train_anfis", "BASE_CONTROLLERS",
-           "OPTIMISED", "CONTROLLERS", "ControllerKind", "DesignContext", "UserKind", "MeasurementBus", "SIGNALS",
-           "builtin_kinds", "controller_kind", "kind_of_spec", "names", "spec_from_dict", "thesis_groups"]
+           "OPTIMISED", "FLIGHT_TUNED", "CONTROLLERS", "ControllerKind", "DesignContext", "UserKind", "MeasurementBus", "SIGNALS",
+           "builtin_kinds", "controller_kind", "kind_of_spec", "names", "spec_from_dict", "styled_variants", "thesis_groups"]

@@ -442,12 +442,17 @@ def split_training_data(inputs, target, seed: int, train_fraction: float = 0.9) 
     Returns (train_inputs, train_target, check_inputs, check_target).
     """
     x, y = _training_arrays(inputs, target)
+    a, b = split_indices(x.shape[0], seed, train_fraction)
+    return x[a], y[a], x[b], y[b]
+
+
+def split_indices(n: int, seed: int, train_fraction: float = 0.9) -> tuple:
+    """The shuffled training and checking indices of ``n`` samples (:func:`split_training_data`'s)."""
     if not 0.0 < train_fraction < 1.0:
         raise ValueError(f"train_fraction = {train_fraction} must be in (0, 1)")
-    order = np.random.default_rng(seed).permutation(x.shape[0])
-    n_train = int(round(train_fraction * x.shape[0]))
-    a, b = order[:n_train], order[n_train:]
-    return x[a], y[a], x[b], y[b]
+    order = np.random.default_rng(seed).permutation(n)
+    n_train = int(round(train_fraction * n))
+    return order[:n_train], order[n_train:]
 
 
 # --- controller signals from a log ------------------------------------------------------------------
@@ -702,6 +707,7 @@ class AnfisKind(ControllerKind):
     bounds = (-40.0, 40.0)
     rank = 5
     fits_training_data = True
+    fit_form = "fis"
     family = "anfis"
 
     def reads_dict(self, data: dict) -> bool:

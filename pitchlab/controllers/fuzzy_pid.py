@@ -692,6 +692,8 @@ class FuzzyKind(ControllerKind):
     group = GROUP_BASE
     bounds = (0.0, 4.0)
     reads_rule_tables = True
+    fits_training_data = True
+    fit_form = "controller"
     family = "fuzzy"
 
     def __init__(self, variant: str, rank: int):

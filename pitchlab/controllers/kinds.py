@@ -101,6 +101,9 @@ class ControllerKind:
     has_linear_model: bool = True
     """Whether :meth:`small_signal` describes the controller; False (an external peer): ``analyse``
     plans its excitation from :meth:`linear_stand_in` and reports only what the flights measure."""
+    fit_form: str = ""
+    """What the fit compares with the teacher's recording: ``fis`` (the FIS's static output on the
+    training features) or ``controller`` (the controller replayed on the recorded errors)."""
 
     @property
     def tunable(self) -> bool:

@@ -3,8 +3,9 @@
 Built-in kinds come from the ``KINDS`` tuple of every module of :mod:`pitchlab.controllers`
 (adding one is a new module); each tunable one gets a tuned variant per optimiser of
 :data:`pitchlab.optimisers.OPTIMISERS` and per tuning style of :data:`.styles.TUNING_STYLES`,
-named ``KIND-OPTIMISER`` (single-case) or ``KIND-OPTIMISER-robust`` (over a design set) and
-flown from its artefact.
+named ``KIND-OPTIMISER`` (fitted to a teacher's recording, the thesis appendix's method),
+``KIND-OPTIMISER-flight`` (tuned by a flight cost) or ``KIND-OPTIMISER-robust`` (over a design set)
+and flown from its artefact.
 Users' kinds are named by reference (``module:Class``, ``file.py:Class``) or by an entry
 point's name (:mod:`.loading`).
 """
@@ -41,7 +42,7 @@ def builtin_kinds() -> dict[str, ControllerKind]:
     for k in tunable:
         family_rank.setdefault(k.family, k.rank)
     tuned = []
-    for s, style in enumerate(TUNING_STYLES):  # the styles' table: single-case first, then robust
+    for s, style in enumerate(TUNING_STYLES):  # the styles' table: fit, flight, robust
         for i, optimiser in enumerate(OPTIMISERS):
             for base in tunable:  # the thesis's Tables 5.1/5.2 order: by family, optimiser, variant
                 key = (s, optimiser not in THESIS_OPTIMISERS, family_rank[base.family], i, base.rank)
@@ -121,6 +122,14 @@ def kind_of_spec(spec, fallback: str | None = None) -> ControllerKind:
     cls = type(spec)
     return UserKind(cls, ControllerSource(f"module {cls.__module__}:{cls.__qualname__}", None,
                                           f"{cls.__module__}:{cls.__qualname__}"), strict=False)
+
+
+def styled_variants() -> tuple[str, ...]:
+    """The thesis's optimised variants in the other styles that ``--controllers all`` flies
+    (:attr:`.styles.TuningStyle.in_all`: the flight-tuned ``KIND-OPTIMISER-flight``), in listing order."""
+    return tuple(n for n, k in builtin_kinds().items()
+                 if k.tuned_base() is not None and k.group != GROUP_OPTIMISED and k.style.in_all
+                 and k.optimiser in THESIS_OPTIMISERS and k.tuned_base().group == GROUP_BASE)
 
 
 def thesis_groups() -> dict[str, tuple[str, ...]]:

@@ -17,7 +17,7 @@ class TuningStyle:
     Attributes
     ----------
     key : str
-        The style's name (``single-case``, ``robust``).
+        The style's name (``fit``, ``flight``, ``robust``).
     suffix : str
         Appended to ``KIND-OPTIMISER`` to name the variant ("" for the thesis's own).
     design_set : bool
@@ -26,6 +26,11 @@ class TuningStyle:
     thesis : bool
         Whether the variant can be one of the thesis's Tables 5.1/5.2 (its optimised group).
     description : str
+    objectives : tuple of str
+        The objectives an artefact of this style is made under (its ``objective`` field); an
+        artefact made under another is refused when it is loaded as this style's.
+    in_all : bool
+        Whether ``--controllers all`` flies this style's thesis-optimiser variants.
     """
 
     key: str
@@ -33,21 +38,31 @@ class TuningStyle:
     design_set: bool
     thesis: bool
     description: str
+    objectives: tuple = ("flight",)
+    in_all: bool = False
 
     def variant_name(self, base: str, optimiser: str) -> str:
         """``BASE-OPTIMISER`` and the suffix."""
         return f"{base}-{optimiser}{self.suffix}"
 
 
-SINGLE_CASE = TuningStyle("single-case", "", False, True,
-                          "tuned on one scenario's flights (the thesis's 11 s 12.5 deg case)")
+FIT = TuningStyle("fit", "", False, True,
+                  "fitted to a teacher's recording of the 12.5 deg case, the RMSE of its output on the "
+                  "training split (the thesis appendix's objective)", ("fit",), True)
+FLIGHT = TuningStyle("flight", "-flight", False, False,
+                     "tuned by the cost of its flights of one scenario (the thesis's 11 s 12.5 deg case)",
+                     ("flight",), True)
 ROBUST = TuningStyle("robust", "-robust", True, False,
                      "tuned over a design set of flight conditions (pitchlab tune --design-set), "
-                     "judged on a held-out set it never saw")
-TUNING_STYLES = (SINGLE_CASE, ROBUST)
+                     "judged on a held-out set it never saw", ("mean", "worst"))
+SINGLE_CASE = FIT
+"""The style of the thesis's own names."""
+TUNING_STYLES = (FIT, FLIGHT, ROBUST)
 """Every tuning style, in listing order."""
 
 
-def style_for(design_set: bool) -> TuningStyle:
-    """The style of a tuning over a design set (True) or on one scenario (False)."""
-    return next(s for s in TUNING_STYLES if s.design_set == design_set)
+def style_for(design_set: bool, objective: str | None = None) -> TuningStyle:
+    """The style of a tuning over a design set (True) or on one scenario (False) under ``objective``
+    (None: the first such style)."""
+    return next(s for s in TUNING_STYLES
+                if s.design_set == design_set and (objective is None or objective in s.objectives))

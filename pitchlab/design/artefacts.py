@@ -99,6 +99,7 @@ def load_artefact(path: Path, controller: str | None = None, plant: str | None =
         raise PitchlabError(f"{path}: artefact is for controller {data['controller']!r}, not {controller!r}")
     if plant is not None and data["plant"] != plant:
         raise PitchlabError(f"{path}: artefact was tuned on the {data['plant']}, not the {plant}")
+    _check_objective(path, data, kind)
     try:
         _check_finite(data["params"], "params")
         _check_shape(data["params"])
@@ -106,6 +107,21 @@ def load_artefact(path: Path, controller: str | None = None, plant: str | None =
     except (ValueError, TypeError, AttributeError, KeyError, IndexError) as exc:
         raise PitchlabError(f"{path}: bad parameters: {exc}") from None
     return Artefact(path, data, spec)
+
+
+def _check_objective(path: Path, data: dict, kind) -> None:
+    """PitchlabError unless a tuned variant's artefact was made under its style's objective: a
+    flight-tuned artefact is never loaded as the fit-made variant of the same name, nor the other way."""
+    style = getattr(kind, "style", None)
+    if kind.tuned_base() is None or style is None:
+        return
+    made = data.get("objective")
+    if made not in style.objectives:
+        other = [s for s in TUNING_STYLES if made in s.objectives]
+        hint = (f" (its {other[0].key} style is {other[0].variant_name(kind.tuned_base().name, kind.optimiser)})"
+                if other else "")
+        raise PitchlabError(f"{path}: made under the {made!r} objective{hint}; {kind.name} is made under "
+                            f"{' or '.join(repr(o) for o in style.objectives)}")
 
 
 OBJECT_FIELDS = ("base", "fis", "reading")

@@ -43,6 +43,14 @@ class TrainingData:
     check_target: np.ndarray
     teacher: dict
     inputs_mode: str = "e_de_i"
+    error_v: np.ndarray | None = None
+    """The whole recording at each controller update: the error the teacher saw (V), ..."""
+    output_v: np.ndarray | None = None
+    """... its output (V), ..."""
+    dt_s: float = 0.0
+    """... and the update interval (s)."""
+    seed: int = 1
+    """The teacher flight's and the shuffled split's seed."""
 
 
 def teacher_data(scenario: Scenario, settings: RunSettings, teacher_spec, seed: int = 1, models=None) -> TrainingData:
@@ -63,7 +71,9 @@ def teacher_data(scenario: Scenario, settings: RunSettings, teacher_spec, seed: 
     if INPUTS == "e_de_i":
         inputs, target = without_integral(teacher_spec, log["error_v"].to_numpy(), target, dt, inputs)
     split = split_training_data(inputs, target, seed=seed)
-    return TrainingData(inputs, target, *split, teacher=teacher_spec.as_dict(), inputs_mode=INPUTS)
+    return TrainingData(inputs, target, *split, teacher=teacher_spec.as_dict(), inputs_mode=INPUTS,
+                        error_v=log["error_v"].to_numpy(), output_v=log["controller_output_v"].to_numpy(),
+                        dt_s=dt, seed=seed)
 
 
 def without_integral(teacher_spec, error_v, output_v, dt, inputs):
