@@ -185,3 +185,16 @@ def test_the_flight_style_flies_its_renamed_artefact(flight):
 
     same = fly("thesis_12p5deg_bench", controller="fuzzy-pi", gains=artefact.spec)
     assert f.run.history["theta_deg"].to_numpy().tobytes() == same.run.history["theta_deg"].to_numpy().tobytes()
+
+
+def test_every_shipped_artefact_loads_as_the_style_its_objective_made():
+    from pitchlab.core.paths import project_root
+
+    paths = sorted((project_root() / "artefacts").rglob("*.json"))
+    assert len(paths) >= 40
+    for path in paths:
+        artefact = load_artefact(path)
+        kind = controller_kind(artefact.controller)
+        if kind.tuned_base() is not None:
+            assert artefact.data["objective"] in kind.style.objectives, path
+            assert (kind.style.key == "flight") == artefact.controller.endswith("-flight"), path

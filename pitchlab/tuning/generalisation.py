@@ -2,7 +2,7 @@
 (or design) set, as designed or shipped, with its final-10 % error and RMSE per condition.
 
     python -m pitchlab.tuning.generalisation design_envelope \\
-        --controllers pid,fuzzy-pid-pso,fuzzy-pid-pso-robust --workers 2 [--set design] [--csv FILE]
+        --controllers pid,fuzzy-pid-pso-flight,fuzzy-pid-pso-robust --workers 2 [--set design] [--csv FILE]
 
 prints a Markdown table (a row per controller, a column per condition: final-10 % maximum
 error / RMSE, deg, each the mean over the condition's seeds) and the set's worst final-10 %
