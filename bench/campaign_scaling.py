@@ -25,7 +25,7 @@ import _common  # first: single-threaded BLAS before numpy loads
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pitchlab.campaign.executors import DaskExecutor, LocalExecutor  # noqa: E402
-from pitchlab.campaign.plan import ALL_CONTROLLERS, plan_runs  # noqa: E402
+from pitchlab.campaign.plan import DEFAULT_CONTROLLERS, plan_runs  # noqa: E402
 from pitchlab.campaign.runner import design_specs, resolve_cases  # noqa: E402
 from pitchlab.campaign.store import CampaignStore  # noqa: E402
 
@@ -50,7 +50,7 @@ def timed(executor, tasks) -> tuple[float, dict]:
 def main(argv: list[str] | None = None) -> None:
     quick = _common.quick_flag(__doc__, f"{', '.join(QUICK_CONTROLLERS)} on {QUICK_SCENARIO}, one seed", argv)
     scenario, seeds, controllers = ((QUICK_SCENARIO, QUICK_SEEDS, QUICK_CONTROLLERS) if quick
-                                    else (SCENARIO, SEEDS, ALL_CONTROLLERS))
+                                    else (SCENARIO, SEEDS, DEFAULT_CONTROLLERS))
     cases = resolve_cases([scenario], None)
     specs = design_specs(cases, controllers)
     tasks = plan_runs(cases, controllers, seeds, 1, specs)

@@ -31,7 +31,7 @@ import loop_overhead
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pitchlab.campaign import THESIS_SCENARIOS, compare  # noqa: E402
-from pitchlab.campaign.plan import ALL_CONTROLLERS  # noqa: E402
+from pitchlab.campaign.plan import DEFAULT_CONTROLLERS  # noqa: E402
 from pitchlab.plants.bench import BENCH  # noqa: E402
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
 from pitchlab.flight.scenarios import load_scenario  # noqa: E402
@@ -72,7 +72,7 @@ BARE = {"aircraft": bare_aircraft, "bench": bare_bench}
 
 def main(argv: list[str] | None = None) -> None:
     quick = _common.quick_flag(__doc__, "one bench case, PI and PID, one seed", argv)
-    scenarios, controllers, seeds = QUICK if quick else (THESIS_SCENARIOS, ALL_CONTROLLERS, SEEDS)
+    scenarios, controllers, seeds = QUICK if quick else (THESIS_SCENARIOS, DEFAULT_CONTROLLERS, SEEDS)
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         result = compare(scenarios, controllers=controllers, seeds=seeds, workers=WORKERS, out=Path(folder) / "c")
