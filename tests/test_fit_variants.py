@@ -120,14 +120,20 @@ def test_a_fit_is_reproduced_from_its_seed_byte_for_byte():
     train, _ = split_indices(errors.size, seed=1)
     objective = ReplayFitObjective(spec, errors, target, DT, train)
     for optimiser, size in ((pso, "n_particles"), (fpa, "n_flowers")):
-        runs = [optimiser(objective, objective.dim, (0.0, 4.0), seed=7, x0=np.ones(objective.dim), iterations=3,
-                          **{size: 5}) for _ in range(2)]
-        assert runs[0].best_x.tobytes() == runs[1].best_x.tobytes()
-        assert json.dumps(runs[0].history) == json.dumps(runs[1].history)
-        assert runs[0].best_cost <= objective(np.ones(objective.dim))   # the first particle is the untuned one
-        other = optimiser(objective, objective.dim, (0.0, 4.0), seed=8, x0=np.ones(objective.dim), iterations=3,
-                          **{size: 5})
-        assert other.best_x.tobytes() != runs[0].best_x.tobytes()
+        def run(seed, optimiser=optimiser, size=size):
+            seen = []
+
+            def recorded(x):
+                seen.append(np.asarray(x).tobytes())
+                return objective(x)
+            result = optimiser(recorded, objective.dim, (0.0, 4.0), seed=seed, x0=np.ones(objective.dim),
+                               iterations=3, **{size: 5})
+            return result, seen
+        (a, seen_a), (b, seen_b), (_, seen_other) = run(7), run(7), run(8)
+        assert seen_a == seen_b and a.best_x.tobytes() == b.best_x.tobytes()  # every candidate, bit for bit
+        assert json.dumps(a.history) == json.dumps(b.history) and a.best_cost == b.best_cost
+        assert seen_other != seen_a                                           # the seed draws them
+        assert a.best_cost <= objective(np.ones(objective.dim))   # the first candidate is the untuned one
 
 
 def test_the_styles_name_their_variants_and_all_flies_both():
