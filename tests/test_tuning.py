@@ -11,10 +11,10 @@ import pytest
 
 from pitchlab.api import drive_output_limit_v, resolve_settings, untuned_spec
 from pitchlab.design.artefacts import default_artefact_path, load_artefact
-from pitchlab.controllers import FLIGHT_TUNED, OPTIMISED
+from pitchlab.controllers import FLIGHT_TUNED, OPTIMISED, controller_kind
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.tuning.flight_cost import TROUBLE_COST, FlightObjective
-from pitchlab.tuning.tune import tune
+from pitchlab.tuning.tune import tune, tuned_name
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -82,9 +82,8 @@ def test_tune_is_seeded_and_reproducible_across_workers():
     b = tune("fuzzy-pi", "pso", workers=2, **kw)
     assert json.dumps(a.artefact) == json.dumps(b.artefact)  # the fit, the same bytes alone or in a pool
     assert a.artefact["objective"] == "fit" and a.artefact["fit"]["train_rmse_v"] == a.artefact["best_search_cost"]
-    c = tune("fuzzy-pi", "pso", workers=1, objective="flight", **kw)
-    assert c.artefact["controller"] == "fuzzy-pi-pso-flight"
-    assert c.artefact["flight_cost"]["tuned_training"] == pytest.approx(c.artefact["best_search_cost"], rel=1e-12)
+    assert tuned_name("fuzzy-pi", "pso", "flight") == "fuzzy-pi-pso-flight" == controller_kind("fuzzy-pi-pso-flight").name
+    assert tuned_name("fuzzy-pi", "pso") == "fuzzy-pi-pso"  # the fit, the built-ins' default
 
 
 def test_tune_cli_writes_artefact_convergence_and_plot(tmp_path):

@@ -403,9 +403,14 @@ class GainSurface:
         return tuple(out)
 
 
-@lru_cache(maxsize=None)
 def gain_surface(variant: str = "pid", n: int = SURFACE_POINTS, orientation: str = "rows_e") -> GainSurface:
-    """The shared surface of a variant and table orientation, built once per process (about 1 s)."""
+    """The shared surface of a variant and table orientation, built once per process (about 1 s),
+    however its arguments are passed."""
+    return _shared_surface(variant, n, orientation)
+
+
+@lru_cache(maxsize=None)
+def _shared_surface(variant: str, n: int, orientation: str) -> GainSurface:
     return GainSurface(variant, n, orientation=orientation)
 
 

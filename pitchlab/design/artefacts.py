@@ -111,11 +111,12 @@ def load_artefact(path: Path, controller: str | None = None, plant: str | None =
 
 def _check_objective(path: Path, data: dict, kind) -> None:
     """PitchlabError unless a tuned variant's artefact was made under its style's objective: a
-    flight-tuned artefact is never loaded as the fit-made variant of the same name, nor the other way."""
+    flight-tuned artefact is never loaded as the fit-made variant of the same name, nor the other way.
+    A hand-written artefact that records no objective claims none and is not checked."""
     style = getattr(kind, "style", None)
-    if kind.tuned_base() is None or style is None:
+    if kind.tuned_base() is None or style is None or "objective" not in data:
         return
-    made = data.get("objective")
+    made = data["objective"]
     if made not in style.objectives:
         other = [s for s in TUNING_STYLES if made in s.objectives]
         hint = (f" (its {other[0].key} style is {other[0].variant_name(kind.tuned_base().name, kind.optimiser)})"
