@@ -770,7 +770,7 @@ def compare(scenarios=(), *, controllers="thesis", aircraft=None, workers: int |
     **options :
         ``plant``, ``seeds``, ``seed``, ``executor``, ``scheduler``, ``scheduler_security``,
         ``out``, ``gyro_preset``, ``noise``, ``fuzzy_reading``, ``metric_set``, ``progress``
-        (``progress(line)``), ``command``, ``analyse``, ``controller_timeout_s``.
+        (``progress(line)``), ``command``, ``analyse``, ``controller_timeout_s``, ``svg``.
 
     Returns
     -------

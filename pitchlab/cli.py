@@ -12,7 +12,7 @@
     pitchlab train-anfis [--scenario S] [--plant aircraft|bench] [--seed N] [--out DIR] [--force]
     pitchlab compare [SCENARIO ...] [--controllers all|LIST] [--plant aircraft|bench] [--seeds N]
                      [--seed N] [--noise per-case|shared] [--fuzzy-reading NAME]
-                     [--metric-set matlab|python-control] [--executor local|dask] [--analyse]
+                     [--metric-set matlab|python-control] [--executor local|dask] [--analyse] [--svg]
                      [--scheduler ADDRESS] [--scheduler-security FILE] [--workers N] [--out DIR]
     pitchlab analyse [SCENARIO] [--controller NAME] [--plant aircraft|bench] [--band LOW,HIGH]
                      [--injection-deg DEG] [--category A|B|C] [--linear-only] [--out DIR] [--force]
@@ -292,6 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--analyse", action="store_true",
                          help="also the linear margins, bandwidth and Level of every controller on every case "
                               "(analysis.csv, a section of the report)")
+    compare.add_argument("--svg", action="store_true",
+                         help="also each figure as an SVG in svg/ (the PNGs are always written)")
     compare.add_argument("--out", type=Path, default=Path("results") / "compare",
                          help="campaign folder (default results/compare); rerun the same command to resume")
     analyse = sub.add_parser("analyse", help="stability margins, bandwidth and handling qualities of a controller "
@@ -586,7 +588,7 @@ def cmd_compare(args, argv=None) -> int:
                              noise=args.noise, fuzzy_reading=args.fuzzy_reading, metric_set=args.metric_set,
                              progress=_campaign_progress(line), command=command,
                              aircraft=args.aircraft, analyse=args.analyse,
-                             controller_timeout_s=args.controller_timeout_s)
+                             controller_timeout_s=args.controller_timeout_s, svg=args.svg)
     m = result.runs
     bad = int((m["status"] != "ok").sum()) if len(m) else 0
     print(f"{len(m)} runs ({result.flown} flown now, {result.skipped} already finished), {bad} not ok")

@@ -160,6 +160,7 @@ def test_small_campaign_tables_and_report(small):
     assert {p.name for p in (out / "plots").iterdir()} == {
         f"{kind}_{plant}--{Path(sc).stem}.png" for plant, sc in zip(("aircraft", "bench"), small["scenarios"])
         for kind in ("overlay", "rankmap")}
+    assert not (out / "svg").exists()  # SVG copies only with --svg
 
 
 def test_two_workers_and_dask_give_the_same_bytes(small):

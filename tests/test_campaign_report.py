@@ -24,16 +24,17 @@ CONTROLLERS = ("pi", "pid")
 SWEEP_VALUES = (0.25, 1.0)
 
 
-def small_report_campaign(base: Path, seeds: int = 2):
+def small_report_campaign(base: Path, seeds: int = 2, svg: bool = True):
     """A short bench case (1.2 s, faults at 0.6 and 0.9 s) and a two-point noise sweep on it:
-    (result, the sweep file)."""
+    (result, the sweep file); with ``svg`` its figures as SVG too."""
     text = (Path(__file__).parents[1] / "scenarios" / "thesis_12p5deg_bench.xml").read_text()
     text = re.sub(r'end="[0-9.]+"', 'end="1.2"', text).replace("ge 2.0 ", "ge 0.6 ").replace("ge 3.0 ", "ge 0.9 ")
     xml = base / "short_bench.xml"
     xml.write_text(text)
     sweep = base / "short_noise.toml"
     sweep.write_text(f'base = "{xml.name}"\nparameter = "noise_scale"\nvalues = [{", ".join(map(str, SWEEP_VALUES))}]\n')
-    result = compare([str(xml), str(sweep)], controllers=CONTROLLERS, seeds=seeds, workers=1, out=base / "out")
+    result = compare([str(xml), str(sweep)], controllers=CONTROLLERS, seeds=seeds, workers=1, out=base / "out",
+                     svg=svg)
     return result, sweep
 
 
@@ -129,13 +130,47 @@ def test_the_overlay_band_spans_every_seed(campaign):
         assert (out / "svg" / f"{name}.svg").stat().st_size > 0
 
 
+def _pandas_band(histories, column="theta_deg", points=None):
+    """The seed band and its thinning as pandas computes them (the reference the figures' numpy follows)."""
+    frame = pd.concat({k: h[column] for k, h in sorted(histories.items())}, axis=1)
+    band = pd.DataFrame({"mean": frame.mean(axis=1), "low": frame.min(axis=1), "high": frame.max(axis=1),
+                         "n": frame.notna().sum(axis=1)})
+    if points is None or len(band) <= points:
+        return band
+    grouped = band.assign(block=np.arange(len(band)) * points // len(band), t=band.index.to_numpy()).groupby("block")
+    return pd.DataFrame({"t": grouped["t"].first(), "mean": grouped["mean"].mean(), "low": grouped["low"].min(),
+                         "high": grouped["high"].max(), "n": grouped["n"].min()}).set_index("t")
+
+
+@pytest.mark.parametrize("seeds", [1, 5, 11])
+def test_the_band_and_its_thinning_are_pandas_values_exactly(seeds):
+    rng = np.random.default_rng(seeds)
+    n = 4001
+    index = pd.Index(np.arange(n) / 120.0, name="time_s")
+    histories = {}
+    for k in range(seeds):
+        v = rng.normal(size=n) * 10.0 ** rng.uniform(-3, 3)
+        v[rng.random(n) < 0.05] = np.nan
+        v[:40] = np.nan  # a stretch no seed has: NaN, as pandas gives
+        histories[k] = pd.DataFrame({"theta_deg": v}, index=index)
+    histories[0].iloc[100, 0] = np.inf
+    for points in (None, 1200, 333):
+        mine = seed_band(histories) if points is None else thin(seed_band(histories), points)
+        ref = _pandas_band(histories, points=points)
+        assert list(mine.columns) == list(ref.columns) and np.array_equal(mine.index, ref.index)
+        for c in ref.columns:
+            assert mine[c].dtype == ref[c].dtype
+            assert np.array_equal(mine[c].to_numpy(), ref[c].to_numpy(), equal_nan=True), (points, c)
+
+
 @pytest.fixture(scope="module")
 def figs(campaign):
     """The campaign's figures made again from its tables and histories (through the runner's reader)."""
     out, result = campaign["out"], campaign["result"]
     scenarios = {("bench", sc.case): sc for path in (out.parent / "short_bench.xml", campaign["sweep"])
                  for sc in load_scenarios(str(path))}
-    return campaign_report.campaign_figures(result.metrics, result.summary, _reader(CampaignStore(out, {})), scenarios)
+    return campaign_report.campaign_figures(result.metrics, result.summary, _reader(CampaignStore(out, {})), scenarios,
+                                            svg=True)
 
 
 def test_the_fault_cost_is_measured_in_the_phase_where_the_fault_acts(campaign, figs):

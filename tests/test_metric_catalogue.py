@@ -178,7 +178,7 @@ def test_every_table_columns_label_comes_from_the_catalogue():
 
 
 def test_the_sweep_panels_take_their_words_and_scale_from_the_catalogue(monkeypatch):
-    monkeypatch.setattr(figures, "render", lambda fig: fig)
+    monkeypatch.setattr(figures, "render", lambda fig, svg=False: fig)
     frame = _summary_rows(figures.SWEEP_METRICS).assign(value=1.0)
     fig = figures.sweep_figure(pd.concat([frame, frame.assign(value=2.0)]), "p", "t")
     shown = [ax for ax in fig.axes if ax.get_visible()]

@@ -164,7 +164,7 @@ def test_many_metrics_still_fit():
 def test_the_drawn_map_has_the_laid_out_size():
     rm = rank_map.rank_map_data(_many(11))
     lay = rank_map.layout(rm)
-    png, svg = rank_map.rank_map_figure(rm)  # byte reproducibility: test_campaign_report, on a campaign's maps
+    png, svg = rank_map.rank_map_figure(rm, svg=True)  # byte reproducibility: test_campaign_report, on a campaign's maps
     width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
     assert width == pytest.approx(lay.width_in * DPI, abs=1) and height == pytest.approx(lay.height_in * DPI, abs=1)
     assert rank_map.display_width_px(png) <= rank_map.MAX_WIDTH_PX

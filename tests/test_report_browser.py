@@ -49,7 +49,8 @@ def browser():
 
 
 def test_the_report_fits_the_window_and_shows_every_figure(browser, tmp_path):
-    result, _ = small_report_campaign(tmp_path, seeds=2)
+    result, _ = small_report_campaign(tmp_path, seeds=2, svg=False)  # the page needs no SVG beside it
+    assert not (result.out / "svg").exists()
     browser.get(result.report.resolve().as_uri())
     state = browser.execute_script(
         "return {scroll: document.documentElement.scrollWidth, inner: window.innerWidth,"

@@ -181,6 +181,18 @@ def test_history_bytes_are_reproducible(campaign):
         assert history_parquet(read_history(path), keys) == path.read_bytes()
 
 
+def test_reading_some_columns_gives_those_of_the_whole_read(campaign):
+    """What the report reads back (a few columns, copies among them) is the full read's values."""
+    wanted = ("theta_deg", "theta_cmd_deg", "fault_noise", "q_meas_dps", "gyro_input_dps", "alpha_deg")
+    for path in _histories(campaign["out"])[::5]:
+        full, part = read_history(path), read_history(path, columns=wanted)
+        assert list(part.columns) == [c for c in full.columns if c in wanted]
+        assert part.index.equals(full.index)
+        for c in part.columns:
+            assert part[c].dtype == full[c].dtype
+            assert np.array_equal(part[c].to_numpy(), full[c].to_numpy(), equal_nan=True), c
+
+
 def test_a_damaged_parquet_history_is_flown_again(campaign, tmp_path):
     out = tmp_path / "c"
     shutil.copytree(campaign["out"], out)

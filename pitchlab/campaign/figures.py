@@ -1,8 +1,8 @@
 """A campaign's figures: the overlays of every controller's attitude and the sweeps' metric curves.
 
-Every figure is made twice from one matplotlib figure: a PNG at print resolution
-(:data:`DPI`) and an SVG, both byte-reproducible (no software, creator or date in their
-metadata, a fixed ``svg.hashsalt``), so the same campaign gives the same files.
+Every figure is a PNG at print resolution (:data:`DPI`) and, where asked (``compare --svg``),
+an SVG of the same matplotlib figure, both byte-reproducible (no software, creator or date in
+their metadata, a fixed ``svg.hashsalt``), so the same campaign gives the same files.
 
 - :func:`overlay_figure`: one case on one plant; per thesis group the attitude and, below it,
   the tracking error; the faulted runs on the left and the fault-free runs beside them; each
@@ -65,23 +65,44 @@ def _pyplot():
     return plt
 
 
-def render(fig) -> tuple[bytes, bytes]:
-    """(PNG at :data:`DPI`, SVG) of ``fig``, both without metadata that changes between runs; closes it."""
+def render(fig, svg: bool = False) -> tuple[bytes, bytes | None]:
+    """(PNG at :data:`DPI`, SVG or None) of ``fig``, both without metadata that changes between
+    runs; the SVG only with ``svg``. Closes ``fig``."""
     plt = _pyplot()
-    png, svg = io.BytesIO(), io.BytesIO()
+    png, vector = io.BytesIO(), io.BytesIO()
     with plt.rc_context({"svg.hashsalt": "pitchlab", "svg.fonttype": "path"}):
         fig.savefig(png, dpi=DPI, format="png", metadata={"Software": None})
-        fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
+        if svg:
+            fig.savefig(vector, format="svg", metadata={"Date": None, "Creator": None})
     plt.close(fig)
-    return png.getvalue(), svg.getvalue()
+    return png.getvalue(), vector.getvalue() if svg else None
 
 
 def seed_band(histories: dict[int, pd.DataFrame], column: str = "theta_deg") -> pd.DataFrame:
     """``column`` over the seeds of one controller and condition: ``mean``, ``low`` (min), ``high``
     (max) and ``n`` (seeds with a value) at each time, on the union of the seeds' times."""
-    frame = pd.concat({k: h[column] for k, h in sorted(histories.items())}, axis=1)
-    return pd.DataFrame({"mean": frame.mean(axis=1), "low": frame.min(axis=1), "high": frame.max(axis=1),
-                         "n": frame.notna().sum(axis=1)})
+    frames = [h[column] for _, h in sorted(histories.items())]
+    index = frames[0].index
+    if not all(f.index.equals(index) for f in frames[1:]):  # seeds on different times: aligned by pandas
+        frame = pd.concat(dict(enumerate(frames)), axis=1)
+        return pd.DataFrame({"mean": frame.mean(axis=1), "low": frame.min(axis=1), "high": frame.max(axis=1),
+                             "n": frame.notna().sum(axis=1)})
+    values = np.vstack([f.to_numpy(dtype=float) for f in frames])  # seed by time
+    return pd.DataFrame(_band_columns(values), index=index)
+
+
+def _band_columns(values: np.ndarray) -> dict[str, np.ndarray]:
+    """Mean, min, max and count over the rows of ``values`` (NaN skipped), as pandas' DataFrame
+    ``mean``/``min``/``max``/``notna().sum()`` across columns compute them."""
+    valid = ~np.isnan(values)
+    n = valid.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(valid, values, 0.0).sum(axis=0) / n
+        low = np.where(valid, values, np.inf).min(axis=0)
+        high = np.where(valid, values, -np.inf).max(axis=0)
+    empty = n == 0
+    mean[empty] = low[empty] = high[empty] = np.nan
+    return {"mean": mean, "low": low, "high": high, "n": n}
 
 
 PLOT_POINTS = 1200
@@ -92,19 +113,23 @@ def thin(band: pd.DataFrame, points: int = PLOT_POINTS) -> pd.DataFrame:
     """``band`` (:func:`seed_band`) in at most ``points`` blocks of consecutive times: each
     block's first time, the mean of its means, its lowest low and highest high (the envelope
     is kept, so no noise peak is lost)."""
-    if len(band) <= points:
+    n = len(band)
+    if n <= points:
         return band
-    block = np.arange(len(band)) * points // len(band)
-    grouped = band.assign(block=block, t=band.index.to_numpy()).groupby("block")
-    out = pd.DataFrame({"t": grouped["t"].first(), "mean": grouped["mean"].mean(), "low": grouped["low"].min(),
-                        "high": grouped["high"].max(), "n": grouped["n"].min()})
-    return out.set_index("t")
+    block = np.arange(n) * points // n
+    starts = np.flatnonzero(np.diff(block, prepend=-1))
+    # the means' mean is pandas' group mean (its compensated sum); the envelope is order-free
+    mean = band["mean"].groupby(block).mean().to_numpy()
+    low = np.fmin.reduceat(band["low"].to_numpy(dtype=float), starts)
+    high = np.fmax.reduceat(band["high"].to_numpy(dtype=float), starts)
+    return pd.DataFrame({"mean": mean, "low": low, "high": high, "n": np.minimum.reduceat(band["n"].to_numpy(), starts)},
+                        index=pd.Index(band.index.to_numpy()[starts], name="t"))
 
 
 def overlay_figure(runs: dict[tuple[str, str], dict[int, pd.DataFrame]], onsets: list[tuple[str, float]],
-                   title: str, styles: dict[str, Style] | None = None) -> tuple[bytes, bytes]:
-    """(PNG, SVG) of one case: ``runs`` maps (controller, condition) to its histories by seed
-    index; ``onsets`` the faults' (label, time) (:func:`.report.fault_onsets`).
+                   title: str, styles: dict[str, Style] | None = None, svg: bool = False) -> tuple[bytes, bytes | None]:
+    """(PNG, SVG or None: :func:`render`) of one case: ``runs`` maps (controller, condition) to its
+    histories by seed index; ``onsets`` the faults' (label, time) (:func:`.report.fault_onsets`).
 
     Per thesis group two rows: the attitude, and the tracking error (attitude - command) on a
     scale set by the error once the step is over (after the first fault onset, or the run's
@@ -171,7 +196,7 @@ def overlay_figure(runs: dict[tuple[str, str], dict[int, pd.DataFrame]], onsets:
     band_words = "mean over the seeds, band: min to max" if n_seeds > 1 else "one seed"
     fig.suptitle(f"{title}\n({band_words}; lower panels: the error, scaled to it after the step)", fontsize=10)
     fig.tight_layout()
-    return render(fig)
+    return render(fig, svg)
 
 
 OVERLAY_COLUMNS = ("theta_deg", "theta_cmd_deg")
@@ -182,7 +207,7 @@ its runs are flown); each figure is drawn by the same code on the same data, so 
 not depend on how many there are."""
 
 
-def overlay_figures(jobs: list[tuple], processes: int = RENDER_PROCESSES) -> list[tuple[bytes, bytes]]:
+def overlay_figures(jobs: list[tuple], processes: int = RENDER_PROCESSES) -> list[tuple[bytes, bytes | None]]:
     """:func:`overlay_figure` of each of ``jobs`` (its arguments), in order: in ``processes``
     spawned processes when there are two jobs or more, else here."""
     jobs = [(overlay_data(runs), *rest) for runs, *rest in jobs]
@@ -204,7 +229,7 @@ def overlay_data(runs: dict) -> dict:
     return {key: {seed: h[list(OVERLAY_COLUMNS)] for seed, h in seeds.items()} for key, seeds in runs.items()}
 
 
-def _overlay_job(job: tuple) -> tuple[bytes, bytes]:
+def _overlay_job(job: tuple) -> tuple[bytes, bytes | None]:
     return overlay_figure(*job)
 
 
@@ -252,8 +277,8 @@ def sweep_frame(summary: pd.DataFrame, plant: str, cases: list[str], metric_set:
 
 
 def sweep_figure(frame: pd.DataFrame, parameter: str, title: str, styles: dict[str, Style] | None = None,
-                 metrics=SWEEP_METRICS) -> tuple[bytes, bytes]:
-    """(PNG, SVG): each metric of ``frame`` (:func:`sweep_frame`) against the swept value, a line
+                 metrics=SWEEP_METRICS, svg: bool = False) -> tuple[bytes, bytes | None]:
+    """(PNG, SVG or None: :func:`render`): each metric of ``frame`` (:func:`sweep_frame`) against the swept value, a line
     per controller with its 95 % interval as a band."""
     plt = _pyplot()
     controllers = list(dict.fromkeys(frame["controller"]))
@@ -287,7 +312,7 @@ def sweep_figure(frame: pd.DataFrame, parameter: str, title: str, styles: dict[s
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=8, frameon=False)
     fig.suptitle(f"{title}\n(faulted runs, mean over the seeds, band: 95 % interval)", fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    return render(fig)
+    return render(fig, svg)
 
 
 def _flat_axis(ax) -> None:

@@ -234,8 +234,8 @@ def layout(rm: RankMap) -> Layout:
     return Layout(width, y + MARGIN_IN, label_in, column_in, title, header_top, tuple(rows))
 
 
-def rank_map_figure(rm: RankMap) -> tuple[bytes, bytes]:
-    """(PNG, SVG) of ``rm`` (:func:`.figures.render`: byte-reproducible)."""
+def rank_map_figure(rm: RankMap, svg: bool = False) -> tuple[bytes, bytes | None]:
+    """(PNG, SVG or None) of ``rm`` (:func:`.figures.render`: byte-reproducible; the SVG with ``svg``)."""
     plt = figures._pyplot()
     Rectangle = plt.Rectangle
     lay = layout(rm)
@@ -272,7 +272,7 @@ def rank_map_figure(rm: RankMap) -> tuple[bytes, bytes]:
             text = f"{cell.text}  {cell.label}" if cell.label else cell.text
             ax.text(left + lay.column_in / 2, top + ROW_IN / 2, text, fontsize=VALUE_PT, ha="center", va="center",
                     color=text_colour(rgb), weight="bold" if cell.winner else "normal")
-    return figures.render(fig)
+    return figures.render(fig, svg)
 
 
 def file_stem(plant: str, case: str) -> str:
@@ -280,12 +280,13 @@ def file_stem(plant: str, case: str) -> str:
     return f"rankmap_{slug(plant)}--{slug(case)}"
 
 
-def rank_map_figures(summary: pd.DataFrame, metric_set: str) -> dict[tuple[str, str], tuple[bytes, bytes]]:
-    """(plant, case) -> (PNG, SVG) of the rank map of every case, faulted runs in
-    ``metric_set`` (a set's name), in the summary's order."""
+def rank_map_figures(summary: pd.DataFrame, metric_set: str,
+                     svg: bool = False) -> dict[tuple[str, str], tuple[bytes, bytes | None]]:
+    """(plant, case) -> (PNG, SVG or None) of the rank map of every case, faulted runs in
+    ``metric_set`` (a set's name), in the summary's order; the SVG with ``svg``."""
     part = summary[(summary["condition"] == "faulted") & (summary[SET_COLUMN] == metric_set)
                    & summary["metric"].isin(SUMMARY_METRICS)]
-    return {(plant, case): rank_map_figure(rank_map_data(rows))
+    return {(plant, case): rank_map_figure(rank_map_data(rows), svg)
             for (plant, case), rows in part.groupby(["plant", "case"], sort=False)}
 
 

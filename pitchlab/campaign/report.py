@@ -116,6 +116,8 @@ def summary_html(summary: pd.DataFrame, group: str, note: str = "") -> str:
 
 PHASES = (("temperature", "temperature-fault phase"), ("noise", "noise phase (with the temperature fault)"))
 """The fault phases of :func:`pitchlab.flight.metrics.run_metrics` (``rmse_PHASE_deg``) and what acts in each."""
+HISTORY_COLUMNS = ("theta_deg", "theta_cmd_deg", "fault_temperature", "fault_noise")
+"""The history columns the figures and the fault costs read (all a campaign reads back of a run)."""
 COST_COLUMNS = ["plant", "case", "controller", "seed_index", "phase", "start_s", "end_s", "faulted_deg",
                 "fault_free_deg"]
 
@@ -447,11 +449,10 @@ def case_runs(metrics: pd.DataFrame, read):
 
 
 def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenarios: dict,
-                     metric_set: str = CLAIMS_METRIC_SET) -> figures.CampaignFigures:
-    """Every figure of a campaign, PNG in ``plots/`` and SVG in ``svg/`` (:mod:`.figures`): an
-    overlay per plant and case, a figure per sweep, a rank map per plant and case
-    (:mod:`.rank_map`); and the faults' cost per phase
-    (:func:`phase_costs`). ``scenarios``: (plant, case) -> scenario; ``read`` as :func:`case_runs`."""
+                     metric_set: str = CLAIMS_METRIC_SET, svg: bool = False) -> figures.CampaignFigures:
+    """Every figure of a campaign, PNG in ``plots/`` and, with ``svg``, SVG in ``svg/``
+    (:mod:`.figures`): an overlay per plant and case, a figure per sweep, a rank map per plant and
+    case (:mod:`.rank_map`); and the faults' cost per phase (:func:`phase_costs`). ``scenarios``: (plant, case) -> scenario; ``read`` as :func:`case_runs`."""
     out = figures.CampaignFigures()
     styles = figures.controller_styles(runs_of(metrics)["controller"]) if len(metrics) else {}
     costs, jobs, keys = [], [], []
@@ -460,11 +461,13 @@ def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenari
         if not runs:
             continue
         title = f"{case} on the {plant}: every controller, with its faults and without"
-        jobs.append((figures.overlay_data(runs), fault_onsets(scenarios[(plant, case)]), title, styles))
+        jobs.append((figures.overlay_data(runs), fault_onsets(scenarios[(plant, case)]), title, styles, svg))
         keys.append((plant, case))
-    for (plant, case), (png, svg) in zip(keys, figures.overlay_figures(jobs)):
+    for (plant, case), (png, vector) in zip(keys, figures.overlay_figures(jobs)):
         name = f"overlay_{slug(plant)}--{slug(case)}"
-        out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
+        out.files[f"plots/{name}.png"] = png
+        if vector is not None:
+            out.files[f"svg/{name}.svg"] = vector
         out.overlays[(plant, case)] = png
     out.fault_costs = pd.concat(costs, ignore_index=True) if costs else pd.DataFrame(columns=COST_COLUMNS)
     headline = metric_set_named(metric_set).name
@@ -473,13 +476,17 @@ def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenari
         frame = figures.sweep_frame(summary, plant, cases, headline)
         if frame.empty:
             continue
-        png, svg = figures.sweep_figure(frame, parameter, f"{stem}{suffix} on the {plant}: each metric over "
-                                        f"{parameter}", styles)
+        png, vector = figures.sweep_figure(frame, parameter, f"{stem}{suffix} on the {plant}: each metric over "
+                                           f"{parameter}", styles, svg=svg)
         name = f"sweep_{slug(plant)}--{slug(stem + suffix)}"
-        out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
+        out.files[f"plots/{name}.png"] = png
+        if vector is not None:
+            out.files[f"svg/{name}.svg"] = vector
         out.sweeps[key] = png
-    for (plant, case), (png, svg) in rank_map.rank_map_figures(summary, headline).items():
+    for (plant, case), (png, vector) in rank_map.rank_map_figures(summary, headline, svg).items():
         name = rank_map.file_stem(plant, case)
-        out.files[f"plots/{name}.png"], out.files[f"svg/{name}.svg"] = png, svg
+        out.files[f"plots/{name}.png"] = png
+        if vector is not None:
+            out.files[f"svg/{name}.svg"] = vector
         out.rank_maps[(plant, case)] = png
     return out

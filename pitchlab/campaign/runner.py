@@ -226,15 +226,15 @@ def _reader(store: CampaignStore):
         path = store.history_path(run_id(row.plant, row.case, row.controller, row.condition, row.seed_index))
         if not path.is_file():
             return None
-        return read_history(path, row.plant)
+        return read_history(path, row.plant, campaign_report.HISTORY_COLUMNS)
     return read
 
 
 def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cases,
-                  metric_set: str = CLAIMS_METRIC_SET, analysis=None) -> CampaignResult:
+                  metric_set: str = CLAIMS_METRIC_SET, analysis=None, svg: bool = False) -> CampaignResult:
     """Tables, overlays and the HTML report from the finished runs; claims and headline tables
     in ``metric_set``; with ``analysis`` (:func:`.analysis.analysis_table`, ``--analyse``) its
-    table, report section and criterion charts too."""
+    table, report section and criterion charts too; with ``svg`` the figures as SVG too."""
     metrics = metrics_table(tasks, records)
     summary = summary_table(metrics)
     claims = campaign_report.claims_frame(summary, metric_set)
@@ -255,7 +255,7 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
         analysis_section = analysis_html(analysis, criterion_charts(analysis))
     store.write_text(MARKDOWN_FILE, markdown)
     scenarios = {(p, sc.case): sc for p, sc in cases}
-    figs = campaign_report.campaign_figures(metrics, summary, _reader(store), scenarios, metric_set)
+    figs = campaign_report.campaign_figures(metrics, summary, _reader(store), scenarios, metric_set, svg)
     for name, data in figs.files.items():
         store.write_bytes(name, data)
     descriptions = {sc.case: sc.description for _, sc in cases}
@@ -272,7 +272,7 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plan
             fuzzy_reading: str | None = None, metric_set: str = CLAIMS_METRIC_SET, root: Path | None = None,
             progress: Callable[[str], None] | None = None, command: str = "", runner=None,
             scheduler_security: Path | None = None, aircraft=None, analyse: bool = False,
-            controller_timeout_s: float | None = None) -> CampaignResult:
+            controller_timeout_s: float | None = None, svg: bool = False) -> CampaignResult:
     """Fly a comparison campaign and write its tables and report into ``out``.
 
     Parameters
@@ -316,6 +316,8 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plan
         (:mod:`.analysis`): ``analysis.csv``, a section of the report and of results.md.
     controller_timeout_s : float, optional
         An external controller's reply deadline per frame, s, in every run's settings.
+    svg : bool
+        Also each figure as an SVG in ``svg/`` (the PNGs are always written).
     """
     kinds = [controller_kind(c) for c in controllers]
     names = [k.name for k in kinds]
@@ -381,6 +383,6 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plan
         progress(f"campaign: {len(tasks)} runs, {skipped} already finished, {len(todo)} to fly on "
                  f"{ex.name} x {ex.workers}")
     ex.run(todo, on_record)
-    result = write_outputs(store, tasks, records, request, cases, metric_set, analysis)
+    result = write_outputs(store, tasks, records, request, cases, metric_set, analysis, svg)
     result.flown, result.skipped = state["flown"], skipped
     return result

@@ -189,11 +189,11 @@ def history_parquet(history: pd.DataFrame, keys: dict | None = None) -> bytes:
     return store_parquet_bytes(store_table(history, keys))
 
 
-def frame_of(table, plant: str | None = None) -> pd.DataFrame:
+def frame_of(table, plant: str | None = None, columns=None) -> pd.DataFrame:
     """A history Table (one run) as the flown DataFrame: indexed by ``time_s``, the columns of
     its plant (``plant``, else its ``plant`` key column; neither: every column but the keys), in
     float64 (the store's decimals as :func:`pitchlab.outputs.history_encoding.dequantise` gives them,
-    its copies restored, its times exact on the frame grid)."""
+    its copies restored, its times exact on the frame grid); ``columns``: only these of them."""
     import pyarrow as pa
 
     names = table.column_names
@@ -203,6 +203,8 @@ def frame_of(table, plant: str | None = None) -> pd.DataFrame:
     copies = (meta or {}).get("copies", {})
     wanted = history_columns(plant) if plant is not None else [c for c in names if c not in KEY_COLUMNS
                                                                and c != "time_s"] + list(copies)
+    if columns is not None:
+        wanted = [c for c in wanted if c in columns]
     data = {}
     for column in names:
         if column in KEY_COLUMNS or column == "time_s":
@@ -216,7 +218,7 @@ def frame_of(table, plant: str | None = None) -> pd.DataFrame:
             data[column] = values.to_numpy().astype(np.float64)
     time = table.column("time_s")
     if meta is not None:
-        he.restore_copies(data, meta, table.num_rows)
+        he.restore_copies(data, {"copies": {c: src for c, src in copies.items() if c in wanted}}, table.num_rows)
         integers, valid, _ = _decimal_values(time)
         times = he.decode_times(integers, valid, meta)
     else:
@@ -224,12 +226,19 @@ def frame_of(table, plant: str | None = None) -> pd.DataFrame:
     return pd.DataFrame({c: data[c] for c in wanted}, index=pd.Index(times, name="time_s"))
 
 
-def read_history(path: Path, plant: str | None = None) -> pd.DataFrame:
+def read_history(path: Path, plant: str | None = None, columns=None) -> pd.DataFrame:
     """A history Parquet file (the campaign store's, or fly's history.parquet) as the flown
-    DataFrame (:func:`frame_of`)."""
+    DataFrame (:func:`frame_of`); ``columns``: only these are read and given (the same values)."""
     import pyarrow.parquet as pq
 
-    return frame_of(pq.read_table(path), plant)
+    if columns is None:
+        return frame_of(pq.read_table(path), plant)
+    schema = pq.read_schema(path)
+    copies = (he.metadata_of(schema) or {}).get("copies", {})
+    stored = set(schema.names)
+    read = {"time_s", "plant"} | {c for c in columns if c in stored}
+    read |= {copies[c] for c in columns if copies.get(c) is not None}
+    return frame_of(pq.read_table(path, columns=[n for n in schema.names if n in read]), plant, columns)
 
 
 def history_mat(history: pd.DataFrame, keys: dict | None = None) -> bytes:
