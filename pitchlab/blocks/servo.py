@@ -134,6 +134,9 @@ class DCServo:
         self._current_limited = math.isfinite(self._v_band)
         self._kb = params.back_emf_v_s_per_rad
         self._friction = params.coulomb_friction_n_m
+        # what step() reads every frame, in one tuple (one attribute read, unpacked to locals)
+        self._limits = (self._omega_max, self._theta_min, self._theta_max, self._n, self._current_limited,
+                        self._kb, self._v_band, self._friction > 0.0)
         self._dt = None
         self._k_discretised = None
         self._k_low = self._k_high = math.nan
@@ -174,48 +177,48 @@ class DCServo:
         if not (self._k_low <= k <= self._k_high) or dt != self._dt:
             self._discretise(dt)
         p00, p01, p02, p10, p11, p12, p20, p21, p22, g0, g1, g2 = self._coefficients
+        omega_max, theta_min, theta_max, n, current_limited, kb, v_band, friction = self._limits
         i, th, om = self.current_a, self._theta_m, self._omega_m
-        if self._current_limited:
-            back_emf = self._kb * om
-            if u > back_emf + self._v_band:
-                u = back_emf + self._v_band
-            elif u < back_emf - self._v_band:
-                u = back_emf - self._v_band
+        if current_limited:
+            back_emf = kb * om
+            if u > back_emf + v_band:
+                u = back_emf + v_band
+            elif u < back_emf - v_band:
+                u = back_emf - v_band
         self.voltage = u
-        if self._friction > 0.0:
+        if friction:
             i_new, th_new, om_new = self._step_with_friction(u, i, th, om)
         else:
             i_new = p00 * i + p01 * th + p02 * om + g0 * u
             th_new = p10 * i + p11 * th + p12 * om + g1 * u
             om_new = p20 * i + p21 * th + p22 * om + g2 * u
         at_stop = False
-        if not (-self._omega_max <= om_new <= self._omega_max and self._theta_min < th_new < self._theta_max):
-            if om_new > self._omega_max or om_new < -self._omega_max:
+        if not (-omega_max <= om_new <= omega_max and theta_min < th_new < theta_max):
+            if om_new > omega_max or om_new < -omega_max:
                 # rate limit: the output moves at most omega_max dt in a frame
-                limit = self._omega_max
-                om_new = limit if om_new > 0.0 else -limit
-                step_limit = limit * dt
+                om_new = omega_max if om_new > 0.0 else -omega_max
+                step_limit = omega_max * dt
                 if th_new - th > step_limit:
                     th_new = th + step_limit
                 elif th_new - th < -step_limit:
                     th_new = th - step_limit
-            if th_new >= self._theta_max:
-                th_new = self._theta_max
+            if th_new >= theta_max:
+                th_new = theta_max
                 at_stop = True
                 if om_new > 0.0:
                     om_new = 0.0
-            elif th_new <= self._theta_min:
-                th_new = self._theta_min
+            elif th_new <= theta_min:
+                th_new = theta_min
                 at_stop = True
                 if om_new < 0.0:
                     om_new = 0.0
         self.current_a, self._theta_m, self._omega_m = i_new, th_new, om_new
         self.at_stop = at_stop
-        if at_stop and self._friction > 0.0 and om_new == 0.0:
+        if at_stop and friction and om_new == 0.0:
             self.stuck = True
-        self.rate = om_new / self._n
-        self.output = th_new / self._n
-        return self.output
+        self.rate = om_new / n
+        output = self.output = th_new / n
+        return output
 
     def _step_with_friction(self, u: float, i: float, th: float, om: float) -> tuple[float, float, float]:
         """One frame of the Karnopp stick-slip model (module docstring): (ia, theta_m, omega_m)."""

@@ -122,36 +122,42 @@ class PitchChannel:
         float
             Servo output angle, rad (positive nose up).
         """
+        # the channel's state in locals, each attribute read once: a frame's budget is microseconds
         if self.feedback:
-            self.theta_meas += self.gyro.step(dt, q) * dt
-            self.theta_ref = theta_cmd
+            theta_meas = self.theta_meas + self.gyro.step(dt, q) * dt
+            theta_ref = theta_cmd
         else:
-            self.theta_ref = self.gyro.step(dt, theta_cmd)
-            self.theta_meas = theta
+            theta_ref = self.gyro.step(dt, theta_cmd)
+            theta_meas = theta
+        self.theta_meas = theta_meas
+        self.theta_ref = theta_ref
+        static = self._static_gains
         countdown = self._countdown - 1
         if countdown <= 0:
             countdown = self.controller_every
-            if self._static_gains:
-                self.error_v = self._k_pitch * self.theta_ref - self._k_followup * self.theta_meas
+            if static:
+                error_v = self._k_pitch * theta_ref - self._k_followup * theta_meas
             else:
-                self.error_v = (self._pitch_tx_step(dt, self.theta_ref)
-                                - self._followup_tx_step(dt, self.theta_meas))
+                error_v = self._pitch_tx_step(dt, theta_ref) - self._followup_tx_step(dt, theta_meas)
+            self.error_v = error_v
             bus = self.bus
             if bus is not None:
                 bus.theta_cmd_rad = theta_cmd
-                bus.theta_meas_rad = self.theta_meas
+                bus.theta_meas_rad = theta_meas
                 if self.feedback:
                     bus.q_meas_rad_s = self.gyro.output
-                bus.error_v = self.error_v
-            self._controller_step(dt * countdown, self.error_v)
+                bus.error_v = error_v
+            self._controller_step(dt * countdown, error_v)
         self._countdown = countdown
-        if self._static_gains:
+        if static:
             v = self._ksa * self.controller.output
-            if v > self._supply_v:
-                v = self._supply_v
-            elif v < -self._supply_v:
-                v = -self._supply_v
+            supply = self._supply_v
+            if v > supply:
+                v = supply
+            elif v < -supply:
+                v = -supply
         else:
             v = self._amplifier_step(dt, self.controller.output)
-        self.output = self._servo_step(dt, v)
-        return self.output
+        output = self._servo_step(dt, v)
+        self.output = output
+        return output

@@ -142,11 +142,12 @@ _RECORDED = ("theta_deg", "theta_meas_deg", "q_dps", "gyro_output_dps", "gyro_te
 the reference and error voltage are rebuilt from them (the same arithmetic as the channel's)."""
 
 
-def _history_frame(rows: list, changes: list, start_s: float, dt: float, channel: PitchChannel, plant) -> pd.DataFrame:
-    """The recorded rows (SI, the plant's raw units) as the time history of ``CHANNEL_COLUMNS``."""
+def _history_frame(data: np.ndarray, changes: list, start_s: float, dt: float, channel: PitchChannel,
+                   plant) -> pd.DataFrame:
+    """The recorded rows (a frame each: ``_RECORDED`` then the plant's raw values, SI and the
+    plant's raw units) as the time history of ``CHANNEL_COLUMNS``."""
     extra = plant.EXTRA_COLUMNS
     names = _RECORDED + extra
-    data = np.fromiter(rows, dtype=float, count=len(rows)).reshape(-1, len(names))
     n = data.shape[0]
     columns = {name: data[:, i] for i, name in enumerate(names)}
     # piecewise-constant command and fault switches, from their change frames
@@ -294,8 +295,8 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     envelope = EnvelopeMonitor(limits=plant.limits or EnvelopeLimits(), dt_s=dt)
     stop_hold_limit = plant.stop_hold_limit_s
 
-    rows: list[float] = []
-    append = rows.extend  # one flat list, turned into an array once at the end
+    record = np.empty((n_frames, len(_RECORDED) + len(plant.EXTRA_COLUMNS)))  # a row a frame, preallocated
+    written = 0
     sample = plant.sample()
     transitions: list[_Transition] = []
     next_event = 0
@@ -305,11 +306,11 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     changed = True
     changes: list[tuple] = []  # (frame, command, temperature on, noise on) at every change
     last = n_frames - 1
-    t = scenario.start_s
+    start_s = t = scenario.start_s
     user_failure = None
     try:
         for k in range(n_frames):
-            t = scenario.start_s + k * dt
+            t = start_s + k * dt
             if live_frame is not None:
                 live_frame(t)
             if next_event_time <= t + eps:
@@ -340,24 +341,28 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
                 envelope.time_s = t
                 plant.check(envelope)
                 if envelope.status != OK:
-                    append((sample.theta_rad, channel.theta_meas, sample.q_rad_s, gyro.output, gyro.temperature_K,
-                            controller.output, servo.voltage, servo.current_a, servo.output, servo.rate) + sample.raw)
+                    record[k] = (sample.theta_rad, channel.theta_meas, sample.q_rad_s, gyro.output, gyro.temperature_K,
+                                 controller.output, servo.voltage, servo.current_a, servo.output, servo.rate) + sample.raw
+                    written = k + 1
                     break
             if temp_on:
                 gyro.set_temperature(sample.ambient_K + temp_offset)
             servo.load_stiffness = sample.load_stiffness
             if air_of is not None:
                 bus.update_air_data(air_of())
-            angle = channel_step(dt, theta_cmd, sample.theta_rad, sample.q_rad_s)
-            if servo.at_stop:
+            theta, q = sample.theta_rad, sample.q_rad_s
+            angle = channel_step(dt, theta_cmd, theta, q)
+            rate = servo.rate
+            record[k] = (theta, channel.theta_meas, q, gyro.output, gyro.temperature_K,
+                         controller.output, servo.voltage, servo.current_a, angle, rate) + sample.raw
+            written = k + 1
+            if servo.at_stop:  # the one check of this frame that can end the run
                 envelope.time_s = t
                 envelope.check_servo(True, angle * RAD_TO_DEG, stop_hold_limit)
-            append((sample.theta_rad, channel.theta_meas, sample.q_rad_s, gyro.output, gyro.temperature_K,
-                    controller.output, servo.voltage, servo.current_a, angle, servo.rate) + sample.raw)
-            if envelope.status != OK:
-                break
+                if envelope.status != OK:
+                    break
             if k != last:
-                plant_step(dt, angle, servo.rate)
+                plant_step(dt, angle, rate)
             if progress is not None and k % report_every == 0:
                 progress(k / n_frames)
     except failures as exc:  # JSBSim reported an error: the run ends there
@@ -371,7 +376,7 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
     if close is not None:
         close()
 
-    frame = _history_frame(rows, changes, scenario.start_s, dt, channel, plant)
+    frame = _history_frame(record[:written], changes, scenario.start_s, dt, channel, plant)
     if envelope.status == OK and not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all():
         envelope.fail("diverged", "non-finite values in the channel")
     if progress is not None:
