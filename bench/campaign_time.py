@@ -4,7 +4,9 @@ One run, in this order:
 
 1. ``pitchlab compare`` on the bundled defaults (the thesis's four cases, the eleven
    controllers, 5 seeds: 440 runs) on the local executor with 2 workers, into a temporary
-   folder, designs and files included: the wall time a user waits;
+   folder, designs and files included, with an empty design cache: the wall time a user waits
+   (``campaign_time_s``); then the same campaign into a new folder, the design cache warm
+   (``campaign_warm_time_s``: a rerun or a second campaign over the same conditions);
 2. the floor: every frame those runs fly, stepped bare in this process, the fastest of three
    repeats:
    - aircraft frames: ``FGFDMExec.run()`` of the trimmed c172x, nothing else;
@@ -12,14 +14,16 @@ One run, in this order:
      dynamic block the bench plant has), nothing else;
    divided by the 2 workers (the campaign's runs are spread over both).
 
-Prints ``campaign_time_s`` and ``campaign_floor_ratio: X`` (the campaign's wall time over the
-floor) last. Targets (issue 12): the default campaign in at most 15 s on two cores. BLAS runs
+Prints ``campaign_time_s``, ``campaign_warm_time_s`` and ``campaign_floor_ratio: X`` (the first
+campaign's wall time over the floor) last. Targets (issue 24): the default campaign in at most
+15 s on two cores, ``campaign_floor_ratio`` at most 8, the warm rerun within 10 s. BLAS runs
 single-threaded (bench/_common.py). ``--quick`` (CI): one bench case, PI and PID, one seed; its
 figures are not the README's.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 import time
@@ -32,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pitchlab.campaign import THESIS_SCENARIOS, compare  # noqa: E402
 from pitchlab.campaign.plan import DEFAULT_CONTROLLERS  # noqa: E402
+from pitchlab.core.cache import CACHE_DIR_ENV  # noqa: E402
 from pitchlab.plants.bench import BENCH  # noqa: E402
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
 from pitchlab.flight.scenarios import load_scenario  # noqa: E402
@@ -74,9 +79,13 @@ def main(argv: list[str] | None = None) -> None:
     quick = _common.quick_flag(__doc__, "one bench case, PI and PID, one seed", argv)
     scenarios, controllers, seeds = QUICK if quick else (THESIS_SCENARIOS, DEFAULT_CONTROLLERS, SEEDS)
     with tempfile.TemporaryDirectory() as folder:
+        os.environ[CACHE_DIR_ENV] = str(Path(folder) / "cache")  # empty: the first run designs
         start = time.perf_counter()
         result = compare(scenarios, controllers=controllers, seeds=seeds, workers=WORKERS, out=Path(folder) / "c")
         wall = time.perf_counter() - start
+        start = time.perf_counter()
+        compare(scenarios, controllers=controllers, seeds=seeds, workers=WORKERS, out=Path(folder) / "warm")
+        warm = time.perf_counter() - start
     frames = frames_by_plant(result)
     floor = sum(min(BARE[p](n) for _ in range(REPEATS)) for p, n in frames.items()) / WORKERS
     print(f"runs:                 {len(result.runs)} ({', '.join(scenarios)}; {len(controllers)} controllers, "
@@ -84,6 +93,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"frames:               {', '.join(f'{p} {n}' for p, n in frames.items())}")
     print(f"bare stepping floor:  {floor:.2f} s (over {WORKERS} workers)")
     print(f"campaign_time_s: {wall:.2f}")
+    print(f"campaign_warm_time_s: {warm:.2f}")
     print(f"campaign_floor_ratio: {wall / floor:.2f}")
 
 

@@ -14,7 +14,7 @@ N x efficiency and its longest flight (a generation waits for its last flight), 
 final evaluation (the design and held-out sets, tuned and untuned). Prints the projection
 for N = 1, 2, 4, ... 64, checks that dask returned the serial costs exactly, and last
 ``robust_tune_dask_efficiency: X`` (target >= 0.8). ``robust_tune_2worker_s`` is the
-projection on 2 workers (target <= 900 s: the issue's 15 minutes on two cores). ``--quick``
+projection on 2 workers (target <= 240 s: issue 24, 4 minutes on two cores). ``--quick``
 (CI): one generation of 2 candidates; its figures are not judged.
 """
 

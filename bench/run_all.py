@@ -24,13 +24,14 @@ from pathlib import Path
 BENCH_DIR = Path(__file__).resolve().parent
 BENCHMARKS = {
     "loop_overhead": {"run_loop_ratio": None, "loop_overhead_ratio": ("<=", 1.5)},
-    "tuning_flight": {"tuning_flight_ratio": ("<=", 2.0)},
+    "tuning_flight": {"forked_flight_ratio": None, "tuning_flight_ratio": ("<=", 1.8)},
     "gyro_fullsim": {"gyro_fullsim_speedup": (">=", 5.0)},
     "fuzzy_speed": {"fuzzy_speedup": (">=", 1000.0), "fuzzy_max_error": ("<=", 0.01)},
     "tune_speed": {"tune_parallel_speedup": (">=", 1.6)},
     "campaign_scaling": {"campaign_parallel_efficiency": (">=", 0.85)},
-    "campaign_time": {"campaign_time_s": ("<=", 15.0), "campaign_floor_ratio": None},
-    "robust_tune_time": {"robust_tune_2worker_s": ("<=", 900.0), "robust_tune_dask_efficiency": (">=", 0.8)},
+    "campaign_time": {"campaign_time_s": ("<=", 15.0), "campaign_warm_time_s": ("<=", 10.0),
+                      "campaign_floor_ratio": ("<=", 8.0)},
+    "robust_tune_time": {"robust_tune_2worker_s": ("<=", 240.0), "robust_tune_dask_efficiency": (">=", 0.8)},
     "external_loop": {"external_loop_ratio": ("<=", 1.5)},
 }
 """Each script's ratio lines (``name: value``) and their targets (None: printed for information)."""

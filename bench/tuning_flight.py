@@ -7,12 +7,14 @@ aircraft case with PID, trim and engage included, to the DataFrame. The floor is
 (:func:`loop_overhead.bare`). Both in the same run, alternating, the fastest of nine repeats
 each (the machine is shared).
 
-Prints ``tuning_flight_ratio: X`` (the flight over the bare frames) last. Target (issue 12):
-X <= 2. BLAS runs single-threaded (bench/_common.py). ``--quick`` (CI): two repeats.
+Prints ``tuning_flight_ratio: X`` (the flight over the bare frames) last. Target (issue 24):
+X <= 1.8. Also the same flight forked from a held trim (``PITCHLAB_FORK_FLIGHTS=1``,
+:mod:`pitchlab.plants.snapshot`), alternating with the others: ``forked_flight_ratio``. BLAS runs single-threaded (bench/_common.py). ``--quick`` (CI): two repeats.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -23,6 +25,7 @@ import loop_overhead
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
+from pitchlab.plants.snapshot import FORK_ENV  # noqa: E402
 from pitchlab.flight.run import simulate  # noqa: E402
 from pitchlab.flight.scenarios import load_scenario  # noqa: E402
 
@@ -44,15 +47,24 @@ def main(argv: list[str] | None = None) -> None:
     scenario = load_scenario(SCENARIO)
     models = ModelCache()
     flight(models, scenario)  # the model loaded once, as a tuning worker's is
-    t_flight, t_bare, frames = [], [], 0
+    forked_models = ModelCache()
+    os.environ[FORK_ENV] = "1"
+    flight(forked_models, scenario)  # the warm flight, flown in this process; the held trim made
+    os.environ.pop(FORK_ENV)
+    t_flight, t_forked, t_bare, frames = [], [], [], 0
     for _ in range(QUICK_REPEATS if quick else REPEATS):
         seconds, frames = flight(models, scenario)
         t_flight.append(seconds)
+        os.environ[FORK_ENV] = "1"
+        t_forked.append(flight(forked_models, scenario)[0])
+        os.environ.pop(FORK_ENV)
         t_bare.append(loop_overhead.bare(models, scenario, frames))
-    f, b = min(t_flight), min(t_bare)
+    f, k, b = min(t_flight), min(t_forked), min(t_bare)
     print(f"frames per flight:              {frames}")
     print(f"tuning flight (trim included):  {f * 1e3:.2f} ms, {f / frames * 1e6:.2f} us a frame")
+    print(f"forked from a held trim:        {k * 1e3:.2f} ms, {k / frames * 1e6:.2f} us a frame")
     print(f"bare JSBSim, the same frames:   {b * 1e3:.2f} ms, {b / frames * 1e6:.2f} us a frame")
+    print(f"forked_flight_ratio: {k / b:.3f}")
     print(f"tuning_flight_ratio: {f / b:.3f}")
 
 

@@ -3,7 +3,7 @@
     pitchlab fly [SCENARIO] [--controller pi|pid|exec:COMMAND|tcp://HOST:PORT] [--plant aircraft|bench] [--seed N]
                  [--gyro-preset NAME] [--gyro-placement feedback|reference]
                  [--controller-rate-hz HZ] [--fuzzy-reading NAME] [--metric-set matlab|python-control]
-                 [--out DIR] [--force]
+                 [--out DIR] [--force] [--no-cache]
     pitchlab tune --controller fuzzy-pi|fuzzy-pid|anfis --optimiser pso|fpa|ga --scenario S
                   [--plant aircraft|bench] [--objective flight|fit] [--workers N] [--seed N]
                   [--population N] [--iterations N] [--out DIR] [--force]
@@ -22,6 +22,9 @@
     pitchlab replay RUN_DIR --flightgear HOST:PORT [--speed X]
     pitchlab list
     pitchlab --version | pitchlab COMMAND --help
+
+The commands that design controllers (fly, tune, train-anfis, compare, analyse) take a
+Ziegler-Nichols search from the design cache when it holds it; ``--no-cache`` flies it.
 
 Progress goes to stderr by one convention (:mod:`pitchlab.core.progress`): a line rewritten in place
 on a terminal, plain lines in a log (at most one every 10 s, and the last); results to stdout.
@@ -63,6 +66,7 @@ from pitchlab.core.blas import default_single_threaded  # noqa: E402
 
 default_single_threaded()  # before numpy loads (pitchlab.core.blas)
 
+from pitchlab.core.cache import NO_CACHE_ENV, disable_cache, restore_cache  # noqa: E402
 from pitchlab.core.errors import PitchlabError  # noqa: E402
 from pitchlab.core.paths import PATH_VARIABLE  # noqa: E402
 from pitchlab.core.progress import ProgressLine  # noqa: E402
@@ -154,6 +158,12 @@ def _add_flight_options(parser, verb: str, presets, placements) -> None:
 def _add_timeout_option(parser) -> None:
     parser.add_argument("--controller-timeout-s", type=_finite_float, metavar="S",
                         help="an external controller's (exec:, tcp://) reply deadline per frame, s (default 5)")
+
+
+def _no_cache_option(parser) -> None:
+    parser.add_argument("--no-cache", action="store_true",
+                        help="fly every Ziegler-Nichols search, neither reading nor writing the design cache "
+                             "(docs/usage.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -296,6 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
                          help="also each figure as an SVG in svg/ (the PNGs are always written)")
     compare.add_argument("--out", type=Path, default=Path("results") / "compare",
                          help="campaign folder (default results/compare); rerun the same command to resume")
+    for designing in (fly, tune, train, compare):
+        _no_cache_option(designing)
     analyse = sub.add_parser("analyse", help="stability margins, bandwidth and handling qualities of a controller "
                                              "at a scenario's trim: linear, and measured in the nonlinear loop")
     analyse.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
@@ -317,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyse.add_argument("--linear-only", action="store_true", help="skip the identification in the nonlinear loop")
     analyse.add_argument("--out", type=Path, help="output folder (default results/analyse-SCENARIO-CONTROLLER-PLANT)")
     analyse.add_argument("--force", action="store_true", help="overwrite results already in the output folder")
+    _no_cache_option(analyse)
     gyro = sub.add_parser("gyro", help="the MEMS gyroscope on its own")
     gyro_sub = gyro.add_subparsers(dest="gyro_command", required=True, parser_class=_Parser)
     characterise = gyro_sub.add_parser("characterise", help="the thesis's Chapter 3 study of the gyroscope")
@@ -684,9 +697,11 @@ def main(argv: list[str] | None = None) -> int:
         previous_term = signal.signal(signal.SIGTERM, _terminated)
     except ValueError:  # not the main thread
         previous_term = None
+    cache_setting = os.environ.get(NO_CACHE_ENV)
     try:
         return _main(argv)
     finally:
+        restore_cache(cache_setting)  # --no-cache holds for this command only (main may be called in-process)
         if previous_term is not None:
             signal.signal(signal.SIGTERM, previous_term)
 
@@ -695,6 +710,8 @@ def _main(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         _search_path(args.path)
+        if args.command in DESIGNING and args.no_cache:
+            disable_cache()
         if args.command == "tune":
             return cmd_tune(args, argv)
         if args.command == "train-anfis":
@@ -718,6 +735,9 @@ def _main(argv: list[str] | None) -> int:
         print(f"pitchlab: error: {type(exc).__name__}: {text[:300]}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
+
+DESIGNING = ("fly", "tune", "train-anfis", "compare", "analyse")
+"""The commands that design controllers (and take ``--no-cache``)."""
 
 INPUT_SHAPED = (tomllib.TOMLDecodeError, UnicodeDecodeError, OverflowError, RecursionError)
 """Exceptions an odd input (a file not UTF-8, malformed TOML, a number too large, nesting too

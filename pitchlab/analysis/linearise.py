@@ -45,6 +45,7 @@ from pitchlab.plants import AircraftKind
 from pitchlab.core.units import FT
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.flight.run import make_plant
+from pitchlab.plants.jsbsim_model import ModelCache
 from pitchlab.plants.base import TrimError
 from pitchlab.analysis.loop import Airframe
 from pitchlab.analysis.modes import longitudinal_states
@@ -186,7 +187,9 @@ def linearise(scenario, root: Path | None = None, models=None) -> Linearisation:
     root : Path, optional
         Project root.
     models : pitchlab.plants.jsbsim_model.ModelCache, optional
-        Where to take the loaded model from.
+        Not used: the linearisation loads a model of its own, since FGLinearization leaves a model
+        in a state that a reset and trim do not undo bit for bit (a cached model flown after it
+        flies differently).
 
     Returns
     -------
@@ -199,7 +202,7 @@ def linearise(scenario, root: Path | None = None, models=None) -> Linearisation:
     import control
     import jsbsim
 
-    plant = make_plant(scenario, RunSettings(plant=AircraftKind.name), root, models)
+    plant = make_plant(scenario, RunSettings(plant=AircraftKind.name), root, ModelCache(root))
     try:
         plant.engage()
     except TrimError as exc:  # an untrimmable condition: one line

@@ -146,7 +146,7 @@ def design_specs(cases, controllers, root: Path | None = None, models=None, prog
                  fuzzy_reading: str | None = None) -> dict:
     """The parameters each controller flies on each case, from the case's design scenario
     (``fuzzy_reading``: None, each design scenario's)."""
-    models = models or ModelCache(root)
+    models = models if models is not None else ModelCache(root)
     designs: dict = {}
     specs: dict = {}
     announced: set = set()

@@ -15,6 +15,7 @@ from typing import Callable
 import numpy as np
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.controllers.ziegler_nichols import UltimateGain, find_ultimate_gain, held_by_limit
+from pitchlab.design.cache import cached_ultimate_gain, ultimate_gain_key
 from pitchlab.flight.run import simulate
 from pitchlab.flight.scenarios import Event, Scenario, SetAction
 from pitchlab.flight.settings import RunSettings
@@ -43,8 +44,11 @@ def probe_scenario(scenario: Scenario, step_deg: float = ZN_PROBE_STEP_DEG,
 
 
 def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path | None = None, models=None,
-                           progress: Callable[[int, float], None] | None = None) -> UltimateGain:
-    """Ziegler-Nichols steps i-iii in the aircraft: Ku and Pu of the P-only pitch loop."""
+                           progress: Callable[[int, float], None] | None = None,
+                           use_cache: bool = True) -> UltimateGain:
+    """Ziegler-Nichols steps i-iii in the aircraft: Ku and Pu of the P-only pitch loop; taken from
+    the design cache when it holds this search (:mod:`pitchlab.design.cache`; ``use_cache``
+    False, or ``--no-cache``: flown)."""
     probe = probe_scenario(scenario)
     probe_settings = replace(settings, gyro_preset="ideal", controller="pid")
     limit = plant_kind(settings.plant).drive_output_limit_v(scenario, root)
@@ -60,4 +64,10 @@ def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path
             error = np.append(error, math.inf)
         return time_s, error
 
-    return find_ultimate_gain(error_response, kc_start=1.0, skip_s=ZN_PROBE_SKIP_S, progress=progress)
+    def search():
+        return find_ultimate_gain(error_response, kc_start=1.0, skip_s=ZN_PROBE_SKIP_S, progress=progress)
+
+    probe_values = {"step_deg": ZN_PROBE_STEP_DEG, "duration_s": ZN_PROBE_DURATION_S, "skip_s": ZN_PROBE_SKIP_S,
+                    "kc_start": 1.0}
+    key = ultimate_gain_key(scenario, probe_settings, limit, probe_values, root) if use_cache else None
+    return cached_ultimate_gain(key, search)

@@ -13,7 +13,7 @@ JSBSim's message.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -27,7 +27,7 @@ from pitchlab.flight.live import LiveRun
 from pitchlab.controllers.bus import AIR_DATA_SIGNALS, SIGNALS, MeasurementBus, unavailable_signals
 from pitchlab.controllers.boundary import UserCodeError
 from pitchlab.controllers.registry import kind_of_spec
-from pitchlab.plants.envelope import ERROR, OK, EnvelopeLimits, EnvelopeMonitor
+from pitchlab.plants.envelope import DIVERGED, ERROR, OK, EnvelopeLimits, EnvelopeMonitor
 from pitchlab.core.errors import PitchlabError
 from pitchlab.gyro.presets import make_gyro
 from pitchlab.plants import plant_kind
@@ -40,6 +40,9 @@ from pitchlab.flight.settings import RunSettings
 from pitchlab.flight.sweeps import check_plant
 from pitchlab.blocks.transmitters import ServoAmplifier, Transmitter
 from pitchlab.core.units import DEG, RAD_TO_DEG
+from pitchlab.execution.fork import call_forked, fork_available
+from pitchlab.execution.isolation import ProcessDied
+from pitchlab.plants.snapshot import forking_enabled, trimmed_plants
 
 CHANNEL_COLUMNS = (
     "time_s", "theta_cmd_deg", "theta_deg", "theta_meas_deg", "theta_ref_deg", "q_dps", "q_meas_dps",
@@ -234,8 +237,42 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         raise PitchlabError(f"{scenario.path}: {scenario.duration_s:g} s at dt = {dt:g} s is more than "
                             f"{max_frames()} frames (pitchlab.flight.scenarios.max_frames)")
     n_frames = int(round(ratio)) + 1
-    kind = kind_of_spec(gains, settings.controller)
+    if (models is not None and progress is None and channel_wrapper is None and live is None and forking_enabled()
+            and fork_available()):
+        trimmed = trimmed_plants(models)
+        held = trimmed.plant(plant_kind(settings.plant), scenario, bench)
+        signature = (scenario.aircraft, scenario.initialize, scenario.dt_s, scenario.ic_overrides,
+                     replace(settings, seed=0), type(gains))
+        if held is not None and trimmed.warm(signature):
+            return _forked(lambda: _fly(scenario, settings, gains, held, n_frames, root, None, bench, None, None),
+                           scenario, settings, gains)
     plant = make_plant(scenario, settings, root, models, bench)
+    result = _fly(scenario, settings, gains, plant, n_frames, root, progress, bench, channel_wrapper, live)
+    if models is not None and result.status in (ERROR, DIVERGED):
+        models.clear()  # a model JSBSim failed in, or that went non-finite, is not flown again
+    return result
+
+
+def _forked(fly, scenario: Scenario, settings: RunSettings, gains) -> RunResult:
+    """``fly()`` in a forked child of this process (its held plant trimmed); a child that dies is a
+    run with status ``error`` that says how."""
+    try:
+        return call_forked(fly)
+    except ProcessDied as exc:
+        kind = kind_of_spec(gains, settings.controller)
+        columns = list(CHANNEL_COLUMNS[1:]) + list(plant_kind(settings.plant).extra_columns)
+        empty = pd.DataFrame(columns=columns, index=pd.Index([], name="time_s"), dtype=float)
+        meta = {"pitchlab_version": __version__, "scenario": scenario.name, "plant": settings.plant,
+                "controller": kind.name, "seed": settings.seed, "gains": gains.as_dict()}
+        return RunResult(empty, ERROR, scenario.start_s, f"the flight's process died: {exc}", [], meta,
+                         failure=f"the flight's process died ({exc})")
+
+
+def _fly(scenario: Scenario, settings: RunSettings, gains, plant, n_frames: int, root, progress, bench,
+         channel_wrapper, live) -> RunResult:
+    """:func:`simulate` on the built ``plant``, not yet engaged (or holding its trim)."""
+    dt = scenario.dt_s
+    kind = kind_of_spec(gains, settings.controller)
     air = tuple(plant.AIR_DATA)
     if kind.signals:
         missing = unavailable_signals(kind.signals, air, settings.placement)

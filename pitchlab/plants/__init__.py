@@ -36,6 +36,8 @@ class BenchKind:
     has_aircraft = False
     """Whether its scenarios can be flown on other aircraft profiles (``--aircraft``)."""
     needs_models = False
+    engages_by_trim = False
+    """Whether a trimmed plant is worth keeping to fork flights from (:mod:`.snapshot`): the bench's engagement costs nothing."""
     default_placement = "reference"
     extra_columns: tuple = ()
     column_places: dict = {}
@@ -93,6 +95,9 @@ class AircraftKind:
     name = "aircraft"
     has_aircraft = True
     needs_models = True
+    engages_by_trim = True
+    """Whether a trimmed plant is worth keeping to fork flights from (:mod:`.snapshot`): JSBSim's reset and trim
+    cost more than a fork."""
     default_placement = "feedback"
     plot_panels = (("elevator_deg", "elevator (+ TE down)", "elevator, deg"),
                    ("cas_kts", "calibrated airspeed", "CAS, kt"), ("alpha_deg", "angle of attack", "alpha, deg"))

@@ -111,7 +111,7 @@ class AircraftPlant:
         self.initialize = initialize
         self.hinge = hinge
         self.root = root
-        models = models or ModelCache(root)
+        models = models if models is not None else ModelCache(root)
         self.fdm = models.get(aircraft, initialize, dt_s, ic_overrides)
         self._pristine = models.pristine_values(self.fdm)
         self.fdm.set_dt(dt_s)
@@ -146,6 +146,7 @@ class AircraftPlant:
         self._trim_controls = [(node(name).set_double_value, value) for name, value in profile.trim_controls]
         self.trim: dict = {}
         self._stream_rate_hz = None
+        self._held = None  # hold_trim: True, or the error the trim met
         self._sample = PlantSample(0.0, 0.0, 288.15, 0.0)
         self._stiffness_per_psf = hinge.stiffness(PSF_TO_PA)
         lim = limits
@@ -158,7 +159,47 @@ class AircraftPlant:
         self._read = self._make_reader()
 
     def engage(self, seed: int = 0) -> float:
-        """Reset, trim and engage; JSBSim's random generator (turbulence) is seeded with ``seed``."""
+        """Reset, trim and engage; JSBSim's random generator (turbulence) is seeded with ``seed``.
+
+        After :meth:`hold_trim` the held trim is taken instead (once: the next engagement trims
+        again), and the error the trim met, if any, is raised again.
+        """
+        held, self._held = self._held, None
+        if held is None:
+            self._trim_model()
+        elif held is not True:
+            raise held
+        fdm = self.fdm
+        self._roll_on(1.0)
+        fdm[P.RANDOM_SEED] = int(seed) % 2_147_483_647
+        self.trim = {
+            "theta_deg": self._theta() / DEG,
+            "alpha_deg": self._alpha() / DEG,
+            "elevator_deg": self._elevator() / DEG,
+            "pitch_trim_cmd_norm": fdm[P.PITCH_TRIM_CMD_NORM],
+            "throttle_cmd_norm": fdm[P.THROTTLE_CMD_NORM],
+            "cas_kts": self._vc(),
+            "altitude_m": self._h() * FT,
+            "qbar_pa": self._qbar() * PSF_TO_PA,
+            "ambient_K": self._t_r() * RANKINE_TO_KELVIN,
+        }
+        self._trim_elevator_rad = self._elevator()
+        self._update_sample()
+        return self._sample.theta_rad
+
+    def hold_trim(self) -> None:
+        """Reset and trim now, and keep that state for the next :meth:`engage` (which then skips
+        the trim): a process forked after this call engages without trimming
+        (:mod:`pitchlab.plants.snapshot`). A trim that fails is kept too, to be raised there."""
+        try:
+            self._trim_model()
+        except Exception as exc:  # noqa: BLE001 - TrimError or the plant's FAILURES, raised by engage
+            self._held = exc
+        else:
+            self._held = True
+
+    def _trim_model(self) -> None:
+        """What every engagement starts with: the model reset to its initial conditions, trimmed."""
         fdm = self.fdm
         for name, value in self._pristine.items():  # what earlier scenarios set
             fdm[name] = value
@@ -182,22 +223,6 @@ class AircraftPlant:
             note = self.profile.condition_note(self.initialize)
             raise TrimError(f"aircraft {self.aircraft} cannot trim at condition {self.initialize}"
                             f"{' (' + note + ')' if note else ''}: JSBSim: {' '.join(str(exc).split())}") from None
-        self._roll_on(1.0)
-        fdm[P.RANDOM_SEED] = int(seed) % 2_147_483_647
-        self.trim = {
-            "theta_deg": self._theta() / DEG,
-            "alpha_deg": self._alpha() / DEG,
-            "elevator_deg": self._elevator() / DEG,
-            "pitch_trim_cmd_norm": fdm[P.PITCH_TRIM_CMD_NORM],
-            "throttle_cmd_norm": fdm[P.THROTTLE_CMD_NORM],
-            "cas_kts": self._vc(),
-            "altitude_m": self._h() * FT,
-            "qbar_pa": self._qbar() * PSF_TO_PA,
-            "ambient_K": self._t_r() * RANKINE_TO_KELVIN,
-        }
-        self._trim_elevator_rad = self._elevator()
-        self._update_sample()
-        return self._sample.theta_rad
 
     def stream_flightgear(self, host: str, port: int, rate_hz: float) -> None:
         """Stream the flight to FlightGear from now on: JSBSim's own FLIGHTGEAR output (native-FDM

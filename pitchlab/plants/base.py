@@ -92,6 +92,9 @@ class PlantKind(Protocol):
     name: str
     needs_models: bool
     """Whether runs want a JSBSim model cache (:class:`pitchlab.plants.jsbsim_model.ModelCache`)."""
+    engages_by_trim: bool
+    """Optional (default False): whether its plants offer ``hold_trim()`` and are worth trimming once and
+    forking each flight from (:mod:`pitchlab.plants.snapshot`)."""
     default_placement: str
     """The gyro placement when the settings give none."""
     extra_columns: tuple

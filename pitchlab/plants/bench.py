@@ -109,6 +109,9 @@ class BenchPlant:
         self._sample.q_rad_s = 0.0
         return 0.0
 
+    def hold_trim(self) -> None:
+        """Nothing to hold: the bench engages level and at rest (:mod:`pitchlab.plants.snapshot`)."""
+
     def node(self, name: str):
         try:
             value = self._properties[name]

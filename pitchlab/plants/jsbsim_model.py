@@ -99,8 +99,9 @@ class ModelCache:
     def __init__(self, root: Path | None = None):
         self.root = root
         self._models: dict = {}
-
         self._pristine: dict = {}
+        self.held = None
+        """The trimmed plants flights are forked from (:func:`pitchlab.plants.snapshot.trimmed_plants`)."""
 
     def get(self, aircraft: str, initialize: str, dt_s: float, ic_overrides: tuple = ()):
         """The model of ``aircraft`` with ``initialize`` loaded, at frame step ``dt_s``.
@@ -123,6 +124,12 @@ class ModelCache:
         (filled in by the plant): a reused model restores them before its next run, so a
         scenario's turbulence, say, does not leak into the next scenario."""
         return self._pristine.setdefault(id(fdm), {})
+
+    def clear(self) -> None:
+        """Forget every loaded model (the next flight loads afresh): after a run JSBSim failed in,
+        or whose values went non-finite, no reset is trusted to be exact."""
+        self._models.clear()
+        self._pristine.clear()
 
     def __len__(self) -> int:
         return len(self._models)

@@ -1,0 +1,109 @@
+"""Run a callable in a forked child of this process and bring its result back.
+
+A fork copies the whole process: a JSBSim model trimmed here is trimmed in the child, with no
+reset, ``run_ic`` or trim (findings.md, "A trimmed model can be copied by forking the process":
+a forked c172x flies bit-identically to a fresh reset and trim). The child runs the callable,
+pickles its result (or the exception it raised) down a pipe and ends with ``os._exit``: no
+``atexit`` handlers, no pytest hooks, no flushing of the parent's buffered output. The parent
+reads the pipe to its end, then reaps the child; a child that dies without an answer is
+:class:`~pitchlab.execution.isolation.ProcessDied`, naming the cause, never a hang.
+
+A fork is only safe in a process with no other thread running (another thread's locks are
+copied held): :func:`fork_available` says whether this process may fork now. Without fork
+(Windows, or threads running, as in a dask worker) callers do the work in this process instead.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import pickle
+import select
+import signal
+import threading
+import time
+
+from pitchlab.execution.isolation import ProcessDied, describe_exit
+
+
+def fork_available() -> bool:
+    """Whether :func:`call_forked` may run now: the platform forks and this process runs one
+    thread only."""
+    return hasattr(os, "fork") and threading.active_count() == 1
+
+
+def _child(write_fd: int, func) -> None:
+    """In the child: answer down ``write_fd`` and end, whatever happens."""
+    status = 1
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent reports Ctrl-C and ends the child
+        gc.disable()  # a collection would touch, so copy, every page of the parent's objects
+        try:
+            answer = ("result", func())
+        except BaseException as exc:  # noqa: BLE001 - the parent re-raises it (SystemExit too)
+            answer = ("error", exc)
+        try:
+            data = pickle.dumps(answer, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # noqa: BLE001 - a result or an exception that does not pickle
+            data = pickle.dumps(("error", RuntimeError(f"{type(answer[1]).__name__}: {answer[1]}")))
+        view = memoryview(data)
+        while view:
+            view = view[os.write(write_fd, view):]
+        status = 0
+    finally:
+        os._exit(status)
+
+
+def call_forked(func, timeout_s: float | None = None):
+    """``func()`` run in a forked child; its return value (which must pickle).
+
+    An exception ``func`` raises is raised here. A child that dies without answering raises
+    :class:`~pitchlab.execution.isolation.ProcessDied` (:func:`describe_exit`); one still running
+    after ``timeout_s`` is killed, and ProcessDied says so. Check :func:`fork_available` first.
+
+    Examples
+    --------
+    >>> call_forked(lambda: 6 * 7)
+    42
+    """
+    read_fd, write_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child (coverage does not follow it)
+        os.close(read_fd)
+        _child(write_fd, func)
+    os.close(write_fd)
+    chunks = []
+    timed_out = False
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    try:
+        while True:
+            if deadline is not None:
+                left = deadline - time.monotonic()
+                if left <= 0 or not select.select([read_fd], [], [], left)[0]:
+                    timed_out = True
+                    break
+            chunk = os.read(read_fd, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    finally:
+        os.close(read_fd)
+        if timed_out or len(chunks) == 0:
+            _kill(pid)
+        _, status = os.waitpid(pid, 0)  # reaped on every path, Ctrl-C included
+    if timed_out:
+        raise ProcessDied(f"the child process ran longer than {timeout_s:g} s and was killed")
+    exitcode = os.waitstatus_to_exitcode(status)
+    if exitcode != 0:
+        raise ProcessDied(describe_exit(exitcode))
+    kind, payload = pickle.loads(b"".join(chunks))
+    if kind == "error":
+        raise payload
+    return payload
+
+
+def _kill(pid: int) -> None:
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
