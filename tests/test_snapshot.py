@@ -180,3 +180,18 @@ def test_a_failed_flight_empties_the_model_cache():
     bad = replace(sc, end_s=0.5, ic_overrides=(("ic/vc-kts", 300.0),))
     assert run.simulate(bad, settings, gains, models=models).status == "error"
     assert len(models) == 0
+
+
+def test_a_fork_that_fails_flies_in_this_process(monkeypatch):
+    monkeypatch.setenv(FORK_ENV, "1")
+    monkeypatch.setattr(PLANTS["bench"], "engages_by_trim", True)
+    sc = replace(load_scenario("thesis_12p5deg_bench"), end_s=0.5)
+    settings, gains, models = RunSettings(plant="bench", controller="pi"), PIDGains(kp=1.0, ki=1.0), ModelCache()
+    first = run.simulate(sc, settings, gains, models=models)
+
+    def no_fork(fly):
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(run, "call_forked", no_fork)
+    again = run.simulate(sc, settings, gains, models=models)
+    _assert_identical([first], [again])

@@ -244,8 +244,11 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
         signature = (scenario.aircraft, scenario.initialize, scenario.dt_s, scenario.ic_overrides,
                      replace(settings, seed=0), type(gains))
         if held is not None and trimmed.warm(signature):
-            return _forked(lambda: _fly(scenario, settings, gains, held, n_frames, root, None, bench, None, None),
-                           scenario, settings, gains)
+            try:
+                return _forked(lambda: _fly(scenario, settings, gains, held, n_frames, root, None, bench, None, None),
+                               scenario, settings, gains)
+            except OSError:  # no fork now (EAGAIN, ENOMEM): trimmed afresh here, as without one
+                pass
     plant = make_plant(scenario, settings, root, models, bench)
     result = _fly(scenario, settings, gains, plant, n_frames, root, progress, bench, channel_wrapper, live)
     if models is not None and result.status in (ERROR, DIVERGED):
