@@ -112,17 +112,31 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("args,message", BAD)
-def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
-    files = _bad_files(tmp_path)
-    args = [a.format(**files) for a in args]
-    p = run(*args, cwd=tmp_path)
+def _assert_bad_input(p, message, tmp_path):
     assert p.returncode == 2, (p.stdout, p.stderr)
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1, p.stderr
     assert message in lines[0]
     assert "Traceback" not in p.stderr
     assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize("args,message", BAD)
+def test_bad_input_is_one_line_exit_2(tmp_path, args, message, cli_here):
+    files = _bad_files(tmp_path)
+    args = [a.format(**files) for a in args]
+    _assert_bad_input(cli_here(*args, cwd=tmp_path), message, tmp_path)
+
+
+FROM_THE_COMMAND = [BAD[0], BAD[12], BAD[14], BAD[-1]]  # fly by name and by file, compare, no such command
+
+
+@pytest.mark.parametrize("args,message", FROM_THE_COMMAND, ids=["unknown-scenario", "compare-noise", "malformed",
+                                                                "frobnicate"])
+def test_bad_input_is_one_line_exit_2_from_the_command(tmp_path, args, message):
+    """Refusals of the list above as the exit status and stderr of the command in a process of its own."""
+    files = _bad_files(tmp_path)
+    _assert_bad_input(run(*[a.format(**files) for a in args], cwd=tmp_path), message, tmp_path)
 
 
 def test_missing_aircraft_folder(tmp_path):

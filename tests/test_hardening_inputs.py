@@ -136,13 +136,14 @@ CASES = [
 
 
 @pytest.mark.parametrize("name,text,own,phrases", CASES, ids=[c[0] for c in CASES])
-def test_fly_refuses_a_bad_scenario_in_one_line(name, text, own, phrases, tmp_path, own_root):
+def test_fly_refuses_a_bad_scenario_in_one_line(name, text, own, phrases, tmp_path, own_root, cli_here):
+    """In this process (the command's own exit status: the test below)."""
     path = tmp_path / f"{name}.xml"
     path.write_text(text)
     out = tmp_path / "out"
     env = {"PITCHLAB_ROOT": str(own_root)} if own else None
     started = time.monotonic()
-    p = run("fly", str(path), "--out", str(out), env=env)
+    p = cli_here("fly", str(path), "--out", str(out), cwd=ROOT, env=env)
     assert_refused(p, out, path.name, *phrases)
     assert time.monotonic() - started < 60  # refused up front, before any Ziegler-Nichols search
 
@@ -161,11 +162,12 @@ def test_fly_refuses_an_unknown_aircraft_property_before_designing(tmp_path):
     ((TEMPERATURE_ON, '<set name="simulation/do_simple_trim" value="1"/>'), ["campaign refused", "do_simple_trim"]),
     ((USE, 'initialize="../c172x/c172x"'), ["campaign refused", "aircraft folder"]),
 ], ids=["unknown-property", "trim-event", "initialize-dotdot"])
-def test_compare_refuses_what_fly_refuses_before_writing(change, phrases, tmp_path):
+def test_compare_refuses_what_fly_refuses_before_writing(change, phrases, tmp_path, cli_here):
     path = tmp_path / "bad.xml"
     path.write_text(AIRCRAFT.replace(*change))
     out = tmp_path / "campaign"
-    p = run("compare", str(path), "--controllers", "pi", "--seeds", "1", "--workers", "1", "--out", str(out))
+    p = cli_here("compare", str(path), "--controllers", "pi", "--seeds", "1", "--workers", "1", "--out", str(out),
+                 cwd=ROOT)
     assert_refused(p, out, *phrases)
 
 

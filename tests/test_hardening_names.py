@@ -98,12 +98,13 @@ def test_run_ids_and_default_folders_of_built_ins_are_unchanged():
 # -- the three commands with a hostile name, and nested --out ---------------------------------------
 
 @pytest.mark.parametrize("name", HOSTILE[:6], ids=lambda n: repr(n)[:20])
-def test_a_hostile_controller_name_is_refused_by_fly_before_anything_is_written(name, tmp_path):
+def test_a_hostile_controller_name_is_refused_by_fly_before_anything_is_written(name, tmp_path, cli_here):
+    """In this process; tune and compare below run the command."""
     work = tmp_path / "w" / "x" / "y"
     reference = controller_file(tmp_path / "code", name)
     work.mkdir(parents=True)
     before = files_under(tmp_path)
-    p = run("fly", "thesis_12p5deg_bench", "--controller", reference, cwd=work)
+    p = cli_here("fly", "thesis_12p5deg_bench", "--controller", reference, cwd=work, env={"PITCHLAB_ROOT": str(ROOT)})
     assert_refused(p, "POnly.name", "not a usable name")
     assert files_under(tmp_path) == before
     assert sorted(tmp_path.rglob("*")) == sorted([*tmp_path.joinpath("code").rglob("*"), tmp_path / "code",

@@ -3,6 +3,7 @@ into a fresh virtual environment, lists, flies, compares and makes a starting fo
 unrelated empty folder, with no PITCHLAB_ROOT and no checkout; its flight's metrics.json is
 byte-identical to the editable install's."""
 
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -35,8 +36,11 @@ def wheel(tmp_path_factory) -> Path:
         if (CHECKOUT / name).is_file():
             (source / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(CHECKOUT / name, source / name)
+    # this environment's setuptools when it has one: an isolated build would first install one (a few seconds)
+    isolation = [] if importlib.util.find_spec("setuptools") is None else ["--no-build-isolation"]
     built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "--disable-pip-version-check",
-                            "-w", str(work / "dist"), str(source)], capture_output=True, text=True, timeout=600)
+                            *isolation, "-w", str(work / "dist"), str(source)], capture_output=True, text=True,
+                           timeout=600)
     assert built.returncode == 0, built.stderr[-3000:]
     (found,) = (work / "dist").glob("pitchlab-*.whl")
     return found
@@ -45,15 +49,16 @@ def wheel(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def installed(wheel, tmp_path_factory) -> Path:
     """A fresh venv holding the wheel; its dependencies are this environment's (a .pth line),
-    not the editable pitchlab, whose finder only a site folder's own .pth would install."""
+    not the editable pitchlab, whose finder only a site folder's own .pth would install. This
+    environment's pip installs into it (``--python``), so the venv needs no pip of its own."""
     env_dir = tmp_path_factory.mktemp("venv") / "v"
-    venv.create(env_dir, with_pip=True)
+    venv.create(env_dir, with_pip=False)
     python = env_dir / "bin" / "python"
     site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                           capture_output=True, text=True, check=True).stdout.strip()
     ours = next(p for p in sys.path if p.endswith("site-packages"))
     Path(site, "outer_dependencies.pth").write_text(ours + "\n")
-    done = subprocess.run([str(python), "-m", "pip", "install", "--no-deps", "--no-index", "--quiet",
+    done = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "--no-index", "--quiet",
                            "--disable-pip-version-check", str(wheel)], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     return env_dir / "bin"
@@ -89,7 +94,7 @@ def test_the_installed_package_runs_from_any_folder_and_flies_as_the_editable_on
     _run([sys.executable, "-m", "pitchlab.cli", *command, "--out", "editable"], elsewhere)
     assert (elsewhere / "wheel" / "metrics.json").read_bytes() == (elsewhere / "editable" / "metrics.json").read_bytes()
 
-    _run([str(installed / "pitchlab"), "compare", "thesis_12p5deg_bench", "--controllers", "pi,pid", "--seeds", "1",
+    _run([str(installed / "pitchlab"), "compare", "thesis_12p5deg_bench", "--controllers", "pi,pid", "--seeds", "1", "--workers", "1",
           "--out", "cmp"], elsewhere)
     assert (elsewhere / "cmp" / "summary.csv").is_file() and (elsewhere / "cmp" / "report.html").is_file()
 
