@@ -20,8 +20,9 @@ WIDE_SCOPES = ("module", "package", "session")
 
 
 @functools.lru_cache(maxsize=None)
-def cached_flight(scenario: str, controller: str, plant: str | None = None, seed: int | None = None):
-    return fly(scenario, controller=controller, plant=plant, seed=seed)
+def cached_flight(scenario: str, controller: str, plant: str | None = None, seed: int | None = None,
+                  aircraft: str | None = None):
+    return fly(scenario, controller=controller, plant=plant, seed=seed, aircraft=aircraft)
 
 
 @pytest.fixture

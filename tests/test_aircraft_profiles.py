@@ -148,10 +148,8 @@ def test_air_data_is_si_and_the_bench_has_none():
 # -- flights ------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", SIX)
-def test_each_aircraft_trims_and_flies_12p5_deg_pi_ok(name):
-    from pitchlab.api import fly
-
-    flight = fly("thesis_12p5deg_aircraft", aircraft=name, controller="pi")
+def test_each_aircraft_trims_and_flies_12p5_deg_pi_ok(name, flight):
+    flight = flight("thesis_12p5deg_aircraft", "pi", aircraft=name)
     assert flight.run.status == "ok", flight.run.message
     profile = load_profile(name, ROOT)
     ic = ET.parse(profile.condition_file("cruise_3084m_100kcas")).getroot()

@@ -108,11 +108,13 @@ def test_a_python_object_is_named_by_its_class_and_summarised(tmp_path):
     ("class Other: pass\n", "has no POnly"),
     ("class POnly:\n    def build(self): pass\n", "lacks design, as_dict, from_dict"),
 ])
-def test_bad_controller_files_are_one_line_exit_2(tmp_path, body, message):
+def test_bad_controller_files_are_one_line_exit_2(tmp_path, body, message, cli_here):
+    """In this process, but for the missing file: the real command's exit status."""
     path = tmp_path / "bad.py"
     if body is not None:
         path.write_text(body)
-    r = run_cli("fly", "thesis_12p5deg_bench", "--controller", f"{path}:POnly", "--out", str(tmp_path / "out"))
+    args = ("fly", "thesis_12p5deg_bench", "--controller", f"{path}:POnly", "--out", str(tmp_path / "out"))
+    r = run_cli(*args) if body is None else cli_here(*args, cwd=ROOT)
     assert r.returncode == 2, r.stderr
     assert message in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
@@ -270,7 +272,7 @@ def test_examples_compare_across_aircraft_identically_on_both_executors(tmp_path
     assert sources["qbar-scheduled-pid"]["sha256"] == hashlib.sha256(file.read_bytes()).hexdigest()
 
 
-def test_each_aircraft_gets_its_own_design(monkeypatch):
+def test_each_aircraft_gets_its_own_design(monkeypatch, flight):
     """A campaign designs the controllers on each aircraft's own trim (its own Ziegler-Nichols
     search), not once per scenario file."""
     from pitchlab.campaign.runner import design_specs, resolve_cases
@@ -283,9 +285,9 @@ def test_each_aircraft_gets_its_own_design(monkeypatch):
     assert a.kp != b.kp
     # each is the Ziegler-Nichols PI of that aircraft's own search (fly finds the same)
     for name, spec in (("c172x", a), ("c310", b)):
-        flight = fly("thesis_12p5deg_aircraft", aircraft=name, controller="pi")
-        assert spec == flight.gains
-        assert spec.kp == ziegler_nichols_gains(flight.ultimate_gain, "pi").kp
+        flown = flight("thesis_12p5deg_aircraft", "pi", aircraft=name)
+        assert spec == flown.gains
+        assert spec.kp == ziegler_nichols_gains(flown.ultimate_gain, "pi").kp
 
 
 def test_a_worker_flies_a_file_controller_without_the_file(tmp_path):

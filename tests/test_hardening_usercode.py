@@ -149,10 +149,12 @@ def test_a_sys_exit_at_load_or_design_is_refused_in_one_line(mode, phrases, tmp_
     ("exit-step", ["step() failed: SystemExit(3)", "sys.exit()"]),
     ("str-step", ["step() gave 'abc' (type str), not a finite number"]),
 ])
-def test_a_controller_failing_in_flight_ends_the_run_error_with_its_files(mode, phrases, tmp_path):
+def test_a_controller_failing_in_flight_ends_the_run_error_with_its_files(mode, phrases, tmp_path, cli_here):
+    """In this process, but for sys.exit() in step(): the real command's exit status."""
     out = tmp_path / "out"
     ref = controller(tmp_path, mode)
-    p = run("fly", "thesis_12p5deg_bench", "--controller", ref, "--out", str(out))
+    args = ("fly", "thesis_12p5deg_bench", "--controller", ref, "--out", str(out))
+    p = run(*args) if mode == "exit-step" else cli_here(*args, cwd=ROOT)
     assert p.returncode == 1, (p.returncode, p.stderr[-2000:])
     assert "Traceback" not in p.stderr, p.stderr[-3000:]
     assert {"history.csv", "metrics.json"} <= {f.name for f in out.iterdir()}

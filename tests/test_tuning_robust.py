@@ -219,7 +219,8 @@ def test_a_rerun_resumes_exactly_where_it_stopped(tmp_path, reference, first, th
 
 def test_a_checkpoint_of_another_command_is_refused_naming_the_difference(tmp_path, reference):
     path, _ = reference
-    tune_over_set("fuzzy-pi", "pso", path, checkpoint_dir=tmp_path, **SMALL)
+    with pytest.raises(KeyboardInterrupt):  # a checkpoint of the first generation is enough to refuse
+        tune_over_set("fuzzy-pi", "pso", path, checkpoint_dir=tmp_path, progress=_interrupt_after(0), **SMALL)
     with pytest.raises(PitchlabError, match=r"different command \(options.n_particles differs: checkpoint 3, "
                                             r"this command 4\)"):
         tune_over_set("fuzzy-pi", "pso", path, checkpoint_dir=tmp_path, **{**SMALL, "population": 4})
