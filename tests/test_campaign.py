@@ -181,14 +181,15 @@ def test_rerun_skips_finished_runs(small):
     assert result.flown == 0 and result.skipped == 16
 
 
-def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path):
+def test_killed_campaign_resumes_to_the_same_tables(tmp_path):
     """SIGKILL the whole campaign (master and worker) midway, rerun the command: the tables
-    are those of an uninterrupted run (48 runs, so there is a middle to kill in)."""
+    are those of an uninterrupted run (32 runs, so there is a middle to kill in)."""
+    scenarios = short_scenarios(tmp_path)  # not the fixture's: this test needs no shared campaign
     reference = tmp_path / "uninterrupted"
-    compare(small["scenarios"], controllers=CONTROLLERS, seeds=6, workers=2, out=reference)
+    compare(scenarios, controllers=CONTROLLERS, seeds=4, workers=2, out=reference)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pitchlab", "compare", *small["scenarios"], "--controllers", ",".join(CONTROLLERS),
-           "--seeds", "6", "--workers", "1", "--out", str(out)]
+    cmd = [sys.executable, "-m", "pitchlab", "compare", *scenarios, "--controllers", ",".join(CONTROLLERS),
+           "--seeds", "4", "--workers", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "runs").glob("*.json"))) < 5:
@@ -196,11 +197,11 @@ def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     done = len(list((out / "runs").glob("*.json")))
-    assert 5 <= done < 48, "the campaign must be killed midway"
+    assert 5 <= done < 32, "the campaign must be killed midway"
     assert not (out / "metrics.csv").exists()
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
-    assert f"{48 - done} flown now, {done} already finished" in again.stdout
+    assert f"{32 - done} flown now, {done} already finished" in again.stdout
     assert table_bytes(out) == table_bytes(reference)
 
 

@@ -101,7 +101,8 @@ def _artefact(tmp_path, text, name="a.json"):
     return str(path)
 
 
-def test_bad_artefacts_and_options(tmp_path):
+def test_bad_artefacts_and_options(tmp_path, cli_here):
+    """The first case by the command in a process of its own, the others in this process."""
     good = default_artefact_path("fuzzy-pid-pso", "bench").read_text()
     nan = json.loads(good)
     nan["params"]["base"]["kp"] = float("nan")
@@ -114,14 +115,15 @@ def test_bad_artefacts_and_options(tmp_path):
         (["--controller", "fuzzy-pid-pso", "--params", _artefact(tmp_path, json.dumps(nan), "nan.json")], "not finite"),
         (["--controller", "fuzzy-pid-pso", "--params", str(tmp_path / "missing.json")], "artefact not found"),
     ]
-    for args, message in cases:
-        p = run("fly", "thesis_12p5deg_bench", *args, "--out", str(tmp_path / "out"), "--force")
+    for i, (args, message) in enumerate(cases):
+        p = (run if i == 0 else cli_here)("fly", "thesis_12p5deg_bench", *args, "--out", str(tmp_path / "out"),
+                                          "--force", cwd=ROOT)
         assert p.returncode == 2, p.stderr
         assert message in p.stderr and len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
     for args, message in [(["--optimiser", "annealing"], "invalid choice"), (["--workers", "0"], "at least 1")]:
         base = ["tune", "--controller", "fuzzy-pid", "--optimiser", "pso", "--scenario", "thesis_12p5deg_bench",
                 "--out", str(tmp_path / "t")]
-        p = run(*base, *args)
+        p = cli_here(*base, *args, cwd=ROOT)
         assert p.returncode == 2 and message in p.stderr and len(p.stderr.strip().splitlines()) == 1
 
 
