@@ -62,10 +62,12 @@ def pytest_collection_modifyitems(config, items):
     """An ``xdist_group`` per file and set of tests linked by shared fixtures (two tests using a
     common one are in the same group): one worker builds each such fixture once."""
     owner: dict[tuple[str, str], str] = {}  # (file, fixture) -> a group's first fixture, union-find
+
     def find(key):
         while owner[key] != key[1]:
             key = (key[0], owner[key])
         return key[1]
+
     used = {}
     for item in items:
         module, shared = item.nodeid.split("::")[0], shared_fixtures(item)

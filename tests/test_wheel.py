@@ -58,8 +58,9 @@ def installed(wheel, tmp_path_factory) -> Path:
                           capture_output=True, text=True, check=True).stdout.strip()
     ours = next(p for p in sys.path if p.endswith("site-packages"))
     Path(site, "outer_dependencies.pth").write_text(ours + "\n")
-    done = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "--no-index", "--quiet",
-                           "--disable-pip-version-check", str(wheel)], capture_output=True, text=True, timeout=600)
+    done = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "--no-index",
+                           "--quiet", "--disable-pip-version-check", str(wheel)], capture_output=True, text=True,
+                          timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     return env_dir / "bin"
 
@@ -94,8 +95,8 @@ def test_the_installed_package_runs_from_any_folder_and_flies_as_the_editable_on
     _run([sys.executable, "-m", "pitchlab.cli", *command, "--out", "editable"], elsewhere)
     assert (elsewhere / "wheel" / "metrics.json").read_bytes() == (elsewhere / "editable" / "metrics.json").read_bytes()
 
-    _run([str(installed / "pitchlab"), "compare", "thesis_12p5deg_bench", "--controllers", "pi,pid", "--seeds", "1", "--workers", "1",
-          "--out", "cmp"], elsewhere)
+    _run([str(installed / "pitchlab"), "compare", "thesis_12p5deg_bench", "--controllers", "pi,pid", "--seeds", "1",
+          "--workers", "1", "--out", "cmp"], elsewhere)
     assert (elsewhere / "cmp" / "summary.csv").is_file() and (elsewhere / "cmp" / "report.html").is_file()
 
     _run([str(installed / "pitchlab"), "init", "mine"], elsewhere)
