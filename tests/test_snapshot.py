@@ -74,6 +74,17 @@ def test_a_spawned_worker_may_fork():
     assert call_isolated(fork_available)
 
 
+@pytest.fixture(autouse=True)
+def _forks_under_xdist(monkeypatch):
+    """Let this test process fork although pytest-xdist's worker holds its execnet thread.
+
+    That thread is idle while a test runs and the forked child never touches it (it flies and
+    ends with ``os._exit``); the real workers are single-threaded, which
+    :func:`test_a_spawned_worker_may_fork` checks with the true rule.
+    """
+    monkeypatch.setattr(run, "fork_available", lambda: hasattr(os, "fork"))
+
+
 def _fly_both(monkeypatch, scenario, settings, gains, seeds):
     """Each seed flown with a fresh trim, and forked from one held trim (after the warm flight)."""
     forks = []

@@ -4,6 +4,7 @@ unrelated empty folder, with no PITCHLAB_ROOT and no checkout; its flight's metr
 byte-identical to the editable install's."""
 
 import importlib.util
+from importlib.metadata import version
 import os
 import shutil
 import subprocess
@@ -25,6 +26,17 @@ def _env(installed: bool) -> dict:
             if not k.startswith("PITCHLAB_") and not (installed and k == "PYTHONPATH")}
 
 
+def _can_build_here() -> bool:
+    """Whether this environment can build the wheel itself (skipping the isolated build's own
+    install of setuptools, a few seconds): a setuptools that meets pyproject.toml's
+    ``setuptools>=68`` and, below 70.1 (which carries its own bdist_wheel), the wheel package."""
+    try:
+        major, minor = (int(x) for x in version("setuptools").split(".")[:2])
+    except Exception:  # noqa: BLE001 - no setuptools, or a version we cannot read: build isolated
+        return False
+    return (major, minor) >= (68, 0) and ((major, minor) >= (70, 1) or importlib.util.find_spec("wheel") is not None)
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     """The wheel of this checkout's tracked files (a clean copy: nothing generated gets in)."""
@@ -36,8 +48,7 @@ def wheel(tmp_path_factory) -> Path:
         if (CHECKOUT / name).is_file():
             (source / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(CHECKOUT / name, source / name)
-    # this environment's setuptools when it has one: an isolated build would first install one (a few seconds)
-    isolation = [] if importlib.util.find_spec("setuptools") is None else ["--no-build-isolation"]
+    isolation = ["--no-build-isolation"] if _can_build_here() else []
     built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "--disable-pip-version-check",
                             *isolation, "-w", str(work / "dist"), str(source)], capture_output=True, text=True,
                            timeout=600)
