@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import shlex
+from socket import MSG_DONTWAIT
 from dataclasses import dataclass
 
 from pitchlab.controllers import wire
@@ -44,6 +45,11 @@ _PID = PIDKind("pid", 2)
 """Reads the hello's gains as ``pid`` reads its own."""
 DEFAULT_TIMEOUT_S = 5.0
 """The reply deadline when the run gives none (``--controller-timeout-s``)."""
+POLL_TRIES = 40
+"""Non-blocking reads of a reply before a blocking one (about 20-40 us): a peer answers within
+microseconds, while a blocked process waits for the kernel to wake it, 25-70 us on this
+project's virtual machines (bench/external_loop.py, docs/integration.md); bounded, so a slow
+peer costs one blocking read."""
 
 
 @dataclass(frozen=True)
@@ -142,8 +148,21 @@ class ExternalController:
             if sent != wire.REQUEST_SIZE:
                 self.connection.send_all(memoryview(self._request)[sent:])
             label = what if kind == wire.HELLO else f"frame {counter}"
+            recv_into, reply = self._recv_into, self._reply
+            for _ in range(POLL_TRIES):  # poll first: the peer answers in microseconds (module docstring)
+                try:
+                    got = recv_into(reply, wire.REPLY_SIZE, MSG_DONTWAIT)
+                    break
+                except BlockingIOError:
+                    continue
+                except OSError:
+                    got = -1
+                    break
+            else:
+                got = None
             try:
-                got = self._recv_into(self._reply)
+                if got is None:
+                    got = recv_into(reply)
             except (BlockingIOError, TimeoutError):
                 raise PeerError(f"controller {self.spec.target}: no reply to {label} within {self.timeout_s:g} s",
                                 "no reply") from None
