@@ -18,7 +18,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -30,10 +29,8 @@ import numpy as np
 
 from pitchlab.controllers.external import ExternalSpec
 from pitchlab.controllers.pid import PIDGains
-from pitchlab.flight.run import simulate
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.flight.settings import RunSettings
-from pitchlab.plants.aircraft import AircraftPlant
 from pitchlab.plants.jsbsim_model import ModelCache
 
 REPEATS = 7
@@ -53,21 +50,7 @@ def build_peer(folder: Path) -> Path:
 
 def timed(scenario, settings, spec, models):
     """(seconds from the end of the trim to the result, the result)."""
-    timings = {}
-    original = AircraftPlant.engage
-
-    def timed_engage(self, *args, **kwargs):
-        out = original(self, *args, **kwargs)
-        timings["start"] = time.perf_counter()
-        return out
-
-    AircraftPlant.engage = timed_engage
-    try:
-        result = simulate(scenario, settings, spec, models=models)
-    finally:
-        AircraftPlant.engage = original
-    assert result.ok, result.message
-    return time.perf_counter() - timings["start"], result
+    return _common.simulate_from_engage(scenario, settings, spec, models)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from pitchlab.core import jsbsim_properties as P  # noqa: E402
 from pitchlab.controllers import PIDGains  # noqa: E402
 from pitchlab.plants.jsbsim_model import ModelCache  # noqa: E402
-from pitchlab.flight.run import make_channel, make_plant, simulate  # noqa: E402
+from pitchlab.flight.run import make_channel, make_plant  # noqa: E402
 from pitchlab.flight.scenarios import Event, SetAction, load_scenario  # noqa: E402
 from pitchlab.flight.settings import RunSettings  # noqa: E402
 from pitchlab.core.units import DEG, PSF_TO_PA, RANKINE_TO_KELVIN  # noqa: E402
@@ -79,23 +79,7 @@ def closed_loop(models, scenario, frames: int) -> float:
 
 def whole_run(models, scenario) -> float:
     """simulate() from the end of the trim to the DataFrame (the trim is timed on neither side)."""
-    from pitchlab.plants.aircraft import AircraftPlant
-
-    timings = {}
-    original = AircraftPlant.engage
-
-    def timed_engage(self, *args, **kwargs):  # engage(seed): the wrapper passes through what simulate gives
-        out = original(self, *args, **kwargs)
-        timings["start"] = time.perf_counter()
-        return out
-
-    AircraftPlant.engage = timed_engage
-    try:
-        result = simulate(scenario, SETTINGS, GAINS, models=models)
-    finally:
-        AircraftPlant.engage = original
-    assert result.ok, result.message
-    return time.perf_counter() - timings["start"]
+    return _common.simulate_from_engage(scenario, SETTINGS, GAINS, models)[0]
 
 
 def main(argv: list[str] | None = None) -> None:
