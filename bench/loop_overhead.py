@@ -12,7 +12,8 @@ Both sides fly pitchlab_c172x from the same trimmed state for the same number of
   events, the envelope monitors, the nine further property reads they and the time history
   need, the recording and the DataFrame.
 
-Prints ``loop_overhead_ratio: X`` (closed loop over bare) last. Target X <= 1.5.
+Prints ``run_loop_ratio`` and ``loop_overhead_ratio: X`` (closed loop over bare) last. Targets
+(issue 24): X <= 1.3, and the whole run loop within 1.6 times the bare frames.
 BLAS runs single-threaded (bench/_common.py). ``--quick`` (CI): 5 s flights, two repeats, a
 few seconds in all; the ratio it prints is noisier than the full run's and is not a figure.
 """

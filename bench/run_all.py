@@ -23,7 +23,7 @@ from pathlib import Path
 
 BENCH_DIR = Path(__file__).resolve().parent
 BENCHMARKS = {
-    "loop_overhead": {"run_loop_ratio": None, "loop_overhead_ratio": ("<=", 1.5)},
+    "loop_overhead": {"run_loop_ratio": ("<=", 1.6), "loop_overhead_ratio": ("<=", 1.3)},
     "tuning_flight": {"forked_flight_ratio": None, "tuning_flight_ratio": ("<=", 1.8)},
     "gyro_fullsim": {"gyro_fullsim_speedup": (">=", 5.0)},
     "fuzzy_speed": {"fuzzy_speedup": (">=", 1000.0), "fuzzy_max_error": ("<=", 0.01)},
