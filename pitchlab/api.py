@@ -60,8 +60,8 @@ from pitchlab.flight.settings import PLACEMENTS, PLANTS, RunSettings
 from pitchlab.flight.sweeps import load_sweep
 from pitchlab.gyro.presets import GYRO_PRESETS
 from pitchlab.optimisers import OPTIMISERS
-from pitchlab.outputs.flight_report import (SUMMARY_METRIC_SET, every_flight_file, flight_metric_sets,
-                                            summary_text, write_flight_files)
+from pitchlab.outputs.flight_report import (HISTORY_FILE, SUMMARY_METRIC_SET, every_flight_file, flight_metric_sets,
+                                            summary_text, write_flight_files, write_history)
 from pitchlab.outputs.history import HISTORY_FORMATS
 from pitchlab.outputs.outdir import OutputFolder, check_output_dir, results_folder
 from pitchlab.outputs.starter import make_starter_folder
@@ -358,11 +358,16 @@ def live_run(settings: RunSettings, realtime: float | None = None, flightgear: s
     return LiveRun(pacer, target)
 
 
+SITL_FILES = (HISTORY_FILE, "sitl.json")
+"""What ``pitchlab sitl --out DIR`` writes: the session's history and its summary."""
+
+
 def sitl(scenario: str | Scenario, *, port: int = SITL_PORT, host: str = "127.0.0.1", plant: str | None = None,
          aircraft: str | None = None, gyro_preset: str | None = None, seed: int | None = None,
          realtime: float | None = None, flightgear: str | None = None, log: Callable[[str], None] | None = None,
          stop: Callable[[], bool] | None = None, max_frames: int | None = None,
-         idle_timeout_s: float | None = None, ready: Callable[[tuple], None] | None = None) -> dict:
+         idle_timeout_s: float | None = None, ready: Callable[[tuple], None] | None = None,
+         out: Path | None = None, force: bool = False) -> dict:
     """Be ArduPilot SITL's JSON physics backend (``pitchlab sitl --ardupilot``): fly ``scenario``'s
     aircraft, condition and gyro faults for the servo packets that come to UDP ``host:port``.
 
@@ -373,30 +378,53 @@ def sitl(scenario: str | Scenario, *, port: int = SITL_PORT, host: str = "127.0.
     or Ctrl-C; ``ready`` is given the bound (host, port) before the first packet is read. Returns
     the counts (:class:`pitchlab.flight.sitl.SitlStats`) and, if paced or streamed, the
     pacing's report and the FlightGear target.
+
+    ``out`` (a folder, checked before the port is opened; ``force`` replaces results there):
+    the session's history (``history.csv``, a row per frame replied to,
+    :data:`pitchlab.flight.sitl.SITL_COLUMNS`) and the summary returned (``sitl.json``), written
+    as one set when serving ends, by Ctrl-C too; the summary then lists them under ``wrote``.
     """
     sc = _scenario(scenario, aircraft)
     settings = resolve_settings(sc, plant=plant, gyro_preset=gyro_preset, seed=seed)
     _check_aircraft_plant(settings.plant, aircraft)
     check_sitl(sc, settings)
+    if out is not None:
+        check_output_dir(out, force, SITL_FILES)
     live = live_run(settings, realtime, flightgear)
     sock = open_socket(host, port)
     bound = sock.getsockname()
+    interrupted = None
     try:
-        backend = SitlBackend(sc, settings, log=log, live=live)
+        backend = SitlBackend(sc, settings, log=log, live=live, record=out is not None)
         if ready is not None:
             ready(bound)
         try:
-            stats = serve(backend, sock, stop=stop, max_frames=max_frames, idle_timeout_s=idle_timeout_s)
-        except KeyboardInterrupt:
+            serve(backend, sock, stop=stop, max_frames=max_frames, idle_timeout_s=idle_timeout_s)
+        except KeyboardInterrupt as exc:
             if log is not None:
                 log(f"interrupted after {backend.stats.frames} frames")
-            raise
+            interrupted = exc
     finally:
         sock.close()
-    out = {"scenario": sc.name, "aircraft": sc.aircraft, "address": f"{bound[0]}:{bound[1]}", **stats.as_dict()}
+    summary = {"scenario": sc.name, "aircraft": sc.aircraft, "address": f"{bound[0]}:{bound[1]}",
+               **backend.stats.as_dict()}
     if live is not None:
-        out.update(live.finish())
-    return out
+        summary.update(live.finish())
+    if out is not None:
+        summary["wrote"] = [str(Path(out) / name) for name in SITL_FILES]
+        with OutputFolder(out, force, SITL_FILES) as folder:
+            folder.commit(lambda stage: _write_sitl_files(backend, summary, stage))
+        if log is not None:
+            log(f"wrote {', '.join(summary['wrote'])} ({backend.stats.frames} frames)")
+    if interrupted is not None:
+        raise interrupted
+    return summary
+
+
+
+def _write_sitl_files(backend: SitlBackend, summary: dict, folder: Path) -> None:
+    write_history(folder / HISTORY_FILE, backend.history())
+    write_json(folder / SITL_FILES[1], summary)
 
 
 def replay(run_dir: Path, flightgear: str, *, speed: float = 1.0, rate_hz: float = REPLAY_RATE_HZ,

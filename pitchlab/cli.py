@@ -18,7 +18,7 @@
                      [--injection-deg DEG] [--category A|B|C] [--linear-only] [--out DIR] [--force]
     pitchlab fly ... [--realtime [FACTOR]] [--flightgear HOST:PORT]
     pitchlab sitl [SCENARIO] --ardupilot [--port 9002] [--bind ADDRESS] [--realtime [FACTOR]]
-                  [--flightgear HOST:PORT]
+                  [--flightgear HOST:PORT] [--out DIR] [--force]
     pitchlab replay RUN_DIR --flightgear HOST:PORT [--speed X]
     pitchlab list
     pitchlab --version | pitchlab COMMAND --help
@@ -212,6 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="stop when no packet came for S seconds (default: wait)")
     _add_realtime(sitl)
     sitl.add_argument("--flightgear", metavar="HOST:PORT", help="stream the flight to FlightGear's native-FDM input")
+    sitl.add_argument("--out", type=Path, help="write the session's history.csv and sitl.json here when serving ends")
+    sitl.add_argument("--force", action="store_true", help="overwrite results already in the output folder")
 
     replay = sub.add_parser("replay", help="replay a stored flight to FlightGear at the wall clock")
     replay.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder pitchlab fly wrote (history.csv)")
@@ -409,7 +411,8 @@ def cmd_sitl(args) -> int:
     result = api.sitl(args.scenario, port=args.port, host=args.bind, plant=args.plant, aircraft=args.aircraft,
                       gyro_preset=args.gyro_preset, seed=args.seed, realtime=args.realtime,
                       flightgear=args.flightgear, log=log,
-                      max_frames=args.max_frames, idle_timeout_s=args.idle_timeout, ready=ready)
+                      max_frames=args.max_frames, idle_timeout_s=args.idle_timeout, ready=ready,
+                      out=args.out, force=args.force)
     print(json.dumps(result, sort_keys=True))
     return 0
 

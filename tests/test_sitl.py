@@ -12,6 +12,7 @@ import threading
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from pitchlab import api
@@ -267,3 +268,57 @@ def test_a_sitl_flight_streams_to_flightgear():
     theta = [struct.unpack_from(">f", p, 40)[0] for p in packets[-50:]]
     assert struct.unpack_from(">I", packets[-1])[0] == 24
     assert theta == pytest.approx([r["attitude"][1] for r in replies], abs=1e-6)
+
+
+def _serve_in_thread(port: int, out: Path, frames: int, restart_after: int, replies: list) -> dict:
+    """api.sitl with ``out``, against a fake peer that flies ``restart_after`` frames, restarts
+    SITL (its counter back to 1) and flies the rest; the replies it got are appended to ``replies``."""
+    def peer():
+        p = Peer(port)
+        p.sock.settimeout(0.5)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:  # until the backend listens
+            try:
+                replies.append(p.exchange(servo_packet(1, (1500, 1500, 1857, 1500)))[1])
+                break
+            except TimeoutError:
+                continue
+        theta0 = replies[0]["attitude"][1]
+        replies.extend(fly_session(p, restart_after - 1, theta0, first=2))
+        replies.extend(fly_session(p, frames - restart_after, theta0, first=1))
+
+    thread = threading.Thread(target=peer, daemon=True)
+    thread.start()
+    summary = api.sitl("thesis_12p5deg_aircraft", port=port, max_frames=frames, idle_timeout_s=60, out=out)
+    thread.join(timeout=10)
+    return summary
+
+
+def test_a_session_with_out_writes_what_ardupilot_was_told(tmp_path):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    out, replies = tmp_path / "session", []
+    summary = _serve_in_thread(port, out, frames=60, restart_after=40, replies=replies)
+    assert summary["frames"] == 60 and summary["restarts"] == 1 and len(replies) == 60
+    assert sorted(p.name for p in out.iterdir()) == ["history.csv", "sitl.json"]
+    assert json.loads((out / "sitl.json").read_text())["frames"] == 60
+    history = pd.read_csv(out / "history.csv", index_col="time_s")
+    # a row per reply, in order: its timestamp, pitch attitude and pitch rate as sent (CSV keeps 9 digits)
+    assert len(history) == 60
+    assert list(history["session"]) == [0] * 40 + [1] * 20
+    assert list(history["frame_count"]) == list(range(1, 41)) + list(range(1, 21))
+    sent = {"timestamp": [r["timestamp"] for r in replies], "theta": [r["attitude"][1] / DEG for r in replies],
+            "q_meas": [r["imu"]["gyro"][1] / DEG for r in replies]}
+    assert history.index.to_numpy() == pytest.approx(sent["timestamp"], rel=1e-8)
+    assert history["theta_deg"].to_numpy() == pytest.approx(sent["theta"], rel=1e-8, abs=1e-12)
+    assert history["q_meas_dps"].to_numpy() == pytest.approx(sent["q_meas"], rel=1e-8, abs=1e-12)
+    # the elevator's PWM the peer sent, and the drive voltage the channel map makes of it (-1..1 of the limit)
+    assert history["elevator_pwm_us"].iloc[0] == 1500 and history["drive_v"].iloc[0] == 0.0
+    moved = history[history["elevator_pwm_us"] != 1500]
+    assert len(moved) and (moved["drive_v"] * (moved["elevator_pwm_us"] - 1500) < 0).all()
+    # an existing session is not overwritten without --force: one line, before the port opens
+    before = (out / "history.csv").read_bytes()
+    with pytest.raises(PitchlabError, match=str(out)):
+        api.sitl("thesis_12p5deg_aircraft", port=port, max_frames=1, out=out)
+    assert (out / "history.csv").read_bytes() == before

@@ -32,6 +32,11 @@ roll and yaw rates and the specific force are JSBSim's.
 Position: north and east from the session's first latitude and longitude (a local flat
 earth, radius :data:`EARTH_RADIUS_M`), down as minus the height above the ground under the
 initial conditions, so ArduPilot's home is the ground below the trimmed aircraft.
+
+A backend made with ``record=True`` keeps one row per frame it replied to (:data:`SITL_COLUMNS`
+then the plant's columns, :meth:`SitlBackend.history`): what ArduPilot sent and what it was told,
+for ``pitchlab sitl --out DIR``. A row holds about 21 floats (170 bytes): an hour at 400 Hz is
+about 250 MB.
 """
 
 from __future__ import annotations
@@ -41,14 +46,18 @@ import math
 import socket
 import struct
 import time
+from array import array
 from dataclasses import dataclass, field
 from typing import Callable
+
+import numpy as np
+import pandas as pd
 
 from pitchlab.blocks.servo import DCServo
 from pitchlab.blocks.transmitters import ServoAmplifier
 from pitchlab.core import jsbsim_properties as P
 from pitchlab.core.errors import PitchlabError
-from pitchlab.core.units import FT
+from pitchlab.core.units import FT, RAD_TO_DEG
 from pitchlab.flight.live import LiveRun
 from pitchlab.flight.run import _Transition, make_plant
 from pitchlab.flight.scenarios import Scenario
@@ -69,6 +78,15 @@ MAX_RATE_HZ = 10000
 DEFAULT_PORT = 9002
 EARTH_RADIUS_M = 6371008.8
 """Mean Earth radius (IUGG), m: the local flat earth of the reply's position."""
+SITL_COLUMNS = ("session", "frame_count", "elevator_pwm_us", "drive_v", "servo_voltage_v", "servo_current_a",
+                "servo_angle_deg", "servo_rate_dps", "theta_deg", "q_dps", "q_meas_dps", "gyro_temperature_K",
+                "fault_temperature", "fault_noise")
+"""A recorded session's columns before the plant's (docs/integration.md): the session (0, then one
+more at each SITL restart), SITL's frame count, the elevator's PWM (us) and the drive voltage it
+gives, the servo's voltage, current, angle and rate, the true attitude and pitch rate, the gyro's
+reported rate (the reply's pitch rate) and temperature, and the two fault switches; indexed by
+``time_s``, the reply's timestamp (each session starts again near 0)."""
+_INTEGER_COLUMNS = ("session", "frame_count", "fault_temperature", "fault_noise")
 
 
 class BadPacket(ValueError):
@@ -152,10 +170,12 @@ class SitlBackend:
     live : LiveRun, optional
         Its pacer holds frames to the wall clock (``--realtime``; a restart starts a new
         schedule); its FlightGear target is streamed by JSBSim (``--flightgear``).
+    record : bool
+        Keep a row for every frame replied to (:meth:`history`).
     """
 
     def __init__(self, scenario: Scenario, settings: RunSettings, root=None, bench: BenchParams = BENCH,
-                 log: Callable[[str], None] | None = None, live: LiveRun | None = None):
+                 log: Callable[[str], None] | None = None, live: LiveRun | None = None, record: bool = False):
         check_sitl(scenario, settings)
         self.scenario, self.settings, self.bench = scenario, settings, bench
         self.log = log or (lambda line: None)
@@ -184,6 +204,8 @@ class SitlBackend:
         self._last_count = None
         self._last_reply = None
         self._dt = None
+        self._rows = array("d") if record else None
+        self._frame = ()  # what the last step applied: (elevator PWM, drive voltage, fault switches)
         self.retrim()
 
     # -- sessions -----------------------------------------------------------------------------
@@ -240,7 +262,31 @@ class SitlBackend:
                      "restart SITL to trim again")
             return None
         self._last_reply = encode_state(state)
+        if self._rows is not None:
+            self._keep_row(count, state)
         return self._last_reply
+
+    def _keep_row(self, count: int, state: dict) -> None:
+        gyro, servo = self.gyro, self.servo
+        pwm_us, drive_v, temperature_on, noise_on = self._frame
+        self._rows.extend((state["timestamp"], self.stats.restarts, count, pwm_us, drive_v, servo.voltage,
+                           servo.current_a, servo.output * RAD_TO_DEG, servo.rate * RAD_TO_DEG,
+                           state["attitude"][1] * RAD_TO_DEG, self._read[P.Q_RAD_S]() * RAD_TO_DEG,
+                           self.gyro_q * RAD_TO_DEG, gyro.temperature_K, temperature_on, noise_on))
+        self._rows.extend(self.plant.sample().raw)
+
+    def history(self) -> pd.DataFrame:
+        """The frames replied to, one row each, indexed by ``time_s`` (:data:`SITL_COLUMNS`, then
+        the plant's ``EXTRA_COLUMNS`` in their units); empty unless made with ``record=True``."""
+        extra = tuple(self.plant.EXTRA_COLUMNS)
+        names = SITL_COLUMNS + extra
+        rows = np.frombuffer(self._rows, dtype=float) if self._rows is not None else np.empty(0)
+        table = rows.reshape(-1, 1 + len(names))
+        columns = {name: table[:, i + 1].copy() for i, name in enumerate(names)}
+        self.plant.convert_raw(columns)
+        for name in _INTEGER_COLUMNS:
+            columns[name] = columns[name].astype(np.int64)
+        return pd.DataFrame(columns, index=pd.Index(table[:, 0].copy(), name="time_s"))
 
     def _step(self, packet: ServoPacket) -> None:
         dt = 1.0 / packet.frame_rate
@@ -255,12 +301,15 @@ class SitlBackend:
         for m, set_control, low, high in self._direct:
             set_control(low + (m.normalised(_pwm(pwm, m)) + 1.0) * 0.5 * (high - low))
         # the drive voltage: U > 0 moves the servo nose up, an output above the middle trailing edge down
-        drive_v = -self.drive_limit_v * self._servo_map.normalised(_pwm(pwm, self._servo_map))
+        elevator_pwm_us = _pwm(pwm, self._servo_map)
+        drive_v = -self.drive_limit_v * self._servo_map.normalised(elevator_pwm_us)
         sample = self.plant.sample()
         gyro = self.gyro
         on, offset = self._faults[P.FAULT_TEMPERATURE_ON][0]() >= 0.5, self._faults[P.FAULT_TEMPERATURE_OFFSET_K][0]()
         gyro.set_temperature(sample.ambient_K + offset if on else gyro.params.reference_temperature_K)
-        gyro.set_noise(self._faults[P.FAULT_NOISE_ON][0]() >= 0.5, self._faults[P.FAULT_NOISE_SCALE][0]())
+        noise_on = self._faults[P.FAULT_NOISE_ON][0]() >= 0.5
+        gyro.set_noise(noise_on, self._faults[P.FAULT_NOISE_SCALE][0]())
+        self._frame = (elevator_pwm_us, drive_v, float(on), float(noise_on))
         self.servo.load_stiffness = sample.load_stiffness
         angle = self.servo.step(dt, self.amplifier.step(dt, drive_v))
         try:
