@@ -25,6 +25,7 @@ import pytest
 from pitchlab import api, cli
 from pitchlab.analysis.analyse import analyse
 from pitchlab.analysis.report import frequency_frame, summary_text, write_analysis_files
+from pitchlab.campaign.analysis import COLUMNS, analysis_markdown, analysis_table
 from pitchlab.controllers import controller_kind, wire
 from pitchlab.controllers.external import ExternalSpec
 from pitchlab.controllers.pid import PIDGains
@@ -365,3 +366,22 @@ def test_analyse_flies_the_python_peer_in_the_identification_flights_in_the_airc
                      "nichols.png"]
     assert set(pd.read_csv(tmp_path / "modes.csv")["source"]) == {"linearisation"}
     assert "no Level (no linear model" in summary_text(ext)
+
+
+def test_compare_analyse_leaves_an_external_controllers_row_empty_and_analyses_the_rest():
+    """compare --analyse's table: no linear model, so every value of the peer's row is empty;
+    the in-process PID's row is its own analysis, as without the peer. Nothing is flown."""
+    sc = bench_case()
+    gains = PIDGains(kp=1.06, ki=2.25, kd=0.125, output_limit_v=0.548)
+    kind = controller_kind(PY_PEER)
+    specs = {("bench", sc.case, "pid"): gains, ("bench", sc.case, kind.name): ExternalSpec(PY_PEER, gains)}
+    table = analysis_table([("bench", sc)], ["pid", PY_PEER], specs)
+    alone = analysis_table([("bench", sc)], ["pid"], specs)
+    assert tuple(table.columns) == COLUMNS and list(table["controller"]) == ["pid", kind.name]
+    pd.testing.assert_frame_equal(table.iloc[:1], alone, check_dtype=False)  # the column is mixed now
+    peer = table.iloc[1]
+    assert peer[list(COLUMNS[4:])].drop(["bandwidth_level_a", "bandwidth_level_c", "cap_level_a",
+                                         "damping_level_a", "level_a"]).isna().all()
+    assert peer["level_a"] == "" and peer["small_signal_exact"] == ""
+    assert f"| {kind.name} | - | - |" in analysis_markdown(table)
+    assert not no_zombies()

@@ -6,8 +6,10 @@ model only (the identification in the nonlinear loop is ``pitchlab analyse``'s: 
 flights per controller and case). The airframe's linearisation is made once per case.
 
 ``analysis.csv`` has one row per plant, case and controller; the report gets a table per case
-and, per aircraft case, a criterion chart with every controller's point. Without ``--analyse``
-nothing here runs and the campaign's files are what they were.
+and, per aircraft case, a criterion chart with every controller's point. A controller with no
+linear model (an external peer, ``has_linear_model`` False) has its row with every value empty
+("-"): ``pitchlab analyse`` measures it in the nonlinear loop. Without ``--analyse`` nothing here
+runs and the campaign's files are what they were.
 """
 
 from __future__ import annotations
@@ -41,9 +43,13 @@ def analysis_table(cases, controllers, specs: dict, root=None) -> pd.DataFrame:
     for plant, sc in cases:
         airframe = None
         for reference in controllers:
-            name = controller_kind(reference).name
+            kind = controller_kind(reference)
+            name = kind.name
             spec = specs.get((plant, sc.case, name))
             if spec is None:
+                continue
+            if not kind.has_linear_model:  # nothing linear to report (module docstring)
+                rows.append({"plant": plant, "case": sc.case, "controller": name})
                 continue
             if airframe is None:
                 airframe = plant_kind(plant).linear_airframe(sc, linear_airframe, root, models)
@@ -63,7 +69,12 @@ def analysis_table(cases, controllers, specs: dict, root=None) -> pd.DataFrame:
             row["damping_level_a"] = hq.get("damping_level", {}).get("A", "")
             row["level_a"] = hq.get("level", "") if hq else ""
             rows.append(row)
-    return pd.DataFrame(rows, columns=list(COLUMNS))
+    return pd.DataFrame(rows, columns=list(COLUMNS)).fillna({c: "" for c in _LEVEL_COLUMNS})
+
+
+_LEVEL_COLUMNS = ("small_signal_exact", "bandwidth_level_a", "bandwidth_level_c", "cap_level_a", "damping_level_a",
+                  "level_a")
+"""The columns that are not numbers: an unanalysed row leaves them empty, not NaN."""
 
 
 def _fmt(value, spec=".3g") -> str:
@@ -104,7 +115,9 @@ def analysis_html(table: pd.DataFrame, charts: dict) -> str:
              "margins, their crossovers, the delay margin; the closed loop's -3 dB attitude bandwidth; MIL-STD-1797A's "
              "pitch-attitude bandwidth omega_BW and phase delay tau_p, CAP and the closed-loop short period's "
              "damping, and the worst of their Levels for category A (docs/handling_qualities.md). The fuzzy "
-             "controllers and ANFIS are their small-signal description at the trim (docs/analysis.md).</small></p>"]
+             "controllers and ANFIS are their small-signal description at the trim (docs/analysis.md); a controller "
+             "with no linear model (an external peer) shows \"-\": pitchlab analyse identifies it in the nonlinear "
+             "loop.</small></p>"]
     for (plant, case), part in table.groupby(["plant", "case"], sort=False):
         head = "".join(f"<th>{html.escape(h)}</th>" for h, _ in HEAD)
         rows = "".join("<tr>" + "".join(f"<td>{_fmt(getattr(r, k))}</td>" for _, k in HEAD) + "</tr>"
