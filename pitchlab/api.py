@@ -17,6 +17,7 @@ result.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,8 +61,9 @@ from pitchlab.flight.settings import PLACEMENTS, PLANTS, RunSettings
 from pitchlab.flight.sweeps import load_sweep
 from pitchlab.gyro.presets import GYRO_PRESETS
 from pitchlab.optimisers import OPTIMISERS
-from pitchlab.outputs.flight_report import (HISTORY_FILE, SUMMARY_METRIC_SET, every_flight_file, flight_metric_sets,
-                                            summary_text, write_flight_files, write_history)
+from pitchlab.outputs.flight_report import (HISTORY_FILE, SITL_FILES, SITL_SUMMARY_FILE, SUMMARY_METRIC_SET,
+                                            every_flight_file, flight_metric_sets, summary_text, write_flight_files,
+                                            write_history)
 from pitchlab.outputs.history import HISTORY_FORMATS
 from pitchlab.outputs.outdir import OutputFolder, check_output_dir, results_folder
 from pitchlab.outputs.starter import make_starter_folder
@@ -358,10 +360,6 @@ def live_run(settings: RunSettings, realtime: float | None = None, flightgear: s
     return LiveRun(pacer, target)
 
 
-SITL_FILES = (HISTORY_FILE, "sitl.json")
-"""What ``pitchlab sitl --out DIR`` writes: the session's history and its summary."""
-
-
 def sitl(scenario: str | Scenario, *, port: int = SITL_PORT, host: str = "127.0.0.1", plant: str | None = None,
          aircraft: str | None = None, gyro_preset: str | None = None, seed: int | None = None,
          realtime: float | None = None, flightgear: str | None = None, log: Callable[[str], None] | None = None,
@@ -388,43 +386,38 @@ def sitl(scenario: str | Scenario, *, port: int = SITL_PORT, host: str = "127.0.
     settings = resolve_settings(sc, plant=plant, gyro_preset=gyro_preset, seed=seed)
     _check_aircraft_plant(settings.plant, aircraft)
     check_sitl(sc, settings)
-    if out is not None:
-        check_output_dir(out, force, SITL_FILES)
     live = live_run(settings, realtime, flightgear)
-    sock = open_socket(host, port)
-    bound = sock.getsockname()
-    interrupted = None
-    try:
+    with contextlib.ExitStack() as stack:
+        # held throughout the session; a flight's files there are replaced with it (--force), none left stale
+        folder = None if out is None else stack.enter_context(OutputFolder(out, force, every_flight_file()))
+        sock = open_socket(host, port)
+        stack.callback(sock.close)
+        bound = sock.getsockname()
         backend = SitlBackend(sc, settings, log=log, live=live, record=out is not None)
         if ready is not None:
             ready(bound)
+        summary = {"scenario": sc.name, "aircraft": sc.aircraft, "address": f"{bound[0]}:{bound[1]}"}
         try:
             serve(backend, sock, stop=stop, max_frames=max_frames, idle_timeout_s=idle_timeout_s)
-        except KeyboardInterrupt as exc:
+        except KeyboardInterrupt:
             if log is not None:
                 log(f"interrupted after {backend.stats.frames} frames")
-            interrupted = exc
-    finally:
-        sock.close()
-    summary = {"scenario": sc.name, "aircraft": sc.aircraft, "address": f"{bound[0]}:{bound[1]}",
-               **backend.stats.as_dict()}
-    if live is not None:
-        summary.update(live.finish())
-    if out is not None:
-        summary["wrote"] = [str(Path(out) / name) for name in SITL_FILES]
-        with OutputFolder(out, force, SITL_FILES) as folder:
-            folder.commit(lambda stage: _write_sitl_files(backend, summary, stage))
-        if log is not None:
-            log(f"wrote {', '.join(summary['wrote'])} ({backend.stats.frames} frames)")
-    if interrupted is not None:
-        raise interrupted
+            raise
+        finally:  # the session is written however serving ended
+            summary.update(backend.stats.as_dict())
+            if live is not None:
+                summary.update(live.finish())
+            if folder is not None:
+                summary["wrote"] = [str(Path(out) / name) for name in SITL_FILES]
+                folder.commit(lambda stage: _write_sitl_files(backend, summary, stage))
+                if log is not None:
+                    log(f"wrote {', '.join(summary['wrote'])} ({backend.stats.frames} frames)")
     return summary
-
 
 
 def _write_sitl_files(backend: SitlBackend, summary: dict, folder: Path) -> None:
     write_history(folder / HISTORY_FILE, backend.history())
-    write_json(folder / SITL_FILES[1], summary)
+    write_json(folder / SITL_SUMMARY_FILE, summary)
 
 
 def replay(run_dir: Path, flightgear: str, *, speed: float = 1.0, rate_hz: float = REPLAY_RATE_HZ,

@@ -133,3 +133,19 @@ def test_an_unresolvable_flightgear_host_is_refused_before_anything_is_written(t
     assert main(["fly", "thesis_12p5deg_aircraft", "--flightgear", "no-such-host.invalid:5550", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot resolve 'no-such-host.invalid'" in err and not out.exists()
+
+
+@pytest.mark.parametrize("rows, expected", [
+    ("0,1,0,3084,100,1,0\n0,1,0,3084,100,1,0\n", "row 2 goes from 0 to 0 s"),
+    ("0,1,0,3084,100,1,0\n0.1,1,0,3084,100,1,0\n0.05,1,0,3084,100,1,0\n", "row 3 goes from 0.1 to 0.05 s"),
+    ("-1,1,0,3084,100,1,0\n0,1,0,3084,100,1,0\n", "runs from -1 to 0 s"),
+    ("0,1,0,3084,100,1,0\nnan,1,0,3084,100,1,0\n", "column 'time_s' row 2"),
+    ("0,1,0,3084,100,1,0\n0.1,x,0,3084,100,1,0\n", "column 'theta_deg' row 2 is 'x'"),
+    ("0,1,0,3084,100,1,0\n0.1,1,0,,100,1,0\n", "column 'altitude_m' row 2"),
+])
+def test_a_history_that_cannot_be_replayed_is_one_line(tmp_path, capsys, rows, expected):
+    """Time must run forwards (a sitl session's history restarts) and every value be finite."""
+    (tmp_path / "history.csv").write_text("time_s,theta_deg,phi_deg,altitude_m,cas_kts,alpha_deg,q_dps\n" + rows)
+    assert main(["replay", str(tmp_path), "--flightgear", "127.0.0.1:5550", "--speed", "100"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err and "Traceback" not in err

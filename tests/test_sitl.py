@@ -23,6 +23,8 @@ from pitchlab.core.units import DEG
 from pitchlab.flight.live import FlightGearTarget, LiveRun
 from pitchlab.flight.sitl import SitlBackend, open_socket, serve
 from pitchlab.gyro.presets import make_gyro
+from pitchlab.plants.aircraft import AircraftPlant
+from pitchlab.plants.base import TrimError
 from pitchlab.plants.profiles import load_profile
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -322,3 +324,60 @@ def test_a_session_with_out_writes_what_ardupilot_was_told(tmp_path):
     with pytest.raises(PitchlabError, match=str(out)):
         api.sitl("thesis_12p5deg_aircraft", port=port, max_frames=1, out=out)
     assert (out / "history.csv").read_bytes() == before
+
+
+def test_a_trim_that_fails_is_one_line_at_start_and_refuses_frames_after_a_restart(monkeypatch):
+    sc = api.load_scenario("thesis_12p5deg_aircraft")
+    settings = api.resolve_settings(sc)
+    original = AircraftPlant._trim_model
+
+    def failing(self):
+        raise TrimError("aircraft c172x cannot trim at condition x: JSBSim: Trim Failed")
+
+    monkeypatch.setattr(AircraftPlant, "_trim_model", failing)
+    with pytest.raises(PitchlabError, match=r"^sitl thesis_12p5deg_aircraft: aircraft c172x cannot trim"):
+        SitlBackend(sc, settings)
+    monkeypatch.setattr(AircraftPlant, "_trim_model", original)
+    lines: list[str] = []
+    backend = SitlBackend(sc, settings, log=lines.append)
+    assert backend.handle(servo_packet(1)) is not None and backend.handle(servo_packet(2)) is not None
+    monkeypatch.setattr(AircraftPlant, "_trim_model", failing)
+    assert backend.handle(servo_packet(1)) is None  # SITL restarted, the trim failed: refused, not flown
+    assert backend.handle(servo_packet(2)) is None and backend.handle(servo_packet(2)) is None
+    assert backend.stats.errors == 1 and backend.stats.frames == 2 and "refused until SITL restarts" in lines[-1]
+    monkeypatch.setattr(AircraftPlant, "_trim_model", original)
+    assert backend.handle(servo_packet(1)) is not None  # the next restart trims again and flies
+    assert backend.stats.frames == 3 and backend.stats.restarts == 2
+
+
+def test_a_frame_whose_state_was_not_sent_is_not_answered_when_repeated():
+    sc = api.load_scenario("thesis_12p5deg_aircraft")
+    backend = SitlBackend(sc, api.resolve_settings(sc))
+    assert backend.handle(servo_packet(1)) is not None
+    backend._read[P.V_NORTH_FPS] = lambda: math.nan
+    assert backend.handle(servo_packet(2)) is None
+    assert backend.handle(servo_packet(2)) is None and backend.stats.repeated == 0
+
+
+def test_the_out_folder_is_held_while_serving_and_a_flights_set_is_replaced_whole(tmp_path):
+    out = tmp_path / "o"
+    assert main(["fly", "thesis_12p5deg_bench", "--plant", "bench", "--out", str(out)]) == 0
+    assert (out / "metrics.json").exists()
+    with pytest.raises(PitchlabError, match="already holds results"):
+        api.sitl("thesis_12p5deg_aircraft", port=0, max_frames=1, out=out)
+    serving, done = threading.Event(), threading.Event()
+    result = {}
+
+    def run():
+        result["summary"] = api.sitl("thesis_12p5deg_aircraft", port=0, out=out, force=True,
+                                     ready=lambda address: serving.set(), stop=done.is_set)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    assert serving.wait(60)
+    with pytest.raises(PitchlabError, match="in use by another pitchlab run"):  # the folder is the session's
+        api.fly_to_folder("thesis_12p5deg_bench", plant="bench", out=out, force=True)
+    done.set()
+    thread.join(timeout=30)
+    assert sorted(p.name for p in out.iterdir()) == ["history.csv", "sitl.json"]  # the flight's files went with --force
+    assert result["summary"]["frames"] == 0 and len(pd.read_csv(out / "history.csv")) == 0

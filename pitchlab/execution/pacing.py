@@ -62,14 +62,15 @@ class Pacer:
                  sleep: Callable[[float], None] = time.sleep):
         self.factor = check_factor(factor)
         self._clock, self._sleep = clock, sleep
-        self.restart()
-
-    def restart(self) -> None:
-        """Forget the schedule: the next :meth:`wait` starts a new one (an SITL restart)."""
         self._origin = None
         self.frames = 0
         self.overruns = 0
         self.max_late_s = 0.0
+
+    def restart(self) -> None:
+        """Forget the schedule: the next :meth:`wait` starts a new one (an SITL restart). The
+        counts go on: they cover every session."""
+        self._origin = None
 
     def wait(self, sim_time_s: float) -> None:
         """Return at the wall-clock time simulated time ``sim_time_s`` is due."""

@@ -64,6 +64,7 @@ from pitchlab.flight.scenarios import Scenario
 from pitchlab.flight.settings import RunSettings
 from pitchlab.gyro.presets import make_gyro
 from pitchlab.plants import plant_kind
+from pitchlab.plants.base import TrimError
 from pitchlab.plants.bench import BENCH, BenchParams
 
 MAGIC_16 = 18458
@@ -206,7 +207,11 @@ class SitlBackend:
         self._dt = None
         self._rows = array("d") if record else None
         self._frame = ()  # what the last step applied: (elevator PWM, drive voltage, fault switches)
-        self.retrim()
+        self._untrimmed = None  # why the last trim failed: frames are refused until one succeeds
+        try:
+            self.retrim()
+        except (TrimError, *self.plant.FAILURES) as exc:
+            raise PitchlabError(f"sitl {scenario.name}: {_trim_failure(exc)}") from None
 
     # -- sessions -----------------------------------------------------------------------------
     def retrim(self) -> None:
@@ -243,13 +248,25 @@ class SitlBackend:
             return None
         count, last = packet.frame_count, self._last_count
         if last is not None and count == last:
+            if self._last_reply is None:  # that frame's state was not sent: nor is it now
+                return None
             self.stats.repeated += 1
             return self._last_reply
         if last is not None and count < last:
             self.stats.restarts += 1
             self.log(f"frame_count went from {last} to {count}: SITL restarted; trimming again")
-            self.retrim()
-        elif last is not None and count > last + 1:
+            try:
+                self.retrim()
+            except (TrimError, *self.plant.FAILURES) as exc:
+                self._untrimmed = _trim_failure(exc)
+                self.stats.errors += 1
+                self.log(f"{self._untrimmed}; frames are refused until SITL restarts again")
+            else:
+                self._untrimmed = None
+        if self._untrimmed is not None:
+            self._last_count, self._last_reply = count, None
+            return None
+        if last is not None and count > last + 1:
             self.stats.lost += count - last - 1
             self.log(f"frames {last + 1}-{count - 1} never arrived; flying frame {count}")
         self._last_count = count
@@ -257,6 +274,7 @@ class SitlBackend:
         self.stats.frames += 1
         state = self.state()
         if not _finite(state):  # JSON has no NaN: SITL would stop on such a reply
+            self._last_reply = None
             self.stats.errors += 1
             self.log(f"non-finite state at t = {self.time_s:g} s (the model diverged): not sent; "
                      "restart SITL to trim again")
@@ -349,6 +367,12 @@ class SitlBackend:
             "velocity": [r[P.V_NORTH_FPS]() * FT, r[P.V_EAST_FPS]() * FT, r[P.V_DOWN_FPS]() * FT],
             "airspeed": r[P.VTRUE_FPS]() * FT,
         }
+
+
+def _trim_failure(exc: Exception) -> str:
+    """One line for a trim that failed (a TrimError says it all; JSBSim's errors are named)."""
+    text = " ".join(str(exc).split())
+    return text if isinstance(exc, TrimError) else f"JSBSim failed at the trim: {text}"
 
 
 def _finite(value) -> bool:

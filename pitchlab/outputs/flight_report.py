@@ -31,10 +31,16 @@ RESULT_FILES = (HISTORY_FILE, METRICS_FILE, PLOT_FILE)
 CSV_FLOAT_FORMAT = "%.9g"
 
 
+SITL_SUMMARY_FILE = "sitl.json"
+SITL_FILES = (HISTORY_FILE, SITL_SUMMARY_FILE)
+"""What ``pitchlab sitl --out DIR`` writes: the session's history and its summary."""
+
+
 def every_flight_file() -> tuple[str, ...]:
-    """Every file a flight's folder may hold: :data:`RESULT_FILES` and the history in each other
-    format (all refused as stale or overwritten together, so none is left stale)."""
-    return RESULT_FILES + tuple(HISTORY_FILES[f] for f in HISTORY_FORMATS if f != "csv")
+    """Every file a flight's or a sitl session's folder may hold: :data:`RESULT_FILES`, the history
+    in each other format and :data:`SITL_SUMMARY_FILE` (all refused as stale or overwritten
+    together, so none is left stale beside another set)."""
+    return RESULT_FILES + tuple(HISTORY_FILES[f] for f in HISTORY_FORMATS if f != "csv") + (SITL_SUMMARY_FILE,)
 
 
 

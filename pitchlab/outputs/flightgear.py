@@ -18,6 +18,7 @@ import struct
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 import pandas as pd
 
 from pitchlab.core.errors import PitchlabError
@@ -106,7 +107,21 @@ def read_replay_history(run_dir: Path) -> pd.DataFrame:
                             f"({', '.join(REPLAY_COLUMNS)})")
     if len(history) < 2:
         raise PitchlabError(f"replay {path}: {len(history)} row(s); need at least 2")
-    return history
+    for name, values in (("time_s", history.index), *((c, history[c]) for c in REPLAY_COLUMNS)):
+        raw = pd.Series(np.asarray(values))
+        numbers = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(numbers))
+        if bad.size:
+            raise PitchlabError(f"replay {path}: column {name!r} row {bad[0] + 1} is {raw.iloc[bad[0]]!r}; every "
+                                "value must be a finite number (a run that diverged cannot be replayed)")
+    times = history.index.to_numpy(dtype=float)
+    back = np.flatnonzero(np.diff(times) <= 0.0)
+    if back.size or times[0] < 0.0 or times[-1] >= 2.0 ** 32:
+        where = (f"row {back[0] + 2} goes from {times[back[0]]:g} to {times[back[0] + 1]:g} s" if back.size
+                 else f"it runs from {times[0]:g} to {times[-1]:g} s")
+        raise PitchlabError(f"replay {path}: time_s must increase from row to row, within 0 to 2^32 s; {where} "
+                            "(a sitl session's history starts again at each SITL restart)")
+    return history.astype({c: float for c in REPLAY_COLUMNS}).set_axis(pd.Index(times, name="time_s"))
 
 
 def replay_packets(history: pd.DataFrame, latitude_deg: float = 0.0, longitude_deg: float = 0.0,
