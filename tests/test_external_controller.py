@@ -177,6 +177,10 @@ def test_a_scenario_cannot_name_a_command(tmp_path):
     with pytest.raises(PitchlabError, match="would run a command; a scenario may not name one"):
         api.fly(str(scenario))
     assert not marker.exists()
+    # a peer to connect to: the scenario's author would choose who flies the elevator
+    scenario.write_text(text.replace('<pitchlab plant="bench"/>', '<pitchlab plant="bench" controller="tcp://127.0.0.1:9"/>'))
+    with pytest.raises(PitchlabError, match="would hand the elevator to another process; a scenario may not name one"):
+        api.fly(str(scenario))
 
 
 # -- the reference peers fly pitchlab's PID -------------------------------------------------------

@@ -211,6 +211,7 @@ class ExternalKind(ControllerKind):
     optional_signals = tuple(SIGNALS)
     rank = 900
     has_linear_model = False
+    talks_to_peer = True
 
     def __init__(self, target: str, name: str, opener, origin: str):
         self.target = target

@@ -98,6 +98,9 @@ class ControllerKind:
     """Whether the kind has training data to fit (``pitchlab tune --objective fit``)."""
     runs_command: bool = False
     """Whether flying it runs a command its name gives (``exec:``); a scenario file may not name such a kind."""
+    talks_to_peer: bool = False
+    """Whether flying it hands the elevator to another process (``exec:``, ``tcp://``): it is sent the
+    flight's measurements and flies its replies; a scenario file may not name such a kind either."""
     has_linear_model: bool = True
     """Whether :meth:`small_signal` describes the controller; False (an external peer): ``analyse``
     plans its excitation from :meth:`linear_stand_in` and reports only what the flights measure."""

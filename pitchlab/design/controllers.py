@@ -24,8 +24,10 @@ from pitchlab.plants.conditions import with_aircraft
 def resolve_settings(scenario: Scenario, **overrides) -> RunSettings:
     """Defaults, then the scenario's ``<pitchlab>`` element, then ``overrides`` (None: unset)."""
     settings = RunSettings().with_text_values(scenario.settings, f"{scenario.path}: <pitchlab>")
-    if "controller" in scenario.settings and controller_kind(settings.controller).runs_command:
-        raise PitchlabError(f"{scenario.path}: <pitchlab> controller = {settings.controller!r} would run a command; "
+    named = controller_kind(settings.controller) if "controller" in scenario.settings else None
+    if named is not None and (named.runs_command or named.talks_to_peer):
+        why = "would run a command" if named.runs_command else "would hand the elevator to another process"
+        raise PitchlabError(f"{scenario.path}: <pitchlab> controller = {settings.controller!r} {why}; "
                             "a scenario may not name one: give it on the command line (--controller)")
     given = {k: str(v) for k, v in overrides.items() if v is not None}
     settings = settings.with_text_values(given, "option")
