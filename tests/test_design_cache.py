@@ -124,3 +124,14 @@ def test_no_cache_flies_the_search_and_writes_nothing(searches, tmp_path):
     assert cli.main([*args, "--out", str(out / "c")]) in (0, 1)
     assert len(searches) == 2
     assert (out / "a" / "metrics.json").read_bytes() == (out / "c" / "metrics.json").read_bytes()
+
+
+def test_what_only_other_kinds_read_is_no_miss(searches, tmp_path):
+    """The probe flies pid on an ideal gyro: the controller kind, the fuzzy reading and the external
+    controller's timeout it is designed for do not enter the search, so one search serves them all."""
+    sc = load_scenario(SCENARIO)
+    zn.aircraft_ultimate_gain(sc, SETTINGS)
+    for other in (replace(SETTINGS, controller="fuzzy-pid", fuzzy_reading="zti"),
+                  replace(SETTINGS, controller_timeout_s=30.0), replace(SETTINGS, gyro_preset="datasheet")):
+        zn.aircraft_ultimate_gain(sc, other)
+    assert len(searches) == 1 and len(entries(tmp_path)) == 1

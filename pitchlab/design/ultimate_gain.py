@@ -50,7 +50,11 @@ def aircraft_ultimate_gain(scenario: Scenario, settings: RunSettings, root: Path
     the design cache when it holds this search (:mod:`pitchlab.design.cache`; ``use_cache``
     False, or ``--no-cache``: flown)."""
     probe = probe_scenario(scenario)
-    probe_settings = replace(settings, gyro_preset="ideal", controller="pid")
+    # the probe flies pid on an ideal gyro: the settings only other kinds read are at their defaults,
+    # so they neither change the flights nor the design cache's key
+    defaults = RunSettings()
+    probe_settings = replace(settings, gyro_preset="ideal", controller="pid", fuzzy_reading=defaults.fuzzy_reading,
+                             controller_timeout_s=defaults.controller_timeout_s)
     limit = plant_kind(settings.plant).drive_output_limit_v(scenario, root)
 
     def error_response(kc):
