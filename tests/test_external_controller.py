@@ -166,6 +166,8 @@ def test_the_registry_resolves_external_references():
             controller_kind(bad)
     with pytest.raises(PitchlabError, match="controller_timeout_s"):
         RunSettings().with_text_values({"controller_timeout_s": "-1"}, "option")
+    with pytest.raises(PitchlabError, match="controller_timeout_s = 1e19 s is more than a day; allowed up to 86400 s"):
+        RunSettings().with_text_values({"controller_timeout_s": "1e19"}, "option")
 
 
 def test_a_scenario_cannot_name_a_command(tmp_path):

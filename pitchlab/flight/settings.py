@@ -22,6 +22,10 @@ PLANTS = PlantNames(_PLANT_KINDS)
 PLACEMENTS = ("feedback", "reference")
 
 
+MAX_CONTROLLER_TIMEOUT_S = 86400.0
+"""The longest an external controller may be given to answer a frame, s (a day; the socket's
+timeout must fit the operating system's time value)."""
+
 @dataclass(frozen=True)
 class RunSettings:
     """What to fly a scenario with.
@@ -91,6 +95,9 @@ class RunSettings:
                     raise PitchlabError(f"{source}: {key} = {text!r} is not a number") from None
                 if not (math.isfinite(value) and value > 0):
                     raise PitchlabError(f"{source}: {key} = {text} must be a positive finite number")
+                if key == "controller_timeout_s" and value > MAX_CONTROLLER_TIMEOUT_S:
+                    raise PitchlabError(f"{source}: {key} = {text} s is more than a day; allowed up to "
+                                        f"{MAX_CONTROLLER_TIMEOUT_S:g} s")
             elif key == "plant":
                 try:
                     plant_kind(text)
