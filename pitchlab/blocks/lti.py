@@ -3,7 +3,48 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import expm as scipy_expm
+
+try:  # the Pade kernels scipy.linalg.expm itself calls (scipy >= 1.9); without them, expm as it is
+    from scipy.linalg._matfuncs_expm import pade_UV_calc, pick_pade_structure
+except ImportError:  # pragma: no cover - an older or reorganised scipy
+    pade_UV_calc = pick_pade_structure = None
+
+_TRIANGLES: dict = {}
+"""The masks of the strictly lower and upper triangles, by the shape of a square matrix (np.tril
+costs more than the exponential)."""
+
+
+def expm(m: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.expm(m)``, bit for bit, for a square float64 matrix.
+
+    A small matrix that is neither diagonal nor triangular (the servo's augmented 5 x 5, a
+    few times a second of flight) goes straight to the kernels ``scipy.linalg.expm`` calls:
+    the same Pade order and scaling (``pick_pade_structure``), the same approximant
+    (``pade_UV_calc``) and the same squarings, each one BLAS ``dgemm`` as there (``ndarray.dot``
+    calls the same routine as ``@``, with a third of its call overhead). What this skips is
+    scipy's checks and batch handling, about two thirds of its time at this size. Anything
+    else (another dtype, a triangular or diagonal matrix, a kernel that reports an error)
+    is scipy's own call.
+    """
+    triangles = _TRIANGLES.get(m.shape)
+    if triangles is None:
+        if pick_pade_structure is None or m.ndim != 2 or m.shape[0] != m.shape[1] or m.shape[0] < 2:
+            return scipy_expm(m)
+        lower = np.tri(m.shape[0], k=-1, dtype=bool)
+        triangles = _TRIANGLES[m.shape] = (lower, np.ascontiguousarray(lower.T))
+    if m.dtype.char != "d" or not (np.count_nonzero(m[triangles[0]]) and np.count_nonzero(m[triangles[1]])):
+        return scipy_expm(m)
+    n = m.shape[0]
+    work = np.empty((5, n, n))
+    work[0] = m
+    order, squarings = pick_pade_structure(work)
+    if order < 0 or pade_UV_calc(work, order) != 0:
+        return scipy_expm(m)  # scipy raises what it raises
+    e = work[0]
+    for _ in range(squarings):
+        e = e.dot(e)
+    return e
 
 
 def zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
