@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from pitchlab.blocks.lti import zoh
 from pitchlab.blocks.servo import DCServo, ServoParams, state_space
 from pitchlab.core.units import DEG
 
@@ -152,3 +153,20 @@ def test_no_friction_is_the_linear_servo():
     a = _simulate(DCServo(ServoParams(), 11.0), 1e-3, voltages)
     b = _simulate(DCServo(ServoParams(coulomb_friction_n_m=0.0), 11.0), 1e-3, voltages)
     assert np.array_equal(a, b) and not DCServo(ServoParams()).stuck
+
+
+def test_rediscretisation_is_the_zoh_of_the_state_space_bit_for_bit():
+    """The kept scaled matrix with only the load entry changed gives what zoh() of the whole
+    state space gives at that load, bit for bit, across loads and a change of frame step."""
+    params = ServoParams(coulomb_friction_n_m=1e-4)
+    servo = DCServo(params, 0.0)
+    for dt in (1.0 / 120.0, 0.01):
+        for load in (0.0, 0.37, 11.42, 300.0, 4.5e3):
+            servo.load_stiffness = load
+            servo._discretise(dt)
+            a, b, _ = state_space(params, load)
+            torque = np.array([[0.0], [0.0], [1.0 / params.inertia_kg_m2]])
+            phi, gamma = zoh(a, np.hstack([b, torque]), dt)
+            assert servo._coefficients == tuple(phi.ravel().tolist()) + tuple(gamma[:, 0].tolist())
+            assert servo._torque_gains == tuple(gamma[:, 1].tolist())
+            assert servo._stuck_decay == math.exp(-params.resistance_ohm / params.inductance_h * dt)

@@ -47,17 +47,25 @@ def expm(m: np.ndarray) -> np.ndarray:
     return e
 
 
-def zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Discretise ``x' = A x + B u`` exactly for ``u`` held constant over ``dt`` s.
-
-    Returns ``(Phi, Gamma)`` with ``x[k+1] = Phi x[k] + Gamma u[k]``, from the matrix
-    exponential of the augmented matrix ``[[A, B], [0, 0]] dt`` (Van Loan 1978).
-    """
+def van_loan(a, b) -> np.ndarray:
+    """The augmented matrix ``[[A, B], [0, 0]]`` of ``x' = A x + B u`` (Van Loan 1978), whose
+    exponential, scaled by the step, holds Phi and Gamma (:func:`zoh`)."""
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.asarray(b, dtype=float).reshape(a.shape[0], -1)
     n, m = b.shape
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a
     augmented[:n, n:] = b
+    return augmented
+
+
+def zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Discretise ``x' = A x + B u`` exactly for ``u`` held constant over ``dt`` s.
+
+    Returns ``(Phi, Gamma)`` with ``x[k+1] = Phi x[k] + Gamma u[k]``, from the matrix
+    exponential of the augmented matrix ``[[A, B], [0, 0]] dt`` (:func:`van_loan`).
+    """
+    augmented = van_loan(a, b)
+    n = len(np.atleast_2d(a))
     e = expm(augmented * dt)
     return e[:n, :n], e[:n, n:]

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pitchlab.blocks.lti import zoh
+from pitchlab.blocks.lti import expm, van_loan
 from pitchlab.core.units import DEG
 
 
@@ -94,6 +94,17 @@ class ServoParams:
             raise ValueError("servo: travel_min_deg must be below travel_max_deg")
 
 
+LOAD_ENTRY = (2, 1)
+"""Where the load stiffness enters the servo's A (:func:`load_entry`): the motor's acceleration
+per motor angle."""
+
+
+def load_entry(params: ServoParams, load_stiffness_n_m_per_rad: float) -> float:
+    """A's one entry that depends on the load, -k / (N^2 J), 1/s^2 (at :data:`LOAD_ENTRY`)."""
+    n = params.gear_ratio
+    return -load_stiffness_n_m_per_rad / (n * n * params.inertia_kg_m2)
+
+
 def state_space(params: ServoParams, load_stiffness_n_m_per_rad: float = 0.0):
     """Continuous (A, B, C) of the servo, Eq. (4.16)-(4.19) with the load; C gives the output angle."""
     p = params
@@ -101,7 +112,7 @@ def state_space(params: ServoParams, load_stiffness_n_m_per_rad: float = 0.0):
     a = np.array([
         [-p.resistance_ohm / p.inductance_h, 0.0, -p.back_emf_v_s_per_rad / p.inductance_h],
         [0.0, 0.0, 1.0],
-        [p.torque_n_m_per_a / p.inertia_kg_m2, -load_stiffness_n_m_per_rad / (n * n * p.inertia_kg_m2),
+        [p.torque_n_m_per_a / p.inertia_kg_m2, load_entry(p, load_stiffness_n_m_per_rad),
          -p.viscous_n_m_s_per_rad / p.inertia_kg_m2],
     ])
     b = np.array([[1.0 / p.inductance_h], [0.0], [0.0]])
@@ -138,6 +149,7 @@ class DCServo:
         self._limits = (self._omega_max, self._theta_min, self._theta_max, self._n, self._current_limited,
                         self._kb, self._v_band, self._friction > 0.0)
         self._dt = None
+        self._scaled_dt = None
         self._k_discretised = None
         self._k_low = self._k_high = math.nan
         self.load_stiffness = float(load_stiffness_n_m_per_rad)
@@ -158,13 +170,22 @@ class DCServo:
         self.at_stop = False
 
     def _discretise(self, dt: float) -> None:
-        a, b, _ = state_space(self.params, self.load_stiffness)
-        torque_input = np.array([[0.0], [0.0], [1.0 / self.params.inertia_kg_m2]])
-        phi, gamma = zoh(a, np.hstack([b, torque_input]), dt)
-        self._coefficients = tuple(phi.ravel().tolist()) + tuple(gamma[:, 0].tolist())
-        self._torque_gains = tuple(gamma[:, 1].tolist())
-        p = self.params
-        self._stuck_decay = math.exp(-p.resistance_ohm / p.inductance_h * dt)
+        """The exact zero-order hold at the current load: Phi and Gamma of the armature voltage
+        and of the friction torque, from one exponential of Van Loan's matrix ``[[A, B, T], [0]] dt``
+        (:func:`pitchlab.blocks.lti.zoh`). Only A's load entry changes from one call to the next:
+        the rest of the scaled matrix is kept, and that entry scaled as ``zoh`` scales it."""
+        if dt != self._scaled_dt:
+            a, b, _ = state_space(self.params, 0.0)
+            torque_input = np.array([[0.0], [0.0], [1.0 / self.params.inertia_kg_m2]])
+            self._scaled = van_loan(a, np.hstack([b, torque_input])) * dt
+            p = self.params
+            self._stuck_decay = math.exp(-p.resistance_ohm / p.inductance_h * dt)
+            self._scaled_dt = dt
+        m = self._scaled.copy()
+        m[LOAD_ENTRY] = load_entry(self.params, self.load_stiffness) * dt
+        (p00, p01, p02, g0, f0), (p10, p11, p12, g1, f1), (p20, p21, p22, g2, f2) = expm(m)[:3].tolist()
+        self._coefficients = (p00, p01, p02, p10, p11, p12, p20, p21, p22, g0, g1, g2)
+        self._torque_gains = (f0, f1, f2)
         self._dt = dt
         k = self.load_stiffness
         self._k_discretised = k
