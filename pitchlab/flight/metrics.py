@@ -412,10 +412,29 @@ def table_keys() -> tuple[str, ...]:
     return tuple(m.key for m in CATALOGUE.values() if m.sets is None or any(s in METRIC_SETS for s in m.sets))
 
 
-def _first_change(series: pd.Series, base: float, tol: float = 1e-9) -> float | None:
-    """Time of the first sample of ``series`` that differs from ``base``."""
-    changed = np.nonzero(np.abs(series.to_numpy(dtype=float) - base) > tol)[0]
-    return float(series.index[changed[0]]) if changed.size else None
+def _first_change(times: np.ndarray, values: np.ndarray, base: float, tol: float = 1e-9) -> float | None:
+    """Time of the first sample of ``values`` (at ``times``) that differs from ``base``."""
+    changed = np.nonzero(np.abs(values.astype(float) - base) > tol)[0]
+    return float(times[changed[0]]) if changed.size else None
+
+
+def _mean(x: np.ndarray) -> float:
+    """The mean as pandas' ``Series.mean`` gives it, bit for bit: NaN left out (summed as 0, not
+    counted), NaN when nothing is left."""
+    nan = np.isnan(x)
+    missing = int(np.count_nonzero(nan))
+    count = x.size - missing
+    if count == 0:
+        return math.nan
+    return float((np.where(nan, 0.0, x) if missing else x).sum() / float(count))
+
+
+def _max(x: np.ndarray) -> float:
+    """The largest value, NaN left out (pandas' ``Series.max``); NaN when nothing is left."""
+    nan = np.isnan(x)
+    if nan.all():
+        return math.nan
+    return float((np.where(nan, -np.inf, x) if nan.any() else x).max())
 
 
 def run_metrics(history: pd.DataFrame, metric_set: str | MetricSet = DEFAULT_METRIC_SET) -> dict:
@@ -425,50 +444,51 @@ def run_metrics(history: pd.DataFrame, metric_set: str | MetricSet = DEFAULT_MET
     :data:`METRIC_SETS`) on the step window, from the step to the first fault onset or the next
     command change, whichever is first; the RMSE and the final error as every set measures them;
     then the set's whole-run metrics, if any. The windows' ends are given in the result (s).
-    A run without a step gives only ``step_time_s`` (NaN).
+    A run without a step gives only ``step_time_s`` (NaN). Computed on the columns' arrays; the
+    means and maxima leave NaN out, as pandas' do.
     """
     ms = metric_set_named(metric_set)
-    cmd = history["theta_cmd_deg"]
-    theta = history["theta_deg"]
+    cmd = history["theta_cmd_deg"].to_numpy(dtype=float)
+    theta = history["theta_deg"].to_numpy(dtype=float)
     times = history.index.to_numpy()
     result: dict = {"step_time_s": math.nan}
     if len(history) < 3:
         return result
-    t_step = _first_change(cmd, float(theta.iloc[0]), tol=1e-6)
+    t_step = _first_change(times, cmd, float(theta[0]), tol=1e-6)
     if t_step is None:
         return result
+    fault_temperature = history["fault_temperature"].to_numpy()
+    fault_noise = history["fault_noise"].to_numpy()
     i_step = int(np.searchsorted(times, t_step))
-    y0 = float(theta.iloc[max(i_step - 1, 0)])
-    target = float(cmd.iloc[i_step])
-    onsets = [t for t in (_first_change(history["fault_temperature"], 0), _first_change(history["fault_noise"], 0))
+    y0 = float(theta[max(i_step - 1, 0)])
+    target = float(cmd[i_step])
+    onsets = [t for t in (_first_change(times, fault_temperature, 0), _first_change(times, fault_noise, 0))
               if t is not None and t > t_step]
-    later = np.flatnonzero(np.abs(cmd.to_numpy()[i_step:] - target) > 1e-6)
+    later = np.flatnonzero(np.abs(cmd[i_step:] - target) > 1e-6)
     if later.size:  # a multi-step command: the next step ends the first one's window
         onsets.append(float(times[i_step + later[0]]))
     t_fault = min(onsets) if onsets else math.inf
-    step_window = history[(history.index >= t_step) & (history.index < t_fault)]
-    step = ms.step(step_window.index.to_numpy(dtype=float), step_window["theta_deg"].to_numpy(dtype=float), target, y0)
-    whole = history[history.index >= t_step]
+    in_window = (times >= t_step) & (times < t_fault)
+    step = ms.step(times[in_window].astype(float), theta[in_window], target, y0)
+    whole = times >= t_step
     result.update({"step_time_s": t_step, "initial_theta_deg": y0, "target_theta_deg": target,
                    "step_window_end_s": float(min(t_fault, times[-1])), "end_time_s": float(times[-1])})
     result.update({k: float(step[k]) for k in STEP_KEYS})
-    result["rmse_deg"] = float(np.sqrt(np.mean((whole["theta_deg"] - whole["theta_cmd_deg"]) ** 2)))
+    error = theta - cmd
+    result["rmse_deg"] = float(np.sqrt(_mean(error[whole] ** 2)))
     # each fault phase: fault-free, temperature only, temperature and noise
-    phases = {"fault_free": (whole["fault_temperature"] == 0) & (whole["fault_noise"] == 0),
-              "temperature": (whole["fault_temperature"] == 1) & (whole["fault_noise"] == 0),
-              "noise": whole["fault_noise"] == 1}
+    phases = {"fault_free": whole & (fault_temperature == 0) & (fault_noise == 0),
+              "temperature": whole & (fault_temperature == 1) & (fault_noise == 0),
+              "noise": whole & (fault_noise == 1)}
     for phase, mask in phases.items():
-        part = whole[mask]
-        err = part["theta_deg"] - part["theta_cmd_deg"]
-        result[f"rmse_{phase}_deg"] = float(np.sqrt(np.mean(err ** 2))) if len(part) else math.nan
+        result[f"rmse_{phase}_deg"] = float(np.sqrt(_mean(error[mask] ** 2))) if mask.any() else math.nan
     amplitude = abs(target - y0)
     result["rmse_noise_pct"] = 100.0 * result["rmse_noise_deg"] / amplitude if amplitude > 0 else math.nan
-    tail = history.iloc[int(len(history) * 0.9):]
-    tail_err = (tail["theta_deg"] - tail["theta_cmd_deg"]).abs()
-    result["final_10pct_max_error_deg"] = float(tail_err.max())
-    result["final_10pct_mean_error_deg"] = float(tail_err.mean())
+    tail_err = np.abs(error[int(len(history) * 0.9):])
+    result["final_10pct_max_error_deg"] = _max(tail_err)
+    result["final_10pct_mean_error_deg"] = _mean(tail_err)
     if ms.whole_run is not None:
-        extra = ms.whole_run(times.astype(float), theta.to_numpy(dtype=float))
+        extra = ms.whole_run(times.astype(float), theta)
         result.update({k: float(extra[k]) for k in ms.run_keys})
     return result
 

@@ -146,9 +146,10 @@ the reference and error voltage are rebuilt from them (the same arithmetic as th
 
 
 def _history_frame(data: np.ndarray, changes: list, start_s: float, dt: float, channel: PitchChannel,
-                   plant) -> pd.DataFrame:
+                   plant) -> tuple[pd.DataFrame, bool]:
     """The recorded rows (a frame each: ``_RECORDED`` then the plant's raw values, SI and the
-    plant's raw units) as the time history of ``CHANNEL_COLUMNS``."""
+    plant's raw units) as the time history of ``CHANNEL_COLUMNS``, and whether every value of
+    it but ``q_meas_dps`` (NaN on the reference placement) is finite."""
     extra = plant.EXTRA_COLUMNS
     names = _RECORDED + extra
     n = data.shape[0]
@@ -174,7 +175,9 @@ def _history_frame(data: np.ndarray, changes: list, start_s: float, dt: float, c
     for name in ("fault_temperature", "fault_noise"):
         columns[name] = columns[name].astype(int)
     index = pd.Index(start_s + dt * np.arange(n), name="time_s")
-    return pd.DataFrame({name: columns[name] for name in CHANNEL_COLUMNS[1:] + extra}, index=index)
+    history_names = CHANNEL_COLUMNS[1:] + extra
+    finite = all(np.isfinite(columns[name]).all() for name in history_names if name != "q_meas_dps")
+    return pd.DataFrame({name: columns[name] for name in history_names}, index=index), finite
 
 
 class _Transition:
@@ -416,8 +419,8 @@ def _fly(scenario: Scenario, settings: RunSettings, gains, plant, n_frames: int,
     if close is not None:
         close()
 
-    frame = _history_frame(record[:written], changes, scenario.start_s, dt, channel, plant)
-    if envelope.status == OK and not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all():
+    frame, finite = _history_frame(record[:written], changes, scenario.start_s, dt, channel, plant)
+    if envelope.status == OK and not finite:
         envelope.fail("diverged", "non-finite values in the channel")
     if progress is not None:
         progress(1.0)

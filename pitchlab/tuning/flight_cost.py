@@ -57,18 +57,20 @@ def flight_cost(result: RunResult, metrics: dict, output_limit_v: float) -> floa
         start = h.index[0] if len(h) else 0.0
         done = (end - start) / max(planned - start, 1e-9)
         return TROUBLE_COST + (1.0 - min(max(done, 0.0), 1.0)) * TROUBLE_COST
-    after = h[h.index >= metrics["step_time_s"]]
-    t = after.index.to_numpy() - metrics["step_time_s"]
-    error = np.abs(after["theta_deg"].to_numpy() - after["theta_cmd_deg"].to_numpy())
+    times = h.index.to_numpy()
+    theta, command = h["theta_deg"].to_numpy(), h["theta_cmd_deg"].to_numpy()
+    after = times >= metrics["step_time_s"]
+    t = times[after] - metrics["step_time_s"]
+    error = np.abs(theta[after] - command[after])
     amplitude = max(abs(metrics["target_theta_deg"] - metrics["initial_theta_deg"]), 1e-9)
     itae = float(np.trapezoid(t * error, t)) / amplitude
     overshoot = metrics["overshoot_pct"] if math.isfinite(metrics["overshoot_pct"]) else 100.0
-    u = after["controller_output_v"].to_numpy() / output_limit_v
-    before = h[h.index <= metrics["step_time_s"]]
+    u = h["controller_output_v"].to_numpy()[after] / output_limit_v
+    before = times <= metrics["step_time_s"]
     iae_before = 0.0
-    if len(before) > 1:
-        drift = np.abs(before["theta_deg"].to_numpy() - before["theta_cmd_deg"].to_numpy())
-        iae_before = float(np.trapezoid(drift, before.index.to_numpy())) / amplitude
+    if np.count_nonzero(before) > 1:
+        drift = np.abs(theta[before] - command[before])
+        iae_before = float(np.trapezoid(drift, times[before])) / amplitude
     return (itae + OVERSHOOT_WEIGHT * overshoot / 100.0 + EFFORT_WEIGHT * float(np.mean(u * u))
             + BEFORE_STEP_WEIGHT * iae_before)
 
