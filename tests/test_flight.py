@@ -204,3 +204,38 @@ def test_the_stop_hold_counts_only_an_unbroken_hold():
         monitor.time_s = k * 0.01
         monitor.check_servo(True, -60.0, hold_limit_s=0.5)
     assert monitor.status == "diverged" and monitor.status_time_s == pytest.approx(1.5)
+
+
+def test_a_non_finite_recorded_value_ends_the_run_diverged():
+    """A value of the history that no envelope watches (the servo voltage, overwritten by the
+    next step) going non-finite for one frame makes the run diverged, with its history kept;
+    the reference placement's all-NaN q_meas_dps never does."""
+    from pitchlab.controllers import PIDGains
+    from pitchlab.flight.run import simulate
+    from pitchlab.flight.settings import RunSettings
+
+    frame = 40
+
+    def nan_voltage_once(channel):
+        step, calls = channel.step, [0]
+
+        def stepped(*args):
+            out = step(*args)
+            calls[0] += 1
+            if calls[0] == frame:
+                channel.servo.voltage = math.nan
+            return out
+
+        channel.step = stepped
+        return channel
+
+    sc = load_scenario("thesis_12p5deg_bench")
+    settings = RunSettings(plant="bench", controller="pid", gyro_preset="thesis")
+    gains = PIDGains(kp=1.06, ki=2.25, kd=0.125, output_limit_v=0.548)
+    clean = simulate(sc, settings, gains)
+    assert clean.ok and clean.history["q_meas_dps"].isna().all()
+    run = simulate(sc, settings, gains, channel_wrapper=nan_voltage_once)
+    assert run.status == "diverged" and run.message == "non-finite values in the channel"
+    h = run.history
+    assert len(h) == len(clean.history) and np.isnan(h["servo_voltage_v"].iloc[frame - 1])
+    assert np.isfinite(h["servo_voltage_v"].drop(h.index[frame - 1])).all()
