@@ -48,3 +48,23 @@ def test_the_zoh_is_the_exponential_of_van_loans_matrix():
     phi, gamma = lti.zoh([[-1.0]], [1.0], 0.5)
     assert phi[0, 0] == pytest.approx(np.exp(-0.5), rel=1e-14)
     assert gamma[0, 0] == pytest.approx(1.0 - np.exp(-0.5), rel=1e-14)
+
+
+def test_one_kept_buffer_gives_scipys_bits_matrix_after_matrix():
+    """GeneralExpm reuses its work buffer: what the last matrix left there changes nothing."""
+    rng = np.random.default_rng(5)
+    exp = lti.GeneralExpm(5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for _ in range(300):
+            m = rng.normal(size=(5, 5)) * 10.0 ** rng.uniform(-4, 3)
+            assert lti.is_general(m)
+            exp.matrix[...] = m
+            assert np.array_equal(exp(), scipy_expm(m), equal_nan=True)
+
+
+def test_triangular_and_diagonal_matrices_are_not_general():
+    m = np.arange(1.0, 10.0).reshape(3, 3)
+    assert lti.is_general(m)
+    assert not lti.is_general(np.triu(m)) and not lti.is_general(np.tril(m)) and not lti.is_general(np.diag([1.0, 2.0]))
+    assert not lti.is_general(m.astype(np.float32)) and not lti.is_general(np.ones(3))

@@ -15,36 +15,62 @@ _TRIANGLES: dict = {}
 costs more than the exponential)."""
 
 
-def expm(m: np.ndarray) -> np.ndarray:
-    """``scipy.linalg.expm(m)``, bit for bit, for a square float64 matrix.
-
-    A small matrix that is neither diagonal nor triangular (the servo's augmented 5 x 5, a
-    few times a second of flight) goes straight to the kernels ``scipy.linalg.expm`` calls:
-    the same Pade order and scaling (``pick_pade_structure``), the same approximant
-    (``pade_UV_calc``) and the same squarings, each one BLAS ``dgemm`` as there (``ndarray.dot``
-    calls the same routine as ``@``, with a third of its call overhead). What this skips is
-    scipy's checks and batch handling, about two thirds of its time at this size. Anything
-    else (another dtype, a triangular or diagonal matrix, a kernel that reports an error)
-    is scipy's own call.
-    """
+def is_general(m: np.ndarray) -> bool:
+    """Whether ``scipy.linalg.expm`` treats ``m`` (square float64) as a general matrix: neither
+    triangular nor diagonal, by its bandwidth (an entry below the diagonal and one above are
+    nonzero), so that :class:`GeneralExpm` gives its bits."""
     triangles = _TRIANGLES.get(m.shape)
     if triangles is None:
-        if pick_pade_structure is None or m.ndim != 2 or m.shape[0] != m.shape[1] or m.shape[0] < 2:
-            return scipy_expm(m)
+        if m.ndim != 2 or m.shape[0] != m.shape[1] or m.shape[0] < 2:
+            return False
         lower = np.tri(m.shape[0], k=-1, dtype=bool)
         triangles = _TRIANGLES[m.shape] = (lower, np.ascontiguousarray(lower.T))
-    if m.dtype.char != "d" or not (np.count_nonzero(m[triangles[0]]) and np.count_nonzero(m[triangles[1]])):
+    return m.dtype.char == "d" and bool(np.count_nonzero(m[triangles[0]]) and np.count_nonzero(m[triangles[1]]))
+
+
+class GeneralExpm:
+    """``scipy.linalg.expm`` of general ``n`` x ``n`` float64 matrices (:func:`is_general`), bit
+    for bit, one at a time in a kept work buffer.
+
+    It calls the kernels ``scipy.linalg.expm`` itself calls: the same Pade order and scaling
+    (``pick_pade_structure``), the same approximant (``pade_UV_calc``) and the same squarings,
+    each one BLAS ``dgemm`` as there (``ndarray.dot`` calls the routine ``@`` calls, with a third
+    of its call overhead). What it skips is scipy's checks and batch handling, and each call's
+    allocations: most of the time of a small exponential, and more so between frames of a
+    flight, where every numpy call meets cold caches (the servo's 5 x 5, tens of times a
+    flight). Write the matrix into :attr:`matrix`, then call; :attr:`matrix` is overwritten.
+    """
+
+    available = pick_pade_structure is not None
+    """Whether scipy's kernels were found (else use :func:`expm`, which is then scipy's own)."""
+
+    def __init__(self, n: int):
+        self._work = np.empty((5, n, n))
+        self.matrix = self._work[0]
+        """Where the next matrix goes (a view of the work buffer)."""
+
+    def __call__(self) -> np.ndarray:
+        """exp of :attr:`matrix`; RuntimeError if a kernel reports an error (scipy raises there too)."""
+        order, squarings = pick_pade_structure(self._work)
+        if order < 0 or pade_UV_calc(self._work, order) != 0:
+            raise RuntimeError(f"scipy's expm kernels failed (order {order})")
+        e = self._work[0]
+        for _ in range(squarings):
+            e = e.dot(e)
+        return e
+
+
+def expm(m: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.expm(m)``, bit for bit: a general matrix through :class:`GeneralExpm`
+    (faster), anything else (another dtype, a triangular or diagonal matrix) scipy's own call."""
+    if not (GeneralExpm.available and is_general(m)):
         return scipy_expm(m)
-    n = m.shape[0]
-    work = np.empty((5, n, n))
-    work[0] = m
-    order, squarings = pick_pade_structure(work)
-    if order < 0 or pade_UV_calc(work, order) != 0:
+    exp = GeneralExpm(m.shape[0])
+    exp.matrix[...] = m
+    try:
+        return exp()
+    except RuntimeError:
         return scipy_expm(m)  # scipy raises what it raises
-    e = work[0]
-    for _ in range(squarings):
-        e = e.dot(e)
-    return e
 
 
 def van_loan(a, b) -> np.ndarray:

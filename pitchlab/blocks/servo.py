@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pitchlab.blocks.lti import expm, van_loan
+from pitchlab.blocks.lti import GeneralExpm, expm, is_general, van_loan
 from pitchlab.core.units import DEG
 
 
@@ -178,12 +178,22 @@ class DCServo:
             a, b, _ = state_space(self.params, 0.0)
             torque_input = np.array([[0.0], [0.0], [1.0 / self.params.inertia_kg_m2]])
             self._scaled = van_loan(a, np.hstack([b, torque_input])) * dt
+            # general whatever the load entry (A's corner entries are nonzero): a kept buffer then
+            self._exp = GeneralExpm(5) if GeneralExpm.available and is_general(self._scaled) else None
             p = self.params
             self._stuck_decay = math.exp(-p.resistance_ohm / p.inductance_h * dt)
             self._scaled_dt = dt
-        m = self._scaled.copy()
-        m[LOAD_ENTRY] = load_entry(self.params, self.load_stiffness) * dt
-        (p00, p01, p02, g0, f0), (p10, p11, p12, g1, f1), (p20, p21, p22, g2, f2) = expm(m)[:3].tolist()
+        entry = load_entry(self.params, self.load_stiffness) * dt
+        if self._exp is not None:
+            m = self._exp.matrix
+            m[...] = self._scaled
+            m[LOAD_ENTRY] = entry
+            e = self._exp()
+        else:
+            m = self._scaled.copy()
+            m[LOAD_ENTRY] = entry
+            e = expm(m)
+        (p00, p01, p02, g0, f0), (p10, p11, p12, g1, f1), (p20, p21, p22, g2, f2) = e[:3].tolist()
         self._coefficients = (p00, p01, p02, p10, p11, p12, p20, p21, p22, g0, g1, g2)
         self._torque_gains = (f0, f1, f2)
         self._dt = dt
