@@ -18,6 +18,7 @@ worker dies is retried once, then recorded as ``failed`` with the reason; every 
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 
 from pitchlab.campaign import worker
@@ -58,6 +59,21 @@ class DaskExecutor(DaskRunner):
                  connect_timeout_s: float = CONNECT_TIMEOUT_S, security: Path | None = None):
         super().__init__(worker.execute, (root,), failed_record, address, workers, security, connect_timeout_s)
         self.root = root
+
+
+@contextmanager
+def started(ex):
+    """``ex`` with its workers started at once where it can start them ahead of its runs
+    (:meth:`~pitchlab.execution.workers.WorkerPool.start`: the local pool), and those stopped on
+    the way out if no run took them over. Another executor (dask, a caller's) starts as it runs."""
+    start, stop = getattr(ex, "start", None), getattr(ex, "stop", None)
+    if start is not None:
+        start()
+    try:
+        yield ex
+    finally:
+        if stop is not None:
+            stop()
 
 
 def make_executor(kind: str, workers: int | None, scheduler: str | None = None, root: Path | None = None,

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import io
 import math
+import multiprocessing
 import re
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -202,26 +204,55 @@ def overlay_figure(runs: dict[tuple[str, str], dict[int, pd.DataFrame]], onsets:
 OVERLAY_COLUMNS = ("theta_deg", "theta_cmd_deg")
 """The history columns an overlay draws (all a render process is sent)."""
 RENDER_PROCESSES = 2
-"""Processes that draw a campaign's overlays side by side (the campaign's two cores, idle once
-its runs are flown); each figure is drawn by the same code on the same data, so the bytes do
-not depend on how many there are."""
+"""Processes that draw a campaign's figures side by side (the campaign's two cores, shared
+with its runs while they fly); each figure is drawn by the same code on the same data, so the
+bytes do not depend on how many there are."""
+
+
+class RenderPool:
+    """``processes`` spawned processes that draw figures (single-threaded BLAS), started at
+    construction: each imports matplotlib and the figures' modules at once (about 1.8 s), so
+    that this start-up overlaps the caller's own work (a campaign's design step and runs).
+
+    :meth:`submit` a module-level function and its arguments (they must pickle); a future
+    back. A context manager; :meth:`close` waits for what was submitted.
+    """
+
+    def __init__(self, processes: int = RENDER_PROCESSES):
+        saved = single_threaded_blas()  # read by each spawned interpreter as it starts
+        try:
+            self._pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"))
+            for _ in range(processes):  # one task each while none is idle: every process is spawned now
+                self._pool.submit(_import_pyplot)
+        finally:
+            restore_environment(saved)
+
+    def submit(self, fn, *args):
+        return self._pool.submit(fn, *args)
+
+    def close(self, cancel: bool = False) -> None:
+        """Wait for the submitted figures (``cancel``: drop those not started), then stop the processes."""
+        self._pool.shutdown(wait=True, cancel_futures=cancel)
+
+    def __enter__(self) -> "RenderPool":
+        return self
+
+    def __exit__(self, kind, value, tb) -> None:
+        self.close(cancel=kind is not None)
+
+
+def _import_pyplot() -> None:
+    _pyplot()
 
 
 def overlay_figures(jobs: list[tuple], processes: int = RENDER_PROCESSES) -> list[tuple[bytes, bytes | None]]:
-    """:func:`overlay_figure` of each of ``jobs`` (its arguments), in order: in ``processes``
-    spawned processes when there are two jobs or more, else here."""
+    """:func:`overlay_figure` of each of ``jobs`` (its arguments), in order: in a
+    :class:`RenderPool` of ``processes`` when there are two jobs or more, else here."""
     jobs = [(overlay_data(runs), *rest) for runs, *rest in jobs]
     if processes < 2 or len(jobs) < 2:
         return [overlay_figure(*job) for job in jobs]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    saved = single_threaded_blas()
-    try:
-        with ProcessPoolExecutor(min(processes, len(jobs)), mp_context=multiprocessing.get_context("spawn")) as pool:
-            return list(pool.map(_overlay_job, jobs))
-    finally:
-        restore_environment(saved)
+    with RenderPool(min(processes, len(jobs))) as pool:
+        return [f.result() for f in [pool.submit(_overlay_job, job) for job in jobs]]
 
 
 def overlay_data(runs: dict) -> dict:

@@ -33,10 +33,12 @@ import pandas as pd
 from pitchlab.core import jsbsim_properties as props
 from pitchlab.flight.metric_catalogue import lower_is_better, metric
 from pitchlab.flight.metrics import METRIC_SETS, metric_set_named
+from pitchlab.outputs.history import read_history
 from pitchlab.campaign import figures, rank_map
 from pitchlab.campaign.claims import CLAIMS_METRIC_SET, FAILS, HOLDS, WITHIN_NOISE, check_claims
-from pitchlab.campaign.plan import slug
-from pitchlab.campaign.tables import GROUPS, SET_COLUMN, SUMMARY_METRICS, mean_interval, rank_label, runs_of
+from pitchlab.campaign.plan import run_id, slug
+from pitchlab.campaign.tables import (GROUPS, SET_COLUMN, SUMMARY_METRICS, mean_interval, metrics_table, rank_label,
+                                      runs_of, summary_table)
 
 VALUE_FORMAT = ".4g"
 """The report's precision: every mean and interval to four significant figures, scaled to the
@@ -448,11 +450,52 @@ def case_runs(metrics: pd.DataFrame, read):
         yield plant, case, part, runs
 
 
+def overlay_title(plant: str, case: str) -> str:
+    return f"{case} on the {plant}: every controller, with its faults and without"
+
+
+def _keep(out: figures.CampaignFigures, name: str, figure: tuple[bytes, bytes | None]) -> bytes:
+    """Put ``figure`` (PNG, SVG or None) into ``out.files`` as ``plots/NAME.png`` (and
+    ``svg/NAME.svg``); its PNG back."""
+    png, vector = figure
+    out.files[f"plots/{name}.png"] = png
+    if vector is not None:
+        out.files[f"svg/{name}.svg"] = vector
+    return png
+
+
+def _overlay_name(plant: str, case: str) -> str:
+    return f"overlay_{slug(plant)}--{slug(case)}"
+
+
+def _all_costs(costs: list[pd.DataFrame]) -> pd.DataFrame:
+    return pd.concat(costs, ignore_index=True) if costs else pd.DataFrame(columns=COST_COLUMNS)
+
+
+def _sweeps_and_rank_maps(out: figures.CampaignFigures, summary: pd.DataFrame, headline: str, styles: dict,
+                          svg: bool, rank_maps=None) -> figures.CampaignFigures:
+    """Add the sweeps' figures of ``summary`` and the rank maps to ``out`` (``rank_maps``:
+    (plant, case) -> figure, already drawn; None: drawn here from ``summary``)."""
+    for key, cases in figures.sweeps_of(summary).items():
+        plant, stem, parameter, suffix = key
+        frame = figures.sweep_frame(summary, plant, cases, headline)
+        if frame.empty:
+            continue
+        out.sweeps[key] = _keep(out, f"sweep_{slug(plant)}--{slug(stem + suffix)}", figures.sweep_figure(
+            frame, parameter, f"{stem}{suffix} on the {plant}: each metric over {parameter}", styles, svg=svg))
+    if rank_maps is None:
+        rank_maps = rank_map.rank_map_figures(summary, headline, svg)
+    for (plant, case), figure in rank_maps.items():
+        out.rank_maps[(plant, case)] = _keep(out, rank_map.file_stem(plant, case), figure)
+    return out
+
+
 def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenarios: dict,
                      metric_set: str = CLAIMS_METRIC_SET, svg: bool = False) -> figures.CampaignFigures:
     """Every figure of a campaign, PNG in ``plots/`` and, with ``svg``, SVG in ``svg/``
     (:mod:`.figures`): an overlay per plant and case, a figure per sweep, a rank map per plant and
-    case (:mod:`.rank_map`); and the faults' cost per phase (:func:`phase_costs`). ``scenarios``: (plant, case) -> scenario; ``read`` as :func:`case_runs`."""
+    case (:mod:`.rank_map`); and the faults' cost per phase (:func:`phase_costs`). ``scenarios``: (plant, case) -> scenario; ``read`` as :func:`case_runs`.
+    :class:`FigureStream` makes the same while the runs fly."""
     out = figures.CampaignFigures()
     styles = figures.controller_styles(runs_of(metrics)["controller"]) if len(metrics) else {}
     costs, jobs, keys = [], [], []
@@ -460,33 +503,106 @@ def campaign_figures(metrics: pd.DataFrame, summary: pd.DataFrame, read, scenari
         costs.append(phase_costs(runs, rows))
         if not runs:
             continue
-        title = f"{case} on the {plant}: every controller, with its faults and without"
-        jobs.append((figures.overlay_data(runs), fault_onsets(scenarios[(plant, case)]), title, styles, svg))
+        jobs.append((figures.overlay_data(runs), fault_onsets(scenarios[(plant, case)]), overlay_title(plant, case),
+                     styles, svg))
         keys.append((plant, case))
-    for (plant, case), (png, vector) in zip(keys, figures.overlay_figures(jobs)):
-        name = f"overlay_{slug(plant)}--{slug(case)}"
-        out.files[f"plots/{name}.png"] = png
-        if vector is not None:
-            out.files[f"svg/{name}.svg"] = vector
-        out.overlays[(plant, case)] = png
-    out.fault_costs = pd.concat(costs, ignore_index=True) if costs else pd.DataFrame(columns=COST_COLUMNS)
-    headline = metric_set_named(metric_set).name
-    for key, cases in figures.sweeps_of(summary).items():
-        plant, stem, parameter, suffix = key
-        frame = figures.sweep_frame(summary, plant, cases, headline)
-        if frame.empty:
-            continue
-        png, vector = figures.sweep_figure(frame, parameter, f"{stem}{suffix} on the {plant}: each metric over "
-                                           f"{parameter}", styles, svg=svg)
-        name = f"sweep_{slug(plant)}--{slug(stem + suffix)}"
-        out.files[f"plots/{name}.png"] = png
-        if vector is not None:
-            out.files[f"svg/{name}.svg"] = vector
-        out.sweeps[key] = png
-    for (plant, case), (png, vector) in rank_map.rank_map_figures(summary, headline, svg).items():
-        name = rank_map.file_stem(plant, case)
-        out.files[f"plots/{name}.png"] = png
-        if vector is not None:
-            out.files[f"svg/{name}.svg"] = vector
-        out.rank_maps[(plant, case)] = png
-    return out
+    for key, figure in zip(keys, figures.overlay_figures(jobs)):
+        out.overlays[key] = _keep(out, _overlay_name(*key), figure)
+    out.fault_costs = _all_costs(costs)
+    return _sweeps_and_rank_maps(out, summary, metric_set_named(metric_set).name, styles, svg)
+
+
+class StoreReader:
+    """``read(row)`` of :func:`case_runs` for a campaign's store (:class:`.store.CampaignStore`):
+    a run's history, its :data:`HISTORY_COLUMNS` only, or None without one. It pickles, so a
+    render process reads a case's histories for itself."""
+
+    def __init__(self, store):
+        self.store = store
+
+    def __call__(self, row):
+        path = self.store.history_path(run_id(row.plant, row.case, row.controller, row.condition, row.seed_index))
+        if not path.is_file():
+            return None
+        return read_history(path, row.plant, HISTORY_COLUMNS)
+
+
+def case_overlay(metrics: pd.DataFrame, read, onsets, title: str, styles: dict, svg: bool):
+    """(the faults' cost, the overlay or None) of the one case of ``metrics`` (its
+    :func:`~.tables.metrics_table`), its histories read by ``read``: a render process's job."""
+    for _, _, rows, runs in case_runs(metrics, read):
+        overlay = figures.overlay_figure(figures.overlay_data(runs), onsets, title, styles, svg) if runs else None
+        return phase_costs(runs, rows), overlay
+    return pd.DataFrame(columns=COST_COLUMNS), None
+
+
+def case_rank_map(metrics: pd.DataFrame, headline: str, svg: bool):
+    """The rank map (:func:`.rank_map.rank_map_figures`) of the one case of ``metrics``, from
+    its own summary (a case's summary rows do not depend on the other cases), or None."""
+    return next(iter(rank_map.rank_map_figures(summary_table(metrics), headline, svg).values()), None)
+
+
+class FigureStream:
+    """A campaign's per-case figures, drawn in a :class:`.figures.RenderPool` while the other
+    cases fly: once the last run of a case is recorded (:meth:`recorded`), its histories are
+    read, its faults' cost measured and its overlay drawn in one process, its rank map in the
+    other. :meth:`collect` then gives what :func:`campaign_figures` gives, the same bytes.
+
+    ``tasks``: every planned run (:func:`.plan.plan_runs`); ``records``: the campaign's records
+    by run id, filled as runs end (the cases already finished are submitted at once);
+    ``scenarios``: (plant, case) -> scenario.
+    """
+
+    def __init__(self, pool: figures.RenderPool, store, tasks, records: dict, scenarios: dict,
+                 metric_set: str = CLAIMS_METRIC_SET, svg: bool = False):
+        self.pool, self.records, self.scenarios, self.svg = pool, records, scenarios, svg
+        self.reader = StoreReader(store)
+        self.headline = metric_set_named(metric_set).name
+        self.styles = figures.controller_styles(t.controller for t in tasks)
+        self.tasks: dict[tuple[str, str], list] = {}
+        for t in tasks:
+            self.tasks.setdefault((t.plant, t.case), []).append(t)
+        self.case_of = {t.run_id: key for key, ts in self.tasks.items() for t in ts}
+        self.left = {key: {t.run_id for t in ts if t.run_id not in records} for key, ts in self.tasks.items()}
+        self.jobs: dict = {}
+        for key, left in self.left.items():
+            if not left:
+                self._submit(key)
+
+    def recorded(self, run: str) -> None:
+        """Run ``run`` (its id) is recorded: its case's figures are submitted if it was the last."""
+        key = self.case_of.get(run)
+        left = self.left.get(key)
+        if left is not None and run in left:
+            left.discard(run)
+            if not left:
+                self._submit(key)
+
+    def _submit(self, key) -> None:
+        metrics = metrics_table(self.tasks[key], self.records)
+        plant, case = key
+        self.jobs[key] = (self.pool.submit(case_overlay, metrics, self.reader, fault_onsets(self.scenarios[key]),
+                                           overlay_title(plant, case), self.styles, self.svg),
+                          self.pool.submit(case_rank_map, metrics, self.headline, self.svg))
+
+    def collect(self, metrics: pd.DataFrame, summary: pd.DataFrame) -> figures.CampaignFigures:
+        """Every figure and the faults' cost, as :func:`campaign_figures` of ``metrics`` and
+        ``summary`` (every run recorded) gives them: the cases' from the render processes (a
+        case not yet submitted is submitted now), the sweeps' drawn here."""
+        out = figures.CampaignFigures()
+        keys = list(dict.fromkeys(zip(metrics["plant"], metrics["case"])))
+        for key in keys:
+            if key not in self.jobs:
+                self._submit(key)
+        costs, maps = [], {}
+        for key in keys:
+            overlay, ranks = self.jobs[key]
+            cost, figure = overlay.result()
+            costs.append(cost)
+            if figure is not None:
+                out.overlays[key] = _keep(out, _overlay_name(*key), figure)
+            figure = ranks.result()
+            if figure is not None:
+                maps[key] = figure
+        out.fault_costs = _all_costs(costs)
+        return _sweeps_and_rank_maps(out, summary, self.headline, self.styles, self.svg, maps)

@@ -21,7 +21,6 @@ import pandas as pd
 from pitchlab import __version__
 from pitchlab.controllers import controller_kind
 from pitchlab.core.errors import PitchlabError
-from pitchlab.outputs.history import read_history
 from pitchlab.execution.isolation import ProcessDied, call_isolated
 from pitchlab.core.paths import portable_path, project_root
 from pitchlab.plants import DEFAULT_PLANT, plant_kind
@@ -32,7 +31,8 @@ from pitchlab.flight.metrics import metric_set_named
 from pitchlab.campaign import report as campaign_report
 from pitchlab.campaign.across import across_html, across_markdown, claims_across_frame, ranking_frame
 from pitchlab.campaign.claims import CLAIMS_METRIC_SET
-from pitchlab.campaign.executors import make_executor
+from pitchlab.campaign.executors import make_executor, started
+from pitchlab.campaign import figures
 from pitchlab.campaign.markdown import results_markdown
 from pitchlab.campaign.plan import DEFAULT_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id
 from pitchlab.campaign.store import CampaignStore
@@ -221,20 +221,17 @@ def aircraft_variants(cases, aircraft) -> dict[str, tuple[str, str]]:
     return {sc.case: (sc.case.rsplit("@", 1)[0], sc.aircraft) for p, sc in cases if plant_kind(p).has_aircraft}
 
 
-def _reader(store: CampaignStore):
-    def read(row):
-        path = store.history_path(run_id(row.plant, row.case, row.controller, row.condition, row.seed_index))
-        if not path.is_file():
-            return None
-        return read_history(path, row.plant, campaign_report.HISTORY_COLUMNS)
-    return read
+def _reader(store: CampaignStore) -> campaign_report.StoreReader:
+    return campaign_report.StoreReader(store)
 
 
 def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cases,
-                  metric_set: str = CLAIMS_METRIC_SET, analysis=None, svg: bool = False) -> CampaignResult:
+                  metric_set: str = CLAIMS_METRIC_SET, analysis=None, svg: bool = False,
+                  stream: campaign_report.FigureStream | None = None) -> CampaignResult:
     """Tables, overlays and the HTML report from the finished runs; claims and headline tables
     in ``metric_set``; with ``analysis`` (:func:`.analysis.analysis_table`, ``--analyse``) its
-    table, report section and criterion charts too; with ``svg`` the figures as SVG too."""
+    table, report section and criterion charts too; with ``svg`` the figures as SVG too. The
+    figures: ``stream``'s (drawn while the runs flew), or drawn now."""
     metrics = metrics_table(tasks, records)
     summary = summary_table(metrics)
     claims = campaign_report.claims_frame(summary, metric_set)
@@ -255,7 +252,10 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
         analysis_section = analysis_html(analysis, criterion_charts(analysis))
     store.write_text(MARKDOWN_FILE, markdown)
     scenarios = {(p, sc.case): sc for p, sc in cases}
-    figs = campaign_report.campaign_figures(metrics, summary, _reader(store), scenarios, metric_set, svg)
+    if stream is not None:
+        figs = stream.collect(metrics, summary)
+    else:
+        figs = campaign_report.campaign_figures(metrics, summary, _reader(store), scenarios, metric_set, svg)
     for name, data in figs.files.items():
         store.write_bytes(name, data)
     descriptions = {sc.case: sc.description for _, sc in cases}
@@ -341,6 +341,16 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plan
                **({"aircraft": aircraft} if aircraft else {})}
     store = CampaignStore(Path(out), identity)
     store.check()  # a refused campaign writes nothing: the folder is created once all is known good
+    # the workers and the render processes start now: their start-up overlaps the design step
+    with started(ex), figures.RenderPool() as render:
+        return _designed_and_flown(ex, render, store, cases, controllers, request, seeds, seed, gyro_preset, noise,
+                                   fuzzy_reading, metric_set, root, progress, analyse, controller_timeout_s, svg)
+
+
+def _designed_and_flown(ex, render, store: CampaignStore, cases, controllers, request: dict, seeds: int, seed: int,
+                        gyro_preset, noise: str, fuzzy_reading, metric_set: str, root, progress, analyse: bool,
+                        controller_timeout_s, svg: bool) -> CampaignResult:
+    """:func:`compare` from its design step on, ``ex``'s workers and ``render``'s processes started."""
     try:  # in a child process: a JSBSim abort while designing refuses the campaign, in one line
         specs = call_isolated(design_specs, cases, controllers, root, progress=progress, fuzzy_reading=fuzzy_reading)
     except ProcessDied as exc:
@@ -358,6 +368,8 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plan
     tasks = plan_runs(cases, controllers, seeds, seed, specs, gyro_preset, noise, fuzzy_reading, controller_timeout_s)
     store.open(request)
     records = store.finished()
+    stream = campaign_report.FigureStream(render, store, tasks, records, {(p, sc.case): sc for p, sc in cases},
+                                          metric_set, svg)
     if store.damaged and progress is not None:
         shown = ", ".join(f"{run} ({why})" for run, why in store.damaged[:3])
         more = f" and {len(store.damaged) - 3} more" if len(store.damaged) > 3 else ""
@@ -371,6 +383,7 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plan
     def on_record(record: dict) -> None:
         saved = store.save(record)
         records[saved["run_id"]] = saved
+        stream.recorded(saved["run_id"])
         state["done"] += 1
         state["flown"] += 1
         state["failed"] += saved.get("status") != "ok"
@@ -383,6 +396,6 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plan
         progress(f"campaign: {len(tasks)} runs, {skipped} already finished, {len(todo)} to fly on "
                  f"{ex.name} x {ex.workers}")
     ex.run(todo, on_record)
-    result = write_outputs(store, tasks, records, request, cases, metric_set, analysis, svg)
+    result = write_outputs(store, tasks, records, request, cases, metric_set, analysis, svg, stream)
     result.flown, result.skipped = state["flown"], skipped
     return result

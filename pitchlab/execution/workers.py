@@ -17,8 +17,8 @@ knows which item a dead worker held:
   instead of recording every item as failed.
 
 Workers are spawned (a fresh interpreter) with single-threaded BLAS, like
-:class:`~pitchlab.execution.pool.ProcessExecutor`; ``task``, ``initializer`` and the items
-must pickle.
+:class:`~pitchlab.execution.pool.ProcessExecutor`, by the first :meth:`WorkerPool.run` or ahead of
+it by :meth:`WorkerPool.start`; ``task``, ``initializer`` and the items must pickle.
 """
 
 from __future__ import annotations
@@ -134,9 +134,29 @@ class WorkerPool:
         self.failed = failed
         self.run_timeout_s = run_timeout_s
         self.cannot_start = cannot_start
+        self._started: list[_Worker] | None = None
 
     def check(self) -> None:
-        """Nothing to check before the items: the pool starts with the first one."""
+        """Nothing to check before the items: the pool starts with :meth:`start` or the first one."""
+
+    def start(self) -> None:
+        """Spawn the workers now, ahead of :meth:`run`, so that their start-up (about 1.8 s of
+        imports each, JSBSim, pandas and scipy among them) overlaps what the caller does
+        meanwhile (a campaign's design step). :meth:`run` takes them over and stops them at its
+        end; :meth:`stop` stops them if it never comes. A second call does nothing."""
+        if self._started is None:
+            saved = single_threaded_blas()  # read by a spawned interpreter as it starts
+            try:
+                ctx = multiprocessing.get_context("spawn")
+                self._started = [_Worker(ctx, self.task, self.initializer, self.initargs) for _ in range(self.workers)]
+            finally:
+                restore_environment(saved)
+
+    def stop(self) -> None:
+        """Stop the workers :meth:`start` spawned and no :meth:`run` took over."""
+        started, self._started = self._started or [], None
+        for w in started:
+            w.stop()
 
     def pids(self) -> list[int]:
         """Process ids of the live workers (for tests that kill one)."""
@@ -176,7 +196,8 @@ class WorkerPool:
                                                              f"on each of {attempts[index]} attempts"))
 
         try:
-            self._pool = [new_worker() for _ in range(min(self.workers, max(len(pending), 1)))]
+            started, self._started = self._started, None
+            self._pool = started or [new_worker() for _ in range(min(self.workers, max(len(pending), 1)))]
             while pending or any(w.item is not None for w in self._pool):
                 for w in list(self._pool):
                     if w.item is not None or not pending:
