@@ -427,16 +427,23 @@ def run_metrics(history: pd.DataFrame, metric_set: str | MetricSet = DEFAULT_MET
     then the set's whole-run metrics, if any. The windows' ends are given in the result (s).
     A run without a step gives only ``step_time_s`` (NaN).
     """
-    ms = metric_set_named(metric_set)
+    return _in_set(_shared(history), metric_set_named(metric_set))
+
+
+def _shared(history: pd.DataFrame) -> tuple[dict, tuple | None]:
+    """What every metric set measures alike on ``history``: the windows (the result's first
+    keys) and, after the set's step metrics, the RMSEs and final errors; with the step window's
+    times and attitude, the target and initial attitude, and the whole run's times and attitude
+    for the set's own metrics (None: no step)."""
     cmd = history["theta_cmd_deg"]
     theta = history["theta_deg"]
     times = history.index.to_numpy()
     result: dict = {"step_time_s": math.nan}
     if len(history) < 3:
-        return result
+        return result, None
     t_step = _first_change(cmd, float(theta.iloc[0]), tol=1e-6)
     if t_step is None:
-        return result
+        return result, None
     i_step = int(np.searchsorted(times, t_step))
     y0 = float(theta.iloc[max(i_step - 1, 0)])
     target = float(cmd.iloc[i_step])
@@ -447,12 +454,10 @@ def run_metrics(history: pd.DataFrame, metric_set: str | MetricSet = DEFAULT_MET
         onsets.append(float(times[i_step + later[0]]))
     t_fault = min(onsets) if onsets else math.inf
     step_window = history[(history.index >= t_step) & (history.index < t_fault)]
-    step = ms.step(step_window.index.to_numpy(dtype=float), step_window["theta_deg"].to_numpy(dtype=float), target, y0)
     whole = history[history.index >= t_step]
     result.update({"step_time_s": t_step, "initial_theta_deg": y0, "target_theta_deg": target,
                    "step_window_end_s": float(min(t_fault, times[-1])), "end_time_s": float(times[-1])})
-    result.update({k: float(step[k]) for k in STEP_KEYS})
-    result["rmse_deg"] = float(np.sqrt(np.mean((whole["theta_deg"] - whole["theta_cmd_deg"]) ** 2)))
+    common = {"rmse_deg": float(np.sqrt(np.mean((whole["theta_deg"] - whole["theta_cmd_deg"]) ** 2)))}
     # each fault phase: fault-free, temperature only, temperature and noise
     phases = {"fault_free": (whole["fault_temperature"] == 0) & (whole["fault_noise"] == 0),
               "temperature": (whole["fault_temperature"] == 1) & (whole["fault_noise"] == 0),
@@ -460,19 +465,36 @@ def run_metrics(history: pd.DataFrame, metric_set: str | MetricSet = DEFAULT_MET
     for phase, mask in phases.items():
         part = whole[mask]
         err = part["theta_deg"] - part["theta_cmd_deg"]
-        result[f"rmse_{phase}_deg"] = float(np.sqrt(np.mean(err ** 2))) if len(part) else math.nan
+        common[f"rmse_{phase}_deg"] = float(np.sqrt(np.mean(err ** 2))) if len(part) else math.nan
     amplitude = abs(target - y0)
-    result["rmse_noise_pct"] = 100.0 * result["rmse_noise_deg"] / amplitude if amplitude > 0 else math.nan
+    common["rmse_noise_pct"] = 100.0 * common["rmse_noise_deg"] / amplitude if amplitude > 0 else math.nan
     tail = history.iloc[int(len(history) * 0.9):]
     tail_err = (tail["theta_deg"] - tail["theta_cmd_deg"]).abs()
-    result["final_10pct_max_error_deg"] = float(tail_err.max())
-    result["final_10pct_mean_error_deg"] = float(tail_err.mean())
+    common["final_10pct_max_error_deg"] = float(tail_err.max())
+    common["final_10pct_mean_error_deg"] = float(tail_err.mean())
+    step = (step_window.index.to_numpy(dtype=float), step_window["theta_deg"].to_numpy(dtype=float), target, y0)
+    return result, (step, common, times.astype(float), theta.to_numpy(dtype=float))
+
+
+def _in_set(shared: tuple[dict, tuple | None], ms: MetricSet) -> dict:
+    """:func:`run_metrics`' result in ``ms`` from :func:`_shared`'s (each set's functions are
+    given arrays of their own)."""
+    head, rest = shared
+    result = dict(head)
+    if rest is None:
+        return result
+    (t, y, target, y0), common, times, theta = rest
+    step = ms.step(t.copy(), y.copy(), target, y0)
+    result.update({k: float(step[k]) for k in STEP_KEYS})
+    result.update(common)
     if ms.whole_run is not None:
-        extra = ms.whole_run(times.astype(float), theta.to_numpy(dtype=float))
+        extra = ms.whole_run(times.copy(), theta.copy())
         result.update({k: float(extra[k]) for k in ms.run_keys})
     return result
 
 
 def run_metric_sets(history: pd.DataFrame) -> dict[str, dict]:
-    """:func:`run_metrics` of ``history`` in every set of :data:`METRIC_SETS`, by name (registry order)."""
-    return {name: run_metrics(history, ms) for name, ms in METRIC_SETS.items()}
+    """:func:`run_metrics` of ``history`` in every set of :data:`METRIC_SETS`, by name (registry
+    order); what the sets measure alike is measured once."""
+    shared = _shared(history)
+    return {name: _in_set(shared, ms) for name, ms in METRIC_SETS.items()}
