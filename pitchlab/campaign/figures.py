@@ -215,7 +215,8 @@ class RenderPool:
     that this start-up overlaps the caller's own work (a campaign's design step and runs).
 
     :meth:`submit` a module-level function and its arguments (they must pickle); a future
-    back. A context manager; :meth:`close` waits for what was submitted.
+    back. A context manager: leaving it without an error, the processes end in the background
+    (the caller has what it waited for); with one, those not started are dropped.
     """
 
     def __init__(self, processes: int = RENDER_PROCESSES):
@@ -230,15 +231,16 @@ class RenderPool:
     def submit(self, fn, *args):
         return self._pool.submit(fn, *args)
 
-    def close(self, cancel: bool = False) -> None:
-        """Wait for the submitted figures (``cancel``: drop those not started), then stop the processes."""
-        self._pool.shutdown(wait=True, cancel_futures=cancel)
+    def close(self, cancel: bool = False, wait: bool = True) -> None:
+        """Stop the processes once the submitted figures are drawn (``cancel``: drop those not
+        started); ``wait``: until they have ended."""
+        self._pool.shutdown(wait=wait, cancel_futures=cancel)
 
     def __enter__(self) -> "RenderPool":
         return self
 
     def __exit__(self, kind, value, tb) -> None:
-        self.close(cancel=kind is not None)
+        self.close(cancel=kind is not None, wait=kind is not None)
 
 
 def _import_pyplot() -> None:

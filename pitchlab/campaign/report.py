@@ -537,9 +537,11 @@ def case_overlay(metrics: pd.DataFrame, read, onsets, title: str, styles: dict, 
 
 
 def case_rank_map(metrics: pd.DataFrame, headline: str, svg: bool):
-    """The rank map (:func:`.rank_map.rank_map_figures`) of the one case of ``metrics``, from
-    its own summary (a case's summary rows do not depend on the other cases), or None."""
-    return next(iter(rank_map.rank_map_figures(summary_table(metrics), headline, svg).values()), None)
+    """(the summary, the rank map or None: :func:`.rank_map.rank_map_figures`) of the one case
+    of ``metrics``: a render process's job. A case's rows of :func:`~.tables.summary_table` do
+    not depend on the other cases."""
+    summary = summary_table(metrics)
+    return summary, next(iter(rank_map.rank_map_figures(summary, headline, svg).values()), None)
 
 
 class FigureStream:
@@ -585,23 +587,35 @@ class FigureStream:
                                            overlay_title(plant, case), self.styles, self.svg),
                           self.pool.submit(case_rank_map, metrics, self.headline, self.svg))
 
+    def _cases(self, metrics: pd.DataFrame) -> list[tuple[str, str]]:
+        """(plant, case) of ``metrics`` (every run recorded) in its order, each submitted."""
+        keys = list(dict.fromkeys(zip(metrics["plant"], metrics["case"])))
+        for key in keys:
+            if key not in self.jobs:
+                self._submit(key)
+        return keys
+
+    def summary(self, metrics: pd.DataFrame) -> pd.DataFrame:
+        """:func:`~.tables.summary_table` of ``metrics`` (every run recorded), from the cases'
+        summaries the render processes made."""
+        keys = self._cases(metrics)
+        if not keys:
+            return summary_table(metrics)
+        return pd.concat([self.jobs[key][1].result()[0] for key in keys], ignore_index=True)
+
     def collect(self, metrics: pd.DataFrame, summary: pd.DataFrame) -> figures.CampaignFigures:
         """Every figure and the faults' cost, as :func:`campaign_figures` of ``metrics`` and
         ``summary`` (every run recorded) gives them: the cases' from the render processes (a
         case not yet submitted is submitted now), the sweeps' drawn here."""
         out = figures.CampaignFigures()
-        keys = list(dict.fromkeys(zip(metrics["plant"], metrics["case"])))
-        for key in keys:
-            if key not in self.jobs:
-                self._submit(key)
         costs, maps = [], {}
-        for key in keys:
+        for key in self._cases(metrics):
             overlay, ranks = self.jobs[key]
             cost, figure = overlay.result()
             costs.append(cost)
             if figure is not None:
                 out.overlays[key] = _keep(out, _overlay_name(*key), figure)
-            figure = ranks.result()
+            figure = ranks.result()[1]
             if figure is not None:
                 maps[key] = figure
         out.fault_costs = _all_costs(costs)

@@ -233,7 +233,7 @@ def write_outputs(store: CampaignStore, tasks, records: dict, request: dict, cas
     table, report section and criterion charts too; with ``svg`` the figures as SVG too. The
     figures: ``stream``'s (drawn while the runs flew), or drawn now."""
     metrics = metrics_table(tasks, records)
-    summary = summary_table(metrics)
+    summary = stream.summary(metrics) if stream is not None else summary_table(metrics)
     claims = campaign_report.claims_frame(summary, metric_set)
     store.write_text(METRICS_FILE, to_csv_text(metrics))
     store.write_text(SUMMARY_FILE, to_csv_text(summary))

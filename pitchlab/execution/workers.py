@@ -89,6 +89,11 @@ class _Worker:
         self.started = 0.0
 
     def stop(self, kill: bool = False) -> None:
+        self.end(kill)
+        self.join()
+
+    def end(self, kill: bool = False) -> None:
+        """Ask the worker to end (``kill``: kill it), without waiting for it."""
         try:
             if kill:
                 self.process.kill()
@@ -96,6 +101,9 @@ class _Worker:
                 self.conn.send(None)
         except (OSError, ValueError):
             pass
+
+    def join(self) -> None:
+        """Wait for the worker to end (killed after 5 s)."""
         self.process.join(timeout=5)
         if self.process.is_alive():
             self.process.kill()
@@ -135,6 +143,8 @@ class WorkerPool:
         self.run_timeout_s = run_timeout_s
         self.cannot_start = cannot_start
         self._started: list[_Worker] | None = None
+        self._ended: list[_Worker] = []
+        """Workers a run asked to end: :meth:`stop` or the next run waits for them."""
 
     def check(self) -> None:
         """Nothing to check before the items: the pool starts with :meth:`start` or the first one."""
@@ -153,10 +163,17 @@ class WorkerPool:
                 restore_environment(saved)
 
     def stop(self) -> None:
-        """Stop the workers :meth:`start` spawned and no :meth:`run` took over."""
+        """Stop the workers :meth:`start` spawned and no :meth:`run` took over, and wait for
+        those a run ended."""
         started, self._started = self._started or [], None
         for w in started:
-            w.stop()
+            w.end()
+        self._join_ended(started)
+
+    def _join_ended(self, more=()) -> None:
+        ended, self._ended = self._ended + list(more), []
+        for w in ended:
+            w.join()
 
     def pids(self) -> list[int]:
         """Process ids of the live workers (for tests that kill one)."""
@@ -164,6 +181,7 @@ class WorkerPool:
 
     def run(self, items, on_record) -> None:
         """``on_record(record)`` in this process for each item as it ends (module docstring)."""
+        self._join_ended()
         ctx = multiprocessing.get_context("spawn")
         saved = single_threaded_blas()
         pending = deque(enumerate(items))
@@ -242,8 +260,9 @@ class WorkerPool:
                         continue
                     w.process.join(timeout=5)
                     died(w, w.process.exitcode)
-        finally:
+        finally:  # the workers end while the caller goes on (a campaign's tables); stop() waits for them
             for w in self._pool:
-                w.stop(kill=w.item is not None)
+                w.end(kill=w.item is not None)
+            self._ended += self._pool
             self._pool = []
             restore_environment(saved)
