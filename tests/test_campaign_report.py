@@ -17,7 +17,7 @@ from pitchlab.campaign import rank_map, report as campaign_report
 from pitchlab.campaign.figures import DPI, seed_band, sweep_point, sweeps_of, thin
 from pitchlab.campaign.runner import _reader
 from pitchlab.campaign.store import CampaignStore
-from pitchlab.campaign.tables import SUMMARY_METRICS, runs_of
+from pitchlab.campaign.tables import SUMMARY_METRICS, runs_of, summary_table, to_csv_text
 from pitchlab.flight.sweeps import load_scenarios
 
 CONTROLLERS = ("pi", "pid")
@@ -193,6 +193,15 @@ def test_the_fault_cost_is_measured_in_the_phase_where_the_fault_acts(campaign, 
                    & (runs["condition"] == "faulted") & (runs["seed_index"] == r.seed_index)].iloc[0]
         assert r.faulted_deg == row[f"rmse_{r.phase}_deg"]
     assert "temperature-fault phase: RMSE, deg" in campaign["page"]
+
+
+def test_the_summary_from_the_cases_is_the_summary_of_the_whole(campaign):
+    """compare's summary comes from each case's, made in the render processes (report.FigureStream)."""
+    result = campaign["result"]
+    whole = summary_table(result.metrics)
+    pd.testing.assert_frame_equal(result.summary, whole, check_exact=True)
+    assert to_csv_text(result.summary) == to_csv_text(whole)
+    assert result.summary["case"].nunique() > 1
 
 
 def test_the_figures_are_byte_reproducible(campaign, figs):

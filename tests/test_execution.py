@@ -96,6 +96,31 @@ def test_the_worker_pool_flies_any_module_level_task():
     assert sorted(records) == [1, 4, 9]
 
 
+def _pid(_):
+    import os
+
+    return os.getpid()
+
+
+def test_workers_started_ahead_are_the_ones_that_run_and_stop_ends_them():
+    from pitchlab.execution.workers import WorkerPool
+
+    pool = WorkerPool(_pid, workers=2)
+    pool.start()
+    ahead = [w.process for w in pool._started]
+    assert all(p.is_alive() for p in ahead)
+    records = []
+    pool.run(list(range(6)), records.append)
+    assert set(records) <= {p.pid for p in ahead} and len(records) == 6  # no worker spawned afresh
+    pool.stop()
+    assert not any(p.is_alive() for p in ahead)
+    unused = WorkerPool(_pid, workers=1)
+    unused.start()
+    process = unused._started[0].process
+    unused.stop()  # started, never run (a campaign refused in its design step): stopped all the same
+    assert not process.is_alive()
+
+
 def test_the_execution_layer_imports_only_core_and_itself():
     import ast
 

@@ -163,11 +163,11 @@ class WorkerPool:
                 restore_environment(saved)
 
     def stop(self) -> None:
-        """Stop the workers :meth:`start` spawned and no :meth:`run` took over, and wait for
-        those a run ended."""
+        """Stop the workers :meth:`start` spawned and no :meth:`run` took over (killed: they
+        hold nothing, and may still be starting), and wait for those a run ended."""
         started, self._started = self._started or [], None
         for w in started:
-            w.end()
+            w.end(kill=True)
         self._join_ended(started)
 
     def _join_ended(self, more=()) -> None:
