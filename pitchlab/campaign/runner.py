@@ -34,7 +34,7 @@ from pitchlab.campaign.claims import CLAIMS_METRIC_SET
 from pitchlab.campaign.executors import make_executor, started
 from pitchlab.campaign import figures
 from pitchlab.campaign.markdown import results_markdown
-from pitchlab.campaign.plan import DEFAULT_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs, run_id
+from pitchlab.campaign.plan import DEFAULT_CONTROLLERS, DEFAULT_NOISE, file_digest, noise_mode, plan_runs
 from pitchlab.campaign.store import CampaignStore
 from pitchlab.campaign.tables import metrics_table, runs_of, summary_table, to_csv_text
 from pitchlab.core.identity import code_digest, library_versions
