@@ -17,8 +17,8 @@ knows which item a dead worker held:
   instead of recording every item as failed.
 
 Workers are spawned (a fresh interpreter) with single-threaded BLAS, like
-:class:`~pitchlab.execution.pool.ProcessExecutor`; ``task``, ``initializer`` and the items
-must pickle.
+:class:`~pitchlab.execution.pool.ProcessExecutor`, by the first :meth:`WorkerPool.run` or ahead of
+it by :meth:`WorkerPool.start`; ``task``, ``initializer`` and the items must pickle.
 """
 
 from __future__ import annotations
@@ -89,6 +89,11 @@ class _Worker:
         self.started = 0.0
 
     def stop(self, kill: bool = False) -> None:
+        self.end(kill)
+        self.join()
+
+    def end(self, kill: bool = False) -> None:
+        """Ask the worker to end (``kill``: kill it), without waiting for it."""
         try:
             if kill:
                 self.process.kill()
@@ -96,6 +101,9 @@ class _Worker:
                 self.conn.send(None)
         except (OSError, ValueError):
             pass
+
+    def join(self) -> None:
+        """Wait for the worker to end (killed after 5 s)."""
         self.process.join(timeout=5)
         if self.process.is_alive():
             self.process.kill()
@@ -134,9 +142,38 @@ class WorkerPool:
         self.failed = failed
         self.run_timeout_s = run_timeout_s
         self.cannot_start = cannot_start
+        self._started: list[_Worker] | None = None
+        self._ended: list[_Worker] = []
+        """Workers a run asked to end: :meth:`stop` or the next run waits for them."""
 
     def check(self) -> None:
-        """Nothing to check before the items: the pool starts with the first one."""
+        """Nothing to check before the items: the pool starts with :meth:`start` or the first one."""
+
+    def start(self) -> None:
+        """Spawn the workers now, ahead of :meth:`run`, so that their start-up (about 1.8 s of
+        imports each, JSBSim, pandas and scipy among them) overlaps what the caller does
+        meanwhile (a campaign's design step). :meth:`run` takes them over and stops them at its
+        end; :meth:`stop` stops them if it never comes. A second call does nothing."""
+        if self._started is None:
+            saved = single_threaded_blas()  # read by a spawned interpreter as it starts
+            try:
+                ctx = multiprocessing.get_context("spawn")
+                self._started = [_Worker(ctx, self.task, self.initializer, self.initargs) for _ in range(self.workers)]
+            finally:
+                restore_environment(saved)
+
+    def stop(self) -> None:
+        """Stop the workers :meth:`start` spawned and no :meth:`run` took over (killed: they
+        hold nothing, and may still be starting), and wait for those a run ended."""
+        started, self._started = self._started or [], None
+        for w in started:
+            w.end(kill=True)
+        self._join_ended(started)
+
+    def _join_ended(self, more=()) -> None:
+        ended, self._ended = self._ended + list(more), []
+        for w in ended:
+            w.join()
 
     def pids(self) -> list[int]:
         """Process ids of the live workers (for tests that kill one)."""
@@ -144,6 +181,7 @@ class WorkerPool:
 
     def run(self, items, on_record) -> None:
         """``on_record(record)`` in this process for each item as it ends (module docstring)."""
+        self._join_ended()
         ctx = multiprocessing.get_context("spawn")
         saved = single_threaded_blas()
         pending = deque(enumerate(items))
@@ -176,7 +214,8 @@ class WorkerPool:
                                                              f"on each of {attempts[index]} attempts"))
 
         try:
-            self._pool = [new_worker() for _ in range(min(self.workers, max(len(pending), 1)))]
+            started, self._started = self._started, None
+            self._pool = started or [new_worker() for _ in range(min(self.workers, max(len(pending), 1)))]
             while pending or any(w.item is not None for w in self._pool):
                 for w in list(self._pool):
                     if w.item is not None or not pending:
@@ -221,8 +260,9 @@ class WorkerPool:
                         continue
                     w.process.join(timeout=5)
                     died(w, w.process.exitcode)
-        finally:
+        finally:  # the workers end while the caller goes on (a campaign's tables); stop() waits for them
             for w in self._pool:
-                w.stop(kill=w.item is not None)
+                w.end(kill=w.item is not None)
+            self._ended += self._pool
             self._pool = []
             restore_environment(saved)

@@ -447,16 +447,23 @@ def run_metrics(history: pd.DataFrame, metric_set: str | MetricSet = DEFAULT_MET
     A run without a step gives only ``step_time_s`` (NaN). Computed on the columns' arrays; the
     means and maxima leave NaN out, as pandas' do.
     """
-    ms = metric_set_named(metric_set)
+    return _in_set(_shared(history), metric_set_named(metric_set))
+
+
+def _shared(history: pd.DataFrame) -> tuple[dict, tuple | None]:
+    """What every metric set measures alike on ``history``: the windows (the result's first
+    keys) and, after the set's step metrics, the RMSEs and final errors; with the step window's
+    times and attitude, the target and initial attitude, and the whole run's times and attitude
+    for the set's own metrics (None: no step)."""
     cmd = history["theta_cmd_deg"].to_numpy(dtype=float)
     theta = history["theta_deg"].to_numpy(dtype=float)
     times = history.index.to_numpy()
     result: dict = {"step_time_s": math.nan}
     if len(history) < 3:
-        return result
+        return result, None
     t_step = _first_change(times, cmd, float(theta[0]), tol=1e-6)
     if t_step is None:
-        return result
+        return result, None
     fault_temperature = history["fault_temperature"].to_numpy()
     fault_noise = history["fault_noise"].to_numpy()
     i_step = int(np.searchsorted(times, t_step))
@@ -469,30 +476,45 @@ def run_metrics(history: pd.DataFrame, metric_set: str | MetricSet = DEFAULT_MET
         onsets.append(float(times[i_step + later[0]]))
     t_fault = min(onsets) if onsets else math.inf
     in_window = (times >= t_step) & (times < t_fault)
-    step = ms.step(times[in_window].astype(float), theta[in_window], target, y0)
     whole = times >= t_step
     result.update({"step_time_s": t_step, "initial_theta_deg": y0, "target_theta_deg": target,
                    "step_window_end_s": float(min(t_fault, times[-1])), "end_time_s": float(times[-1])})
-    result.update({k: float(step[k]) for k in STEP_KEYS})
     error = theta - cmd
-    result["rmse_deg"] = float(np.sqrt(_mean(error[whole] ** 2)))
+    common = {"rmse_deg": float(np.sqrt(_mean(error[whole] ** 2)))}
     # each fault phase: fault-free, temperature only, temperature and noise
     phases = {"fault_free": whole & (fault_temperature == 0) & (fault_noise == 0),
               "temperature": whole & (fault_temperature == 1) & (fault_noise == 0),
               "noise": whole & (fault_noise == 1)}
     for phase, mask in phases.items():
-        result[f"rmse_{phase}_deg"] = float(np.sqrt(_mean(error[mask] ** 2))) if mask.any() else math.nan
+        common[f"rmse_{phase}_deg"] = float(np.sqrt(_mean(error[mask] ** 2))) if mask.any() else math.nan
     amplitude = abs(target - y0)
-    result["rmse_noise_pct"] = 100.0 * result["rmse_noise_deg"] / amplitude if amplitude > 0 else math.nan
+    common["rmse_noise_pct"] = 100.0 * common["rmse_noise_deg"] / amplitude if amplitude > 0 else math.nan
     tail_err = np.abs(error[int(len(history) * 0.9):])
-    result["final_10pct_max_error_deg"] = _max(tail_err)
-    result["final_10pct_mean_error_deg"] = _mean(tail_err)
+    common["final_10pct_max_error_deg"] = _max(tail_err)
+    common["final_10pct_mean_error_deg"] = _mean(tail_err)
+    step = (times[in_window].astype(float), theta[in_window], target, y0)
+    return result, (step, common, times.astype(float), theta)
+
+
+def _in_set(shared: tuple[dict, tuple | None], ms: MetricSet) -> dict:
+    """:func:`run_metrics`' result in ``ms`` from :func:`_shared`'s (each set's functions are
+    given arrays of their own)."""
+    head, rest = shared
+    result = dict(head)
+    if rest is None:
+        return result
+    (t, y, target, y0), common, times, theta = rest
+    step = ms.step(t.copy(), y.copy(), target, y0)
+    result.update({k: float(step[k]) for k in STEP_KEYS})
+    result.update(common)
     if ms.whole_run is not None:
-        extra = ms.whole_run(times.astype(float), theta)
+        extra = ms.whole_run(times.copy(), theta.copy())
         result.update({k: float(extra[k]) for k in ms.run_keys})
     return result
 
 
 def run_metric_sets(history: pd.DataFrame) -> dict[str, dict]:
-    """:func:`run_metrics` of ``history`` in every set of :data:`METRIC_SETS`, by name (registry order)."""
-    return {name: run_metrics(history, ms) for name, ms in METRIC_SETS.items()}
+    """:func:`run_metrics` of ``history`` in every set of :data:`METRIC_SETS`, by name (registry
+    order); what the sets measure alike is measured once."""
+    shared = _shared(history)
+    return {name: _in_set(shared, ms) for name, ms in METRIC_SETS.items()}
