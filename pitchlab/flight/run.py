@@ -13,6 +13,7 @@ JSBSim's message.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
@@ -335,7 +336,12 @@ def _fly(scenario: Scenario, settings: RunSettings, gains, plant, n_frames: int,
     envelope = EnvelopeMonitor(limits=plant.limits or EnvelopeLimits(), dt_s=dt)
     stop_hold_limit = plant.stop_hold_limit_s
 
-    record = np.empty((n_frames, len(_RECORDED) + len(plant.EXTRA_COLUMNS)))  # a row a frame, preallocated
+    # a row a frame, packed into a preallocated buffer: struct packs a row of floats in about half
+    # the work of numpy's row assignment from a tuple
+    width = len(_RECORDED) + len(plant.EXTRA_COLUMNS)
+    row = struct.Struct(f"{width}d")
+    pack_row, row_bytes = row.pack_into, row.size
+    record = bytearray(n_frames * row_bytes)
     written = 0
     sample = plant.sample()
     transitions: list[_Transition] = []
@@ -381,8 +387,9 @@ def _fly(scenario: Scenario, settings: RunSettings, gains, plant, n_frames: int,
                 envelope.time_s = t
                 plant.check(envelope)
                 if envelope.status != OK:
-                    record[k] = (sample.theta_rad, channel.theta_meas, sample.q_rad_s, gyro.output, gyro.temperature_K,
-                                 controller.output, servo.voltage, servo.current_a, servo.output, servo.rate) + sample.raw
+                    pack_row(record, k * row_bytes, sample.theta_rad, channel.theta_meas, sample.q_rad_s, gyro.output,
+                             gyro.temperature_K, controller.output, servo.voltage, servo.current_a, servo.output,
+                             servo.rate, *sample.raw)
                     written = k + 1
                     break
             if temp_on:
@@ -393,8 +400,8 @@ def _fly(scenario: Scenario, settings: RunSettings, gains, plant, n_frames: int,
             theta, q = sample.theta_rad, sample.q_rad_s
             angle = channel_step(dt, theta_cmd, theta, q)
             rate = servo.rate
-            record[k] = (theta, channel.theta_meas, q, gyro.output, gyro.temperature_K,
-                         controller.output, servo.voltage, servo.current_a, angle, rate) + sample.raw
+            pack_row(record, k * row_bytes, theta, channel.theta_meas, q, gyro.output, gyro.temperature_K,
+                     controller.output, servo.voltage, servo.current_a, angle, rate, *sample.raw)
             written = k + 1
             if servo.at_stop:  # the one check of this frame that can end the run
                 envelope.time_s = t
@@ -416,7 +423,8 @@ def _fly(scenario: Scenario, settings: RunSettings, gains, plant, n_frames: int,
     if close is not None:
         close()
 
-    frame = _history_frame(record[:written], changes, scenario.start_s, dt, channel, plant)
+    data = np.frombuffer(record, dtype=float).reshape(n_frames, width)
+    frame = _history_frame(data[:written], changes, scenario.start_s, dt, channel, plant)
     if envelope.status == OK and not np.isfinite(frame.drop(columns=["q_meas_dps"]).to_numpy(dtype=float)).all():
         envelope.fail("diverged", "non-finite values in the channel")
     if progress is not None:
