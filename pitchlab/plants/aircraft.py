@@ -156,7 +156,8 @@ class AircraftPlant:
         self._attitude_max = lim.attitude_max_rad
         margin = 1e-9
         self._elevator_low, self._elevator_high = self._travel_rad[0] + margin, self._travel_rad[1] - margin
-        self._read = self._make_reader()
+        self._frame = self._make_frame()
+        self.step = self._frame  # one Python call a frame fewer than the method
 
     def engage(self, seed: int = 0) -> float:
         """Reset, trim and engage; JSBSim's random generator (turbulence) is seeded with ``seed``.
@@ -265,12 +266,14 @@ class AircraftPlant:
         return {"alpha_rad": alpha, "cas_m_s": vc * KT, "qbar_pa": qbar * PSF_TO_PA, "altitude_m": h * FT}
 
     def _update_sample(self) -> None:
-        self._read()
+        self._frame(0.0, 0.0, 0.0, False)
 
-    def _make_reader(self):
-        """The once-a-frame state read, as a closure over the property getters (a frame's
+    def _make_frame(self):
+        """The frame (the servo's deflection written, JSBSim run, the state read; with
+        ``advance`` False, only the read), as a closure over the property getters (a frame's
         budget is a few microseconds: closure variables are the fastest Python lookups)."""
         s = self._sample
+        set_servo, run = self._set_servo, self._run
         theta_of, q_of, phi_of, alpha_of = self._theta, self._q, self._phi, self._alpha
         qbar_of, vc_of, nz_of, h_of, h_agl_of = self._qbar, self._vc, self._nz, self._h, self._h_agl
         t_of, elevator_of = self._t_r, self._elevator
@@ -281,7 +284,10 @@ class AircraftPlant:
         el_low, el_high = self._elevator_low, self._elevator_high
         r_to_k = RANKINE_TO_KELVIN
 
-        def read() -> None:
+        def frame(dt: float, servo_angle_rad: float, servo_rate_rad_s: float, advance: bool = True) -> None:
+            if advance:
+                set_servo(-servo_angle_rad)
+                run()
             theta = theta_of()
             phi = phi_of()
             alpha = alpha_of()
@@ -298,15 +304,14 @@ class AircraftPlant:
             s.in_envelope = (alpha_watch > alpha and vc > vs and nz_low < nz < nz_high and -att < theta < att
                              and -att < phi < att and el_low < elevator < el_high and h_agl_of() > 0.0)
 
-        return read
+        return frame
 
     def sample(self) -> PlantSample:
         return self._sample
 
     def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
-        self._set_servo(-servo_angle_rad)
-        self._run()
-        self._read()
+        # (replaced per instance by the closure it calls)
+        self._frame(dt, servo_angle_rad, servo_rate_rad_s)
 
     @staticmethod
     def convert_raw(columns: dict) -> None:

@@ -137,6 +137,8 @@ class ReducedGyro:
         self._dt = None
         self._coef_T = math.nan
         self.temperature_K = math.nan
+        # read every frame: an instance attribute is a cheaper read than a class attribute
+        self._resolution_K = self.TEMPERATURE_RESOLUTION_K
         self.reset()
 
     # -- coefficients ---------------------------------------------------------------------
@@ -235,7 +237,7 @@ class ReducedGyro:
     # -- operating conditions -------------------------------------------------------------
     def set_temperature(self, temperature_K: float) -> None:
         """Set the device temperature, K; coefficients follow when it moves by 0.1 K or more."""
-        if not abs(temperature_K - self.temperature_K) < self.TEMPERATURE_RESOLUTION_K:
+        if not abs(temperature_K - self.temperature_K) < self._resolution_K:
             self.temperature_K = float(temperature_K)
             self._coefficients()
 
