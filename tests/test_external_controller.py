@@ -31,6 +31,7 @@ from pitchlab.controllers.external import ExternalSpec
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import load_scenario
+from pitchlab.flight.run import simulate
 from pitchlab.flight.settings import RunSettings
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -391,3 +392,39 @@ def test_compare_analyse_leaves_an_external_controllers_row_empty_and_analyses_t
     assert peer["level_a"] == "" and peer["small_signal_exact"] == ""
     assert f"| {kind.name} | - | - |" in analysis_markdown(table)
     assert not no_zombies()
+
+
+def _children() -> set[int]:
+    """This process's living children (any state but zombie)."""
+    out = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == os.getpid() and fields[0] != "Z":
+                out.add(int(entry.name))
+    return out
+
+
+def test_an_interrupted_run_reaps_its_peer(c_peer):
+    """Ctrl-C in the middle of a run (here: from the progress callback) ends it, and the peer the
+    run started is gone: no zombie and no orphan left running."""
+    before = _children()
+    calls = []
+
+    def interrupt(fraction):
+        calls.append(fraction)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+
+    target = f"exec:{c_peer}"
+    left = None
+    with deadline(60):
+        try:
+            simulate(bench_case(), RunSettings(plant="bench", controller=target),
+                     ExternalSpec(target, AIRCRAFT_GAINS), progress=interrupt)
+        except KeyboardInterrupt:  # checked while the run's frames are still held by the traceback
+            left = _children() - before
+    assert len(calls) == 3 and left == set() and not no_zombies()

@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pitchlab.controllers.boundary import UserCodeError
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.core.errors import PitchlabError
-from pitchlab.execution.fork import call_forked, fork_available
+from pitchlab.execution.fork import ForkFailed, call_forked, fork_available
 from pitchlab.execution.isolation import ProcessDied, call_isolated
 from pitchlab.flight import run
 from pitchlab.flight.scenarios import load_scenario
@@ -200,9 +201,32 @@ def test_a_fork_that_fails_flies_in_this_process(monkeypatch):
     settings, gains, models = RunSettings(plant="bench", controller="pi"), PIDGains(kp=1.0, ki=1.0), ModelCache()
     first = run.simulate(sc, settings, gains, models=models)
 
-    def no_fork(fly):
+    def no_fork():
         raise BlockingIOError(11, "Resource temporarily unavailable")
 
-    monkeypatch.setattr(run, "call_forked", no_fork)
+    monkeypatch.setattr(os, "fork", no_fork)
+    open_fds = len(os.listdir("/proc/self/fd"))
     again = run.simulate(sc, settings, gains, models=models)
     _assert_identical([first], [again])
+    assert len(os.listdir("/proc/self/fd")) == open_fds  # the pipe made for the child is closed
+    with pytest.raises(ForkFailed, match="cannot fork: Resource temporarily unavailable"):
+        call_forked(lambda: 1)
+
+
+def test_what_the_child_raises_reaches_the_parent_as_it_was():
+    """An OSError of the flight itself is not a failed fork (simulate flies again only after a
+    ForkFailed); an exception with two arguments (a user's controller failing) survives the pickle."""
+    with pytest.raises(FileNotFoundError, match="no such peer") as raised:
+        call_forked(_raise_os)
+    assert not isinstance(raised.value, ForkFailed)
+    with pytest.raises(UserCodeError, match="step\\(\\) raised") as caught:
+        call_forked(_raise_user)
+    assert caught.value.reason == "step() raised RuntimeError"
+
+
+def _raise_os():
+    raise FileNotFoundError(2, "no such peer")
+
+
+def _raise_user():
+    raise UserCodeError("controller x.py:C: step() raised RuntimeError: boom", "step() raised RuntimeError")

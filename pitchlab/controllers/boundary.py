@@ -48,6 +48,9 @@ class UserCodeError(PitchlabError):
         super().__init__(message)
         self.reason = reason
 
+    def __reduce__(self):  # both arguments, so that it survives a pickle (a forked flight's answer)
+        return type(self), (str(self), self.reason)
+
 
 def is_user(kind) -> bool:
     """Whether ``kind`` is a user's (its code is called through this boundary)."""

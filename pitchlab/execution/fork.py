@@ -26,6 +26,10 @@ import time
 from pitchlab.execution.isolation import ProcessDied, describe_exit
 
 
+class ForkFailed(OSError):
+    """The operating system refused the fork (no child ran): the caller may do the work itself."""
+
+
 def fork_available() -> bool:
     """Whether :func:`call_forked` may run now: the platform forks and this process runs one
     thread only."""
@@ -67,7 +71,12 @@ def call_forked(func, timeout_s: float | None = None):
     42
     """
     read_fd, write_fd = os.pipe()
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError as exc:  # EAGAIN, ENOMEM: no child, so no pipe either
+        os.close(read_fd)
+        os.close(write_fd)
+        raise ForkFailed(f"cannot fork: {exc.strerror or exc}") from None
     if pid == 0:  # pragma: no cover - the child (coverage does not follow it)
         os.close(read_fd)
         _child(write_fd, func)
@@ -96,7 +105,10 @@ def call_forked(func, timeout_s: float | None = None):
     exitcode = os.waitstatus_to_exitcode(status)
     if exitcode != 0:
         raise ProcessDied(describe_exit(exitcode))
-    kind, payload = pickle.loads(b"".join(chunks))
+    try:
+        kind, payload = pickle.loads(b"".join(chunks))
+    except Exception as exc:  # noqa: BLE001 - an answer (an exception) that does not unpickle here
+        raise ProcessDied(f"the child's answer could not be read: {type(exc).__name__}: {exc}") from None
     if kind == "error":
         raise payload
     return payload

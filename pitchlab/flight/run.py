@@ -41,7 +41,7 @@ from pitchlab.flight.settings import RunSettings
 from pitchlab.flight.sweeps import check_plant
 from pitchlab.blocks.transmitters import ServoAmplifier, Transmitter
 from pitchlab.core.units import DEG, RAD_TO_DEG
-from pitchlab.execution.fork import call_forked, fork_available
+from pitchlab.execution.fork import ForkFailed, call_forked, fork_available
 from pitchlab.execution.isolation import ProcessDied
 from pitchlab.plants.snapshot import forking_enabled, trimmed_plants
 
@@ -251,13 +251,21 @@ def simulate(scenario: Scenario, settings: RunSettings, gains, root: Path | None
             try:
                 return _forked(lambda: _fly(scenario, settings, gains, held, n_frames, root, None, bench, None, None),
                                scenario, settings, gains)
-            except OSError:  # no fork now (EAGAIN, ENOMEM): trimmed afresh here, as without one
+            except ForkFailed:  # no fork now (EAGAIN, ENOMEM): trimmed afresh here, as without one
                 pass
     plant = make_plant(scenario, settings, root, models, bench)
     result = _fly(scenario, settings, gains, plant, n_frames, root, progress, bench, channel_wrapper, live)
     if models is not None and result.status in (ERROR, DIVERGED):
         models.clear()  # a model JSBSim failed in, or that went non-finite, is not flown again
     return result
+
+
+def _close(controller) -> None:
+    """End what a controller holds open (an external controller's peer); a block without
+    ``close`` holds nothing."""
+    close = getattr(controller, "close", None)
+    if close is not None:
+        close()
 
 
 def _forked(fly, scenario: Scenario, settings: RunSettings, gains) -> RunResult:
@@ -324,12 +332,17 @@ def _fly(scenario: Scenario, settings: RunSettings, gains, plant, n_frames: int,
     get_noise_on = nodes[P.FAULT_NOISE_ON][0]
     get_noise_scale = nodes[P.FAULT_NOISE_SCALE][0]
 
+    built = None
     try:  # a user's build(), reset() or bind() that fails ends the run before its first frame
-        channel = make_channel(plant, settings, gains, dt, bench, bus)
+        channel = built = make_channel(plant, settings, gains, dt, bench, bus)
         if channel_wrapper is not None:
             channel = channel_wrapper(channel)
         channel.reset(theta0, get_cmd() * DEG)
-    except UserCodeError as exc:
+    except BaseException as exc:
+        if built is not None:
+            _close(built.controller)
+        if not isinstance(exc, UserCodeError):
+            raise
         empty = pd.DataFrame(columns=list(CHANNEL_COLUMNS[1:]) + list(extra_columns),
                              index=pd.Index([], name="time_s"), dtype=float)
         return RunResult(empty, ERROR, scenario.start_s, str(exc), [], meta, failure=exc.reason)
@@ -422,9 +435,8 @@ def _fly(scenario: Scenario, settings: RunSettings, gains, plant, n_frames: int,
         envelope.time_s = t
         envelope.fail(ERROR, str(exc))
         user_failure = exc.reason
-    close = getattr(controller, "close", None)  # an external controller's peer is reaped now
-    if close is not None:
-        close()
+    finally:  # however the loop ended (Ctrl-C too): an external controller's peer is reaped now
+        _close(controller)
 
     data = np.frombuffer(record, dtype=float).reshape(n_frames, width)
     frame, finite = _history_frame(data[:written], changes, scenario.start_s, dt, channel, plant)
