@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import os
 import shlex
-from socket import MSG_DONTWAIT
 from dataclasses import dataclass
 
 from pitchlab.controllers import wire
@@ -45,11 +44,12 @@ _PID = PIDKind("pid", 2)
 """Reads the hello's gains as ``pid`` reads its own."""
 DEFAULT_TIMEOUT_S = 5.0
 """The reply deadline when the run gives none (``--controller-timeout-s``)."""
-POLL_TRIES = 40
-"""Non-blocking reads of a reply before a blocking one (about 20-40 us): a peer answers within
-microseconds, while a blocked process waits for the kernel to wake it, 25-70 us on this
-project's virtual machines (bench/external_loop.py, docs/integration.md); bounded, so a slow
-peer costs one blocking read."""
+POLL_TRIES = 100
+"""Zero-timeout polls of the socket for a reply before a blocking read (about 50 us, 0.5 us a
+poll): a peer answers within microseconds, while a blocked process waits for the kernel to wake
+it, 25-70 us on this project's virtual machines (bench/external_loop.py, docs/integration.md);
+bounded, so a slow peer costs one blocking read. A poll, unlike a non-blocking read, raises no
+exception when nothing has arrived (0.5 us a miss instead of 1.3 us)."""
 
 
 @dataclass(frozen=True)
@@ -116,6 +116,7 @@ class ExternalController:
         self.connection.set_timeout(self.timeout_s)
         self._send = self.connection.send
         self._recv_into = self.connection.recv_into
+        self._poll = self.connection.poll
         self._hello_pending = True
 
     def _hello(self, dt_s: float) -> None:
@@ -147,37 +148,27 @@ class ExternalController:
                 sent = 0
             if sent != wire.REQUEST_SIZE:
                 self.connection.send_all(memoryview(self._request)[sent:])
-            label = what if kind == wire.HELLO else f"frame {counter}"
-            recv_into, reply = self._recv_into, self._reply
+            poll = self._poll
             for _ in range(POLL_TRIES):  # poll first: the peer answers in microseconds (module docstring)
-                try:
-                    got = recv_into(reply, wire.REPLY_SIZE, MSG_DONTWAIT)
+                if poll(0):
                     break
-                except BlockingIOError:
-                    continue
-                except OSError:
-                    got = -1
-                    break
-            else:
-                got = None
             try:
-                if got is None:
-                    got = recv_into(reply)
+                got = self._recv_into(self._reply)  # at once if polled ready; else blocks, to the timeout
             except (BlockingIOError, TimeoutError):
-                raise PeerError(f"controller {self.spec.target}: no reply to {label} within {self.timeout_s:g} s",
-                                "no reply") from None
+                raise PeerError(f"controller {self.spec.target}: no reply to {_label(what, kind, counter)} within "
+                                f"{self.timeout_s:g} s", "no reply") from None
             except OSError:
                 got = -1
             if got != wire.REPLY_SIZE:
-                self.connection.receive_rest(self._reply_view, max(got, 0), label)
+                self.connection.receive_rest(self._reply_view, max(got, 0), _label(what, kind, counter))
             magic, version, got_kind, got_counter, value = wire.REPLY.unpack_from(self._reply)
             if (got_counter != counter or got_kind != kind or magic != wire.MAGIC or version != wire.VERSION
                     or value - value != 0.0):
                 try:
                     wire.unpack_reply(self._reply, kind, counter)
                 except wire.WireError as exc:
-                    raise PeerError(f"controller {self.spec.target}: a malformed reply to {label}: {exc}",
-                                    "malformed reply") from None
+                    raise PeerError(f"controller {self.spec.target}: a malformed reply to "
+                                    f"{_label(what, kind, counter)}: {exc}", "malformed reply") from None
             return value
         except PeerError as exc:
             self.close(grace_s=0.0)  # a peer that broke the protocol is not waited for
@@ -252,6 +243,11 @@ class ExternalKind(ControllerKind):
 
     def describe(self, spec) -> str:
         return f"{spec.target}, hello gains {_pid_text(spec.gains)}"
+
+
+def _label(what: str, kind: int, counter: int) -> str:
+    """How messages name the request (``the hello``, ``frame 40``); built only for a message."""
+    return what if kind == wire.HELLO else f"frame {counter}"
 
 
 def _exec_open(target: str, timeout_s: float) -> Connection:

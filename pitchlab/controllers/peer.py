@@ -8,12 +8,16 @@ Two ways to a peer (docs/integration.md):
 - :func:`connect` (``tcp://HOST:PORT``): pitchlab connects to a peer already listening.
 
 Every failure is a :class:`PeerError` (one line). A reply must arrive within the timeout; the
-kernel enforces it (``SO_RCVTIMEO``), so the frame's round trip costs one ``send`` and one
-``recv_into``, no ``poll``.
+kernel enforces it (``SO_RCVTIMEO``) on the blocking read. ``Connection.poll(0)`` polls the
+socket without blocking and, unlike a non-blocking read, without raising an exception per miss.
+A started peer is reaped by waiting on its pidfd (Linux), which returns the moment it exits.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import select
 import shlex
 import socket
 import struct
@@ -70,6 +74,10 @@ class Connection:
         self.timeout_s = None
         self.send = sock.send
         self.recv_into = sock.recv_into
+        poller = select.poll()
+        poller.register(sock, select.POLLIN)
+        self.poll = poller.poll
+        """``poll(timeout_ms)``: the socket's events, empty if a read would still block then."""
 
     def set_timeout(self, timeout_s: float) -> None:
         """Every later send and receive fails after ``timeout_s`` without progress."""
@@ -141,14 +149,37 @@ class Connection:
             self.sock.close()
         process, self.process = self.process, None
         if process is not None:
-            try:
-                if grace_s > 0:
-                    process.wait(grace_s)
-            except subprocess.TimeoutExpired:
-                pass
+            if grace_s > 0:
+                _wait_exit(process, grace_s)
             if process.poll() is None:
                 process.kill()
                 process.wait()
+
+
+def _wait_exit(process: subprocess.Popen, timeout_s: float) -> None:
+    """Wait up to ``timeout_s`` for ``process`` to exit, and reap it if it has.
+
+    On Linux the wait is a ``poll`` of the process's pidfd, which wakes the moment the process
+    exits; ``Popen.wait(timeout)`` sleeps in steps of 0.5 ms and longer (about 1.2 ms for a peer
+    that exits at once, bench/external_loop.py). Elsewhere, ``Popen.wait``.
+    """
+    if process.returncode is not None:  # reaped already: its pid may name another process now
+        return
+    try:
+        pidfd = os.pidfd_open(process.pid)
+    except (AttributeError, OSError):  # not Linux (>= 5.3), or the process is already reaped
+        try:
+            process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            pass
+        return
+    try:
+        poller = select.poll()
+        poller.register(pidfd, select.POLLIN)
+        poller.poll(math.ceil(timeout_s * 1000))
+    finally:
+        os.close(pidfd)
+    process.poll()
 
 
 def start_process(command: str, where: str) -> Connection:
