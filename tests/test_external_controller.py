@@ -196,6 +196,29 @@ def test_python_peer_flies_the_in_process_pid_in_the_aircraft():
     with deadline(120):
         assert_same_history(in_process("aircraft"), fly_external("aircraft", PY_PEER))
 
+def test_a_run_starts_its_peer_once_and_a_reset_after_frames_starts_a_fresh_one(c_peer, tmp_path):
+    """The channel resets its blocks when built and again at the engagement: one peer a run.
+    A block that has exchanged frames starts a new peer at its next reset."""
+    starts = tmp_path / "starts"
+    target = f"exec:sh -c 'echo started >> {starts}; exec {c_peer}'"
+    with deadline(60):
+        assert_same_history(in_process("bench"), fly_external("bench", target))
+        assert starts.read_text().splitlines() == ["started"]
+        block = ExternalSpec(target, AIRCRAFT_GAINS).build(timeout_s=5.0)
+        try:
+            block.reset()
+            block.reset()  # nothing sent yet: the same peer
+            first = [block.step(0.01, 0.1), block.step(0.01, 0.2)]
+            assert starts.read_text().splitlines() == ["started"] * 2
+            block.reset()  # frames exchanged: a fresh peer, its PID state fresh too
+            again = [block.step(0.01, 0.1), block.step(0.01, 0.2)]
+        finally:
+            block.close()
+    assert starts.read_text().splitlines() == ["started"] * 3
+    assert again == first and first[1] != first[0]
+    assert not no_zombies()
+
+
 
 @contextlib.contextmanager
 def listening_peer(command: list[str]):

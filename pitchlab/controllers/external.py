@@ -104,11 +104,18 @@ class ExternalController:
 
     def reset(self) -> None:
         """(Re)connect, or start the peer afresh; the hello goes with the first update (whose
-        step it gives)."""
-        self.close()
+        step it gives).
+
+        A peer that has been sent nothing since the last reset is as fresh as a new one and is
+        kept: the channel resets its blocks when it is built and again at the engagement, which
+        would otherwise start (or connect to) a peer twice a run and wait for the first to exit.
+        """
         self._counter = 0
         self._time_s = 0.0
         self.output = 0.0
+        if self.connection is not None and self._hello_pending:
+            return
+        self.close()
         try:
             self.connection = self.kind.open(self.spec.target, self.timeout_s)
         except PeerError as exc:
