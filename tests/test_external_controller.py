@@ -27,6 +27,7 @@ from pitchlab.analysis.analyse import analyse
 from pitchlab.analysis.report import frequency_frame, summary_text, write_analysis_files
 from pitchlab.controllers import controller_kind, wire
 from pitchlab.controllers.external import ExternalSpec
+from pitchlab.controllers.peer import start_process
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import load_scenario
@@ -264,6 +265,23 @@ def test_a_misbehaving_peer_ends_the_run(fault, words):
     assert len(run.history) == 39  # the frames before the one that failed
     assert run.status_time_s == pytest.approx(39 * bench_case().dt_s)
     assert not no_zombies()
+
+
+def test_closing_reaps_a_peer_that_exits_and_kills_one_that_does_not_within_the_grace(c_peer):
+    with deadline(20):
+        prompt = start_process(str(c_peer), "exec:pid_peer")  # exits at the end of its input
+        process = prompt.process
+        start = time.monotonic()
+        prompt.close(grace_s=5.0)
+        prompt_s = time.monotonic() - start
+        stubborn = start_process("sleep 30", "exec:sleep 30")  # ignores its input
+        pid = stubborn.process.pid
+        start = time.monotonic()
+        stubborn.close(grace_s=0.3)
+        stubborn_s = time.monotonic() - start
+    assert process.returncode == 0 and prompt_s < 2.5  # it exited by itself, not waited out and killed
+    assert 0.3 <= stubborn_s < 5.0  # the grace, then the kill
+    assert not Path(f"/proc/{pid}").exists() and not no_zombies()
 
 
 def test_unreachable_peers_end_the_run_before_its_first_frame():

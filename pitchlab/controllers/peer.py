@@ -65,6 +65,12 @@ class Connection:
         How messages name the peer (``exec:...``, ``tcp://...``).
     process : subprocess.Popen, optional
         The peer's process, reaped by :meth:`close`.
+
+    Attributes
+    ----------
+    send, recv_into, poll
+        The socket's ``send`` and ``recv_into``, and ``poll(timeout_ms)`` of it for reading
+        (a list of events, empty if a read would still block).
     """
 
     def __init__(self, sock: socket.socket, where: str, process: subprocess.Popen | None = None):
@@ -77,7 +83,6 @@ class Connection:
         poller = select.poll()
         poller.register(sock, select.POLLIN)
         self.poll = poller.poll
-        """``poll(timeout_ms)``: the socket's events, empty if a read would still block then."""
 
     def set_timeout(self, timeout_s: float) -> None:
         """Every later send and receive fails after ``timeout_s`` without progress."""
