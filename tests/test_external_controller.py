@@ -26,7 +26,7 @@ from pitchlab import api, cli
 from pitchlab.analysis.analyse import analyse
 from pitchlab.analysis.report import frequency_frame, summary_text, write_analysis_files
 from pitchlab.controllers import controller_kind, wire
-from pitchlab.controllers.external import ExternalSpec
+from pitchlab.controllers.external import MIN_POLL_TRIES, POLL_TRIES, ExternalKind, ExternalSpec
 from pitchlab.controllers.peer import start_process
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.core.errors import PitchlabError
@@ -265,6 +265,52 @@ def test_a_misbehaving_peer_ends_the_run(fault, words):
     assert len(run.history) == 39  # the frames before the one that failed
     assert run.status_time_s == pytest.approx(39 * bench_case().dt_s)
     assert not no_zombies()
+
+
+class CountingTransport:
+    """A connection whose peer answers each request at once, correctly, but is polled ready only
+    when ``ready`` says so (else the reply comes with the blocking read); counts the polls."""
+
+    def __init__(self):
+        self.ready = False
+        self.polls = 0
+        self.request = None
+
+    def set_timeout(self, timeout_s):
+        pass
+
+    def send(self, data):
+        self.request = bytes(data)
+        return len(data)
+
+    def poll(self, timeout_ms):
+        self.polls += 1
+        return [(3, 1)] if self.ready else []
+
+    def recv_into(self, buffer):
+        kind, counter, _ = wire.unpack_request(self.request)
+        buffer[:] = wire.pack_reply(kind, counter, 0.25)
+        return wire.REPLY_SIZE
+
+    def close(self, goodbye=None, grace_s=0.0):
+        pass
+
+
+def test_a_reply_that_needed_the_blocking_read_halves_the_next_frames_polling():
+    transport = CountingTransport()
+    block = ExternalSpec("exec:unused", AIRCRAFT_GAINS).build()
+    block.kind = ExternalKind("exec:unused", "exec-unused", lambda target, timeout_s: transport, "a test")
+    block.reset()
+    counts = []
+    for ready in (False, False, False, False, False, True, False):
+        transport.ready, transport.polls = ready, 0
+        assert block.step(0.01, 0.1) == 0.25
+        counts.append(transport.polls)
+    # the hello and the first frame, missed (POLL_TRIES, then half); halved down to the floor;
+    # one found at the first poll; all of POLL_TRIES again
+    assert counts == [POLL_TRIES + POLL_TRIES // 2, POLL_TRIES // 4, MIN_POLL_TRIES, MIN_POLL_TRIES, MIN_POLL_TRIES,
+                      1, POLL_TRIES]
+    assert POLL_TRIES // 4 > MIN_POLL_TRIES
 
 
 def test_closing_reaps_a_peer_that_exits_and_kills_one_that_does_not_within_the_grace(c_peer):

@@ -49,7 +49,13 @@ POLL_TRIES = 100
 poll): a peer answers within microseconds, while a blocked process waits for the kernel to wake
 it, 25-70 us on this project's virtual machines (bench/external_loop.py, docs/integration.md);
 bounded, so a slow peer costs one blocking read. A poll, unlike a non-blocking read, raises no
-exception when nothing has arrived (0.5 us a miss instead of 1.3 us)."""
+exception when nothing has arrived (0.5 us a miss instead of 1.3 us). After a reply that needed
+the blocking read the next frame polls half as often, down to :data:`MIN_POLL_TRIES`; after one
+found by polling, POLL_TRIES times again."""
+MIN_POLL_TRIES = 16
+"""The fewest polls (about 8 us; a running peer's round trip is 3.5-4.5 us). On a busy machine,
+where the peer often waits for a core (pitchlab's, while it polls), polling only delays the reply:
+under load 20 the median frame took 48-56 us polling down to this, 109-390 us polling 100 times."""
 
 
 @dataclass(frozen=True)
@@ -124,6 +130,7 @@ class ExternalController:
         self._send = self.connection.send
         self._recv_into = self.connection.recv_into
         self._poll = self.connection.poll
+        self._poll_tries = POLL_TRIES
         self._hello_pending = True
 
     def _hello(self, dt_s: float) -> None:
@@ -155,10 +162,13 @@ class ExternalController:
                 sent = 0
             if sent != wire.REQUEST_SIZE:
                 self.connection.send_all(memoryview(self._request)[sent:])
-            poll = self._poll
-            for _ in range(POLL_TRIES):  # poll first: the peer answers in microseconds (module docstring)
+            poll, tries = self._poll, self._poll_tries
+            for _ in range(tries):  # poll first: the peer answers in microseconds (POLL_TRIES)
                 if poll(0):
+                    self._poll_tries = POLL_TRIES
                     break
+            else:
+                self._poll_tries = max(tries >> 1, MIN_POLL_TRIES)
             try:
                 got = self._recv_into(self._reply)  # at once if polled ready; else blocks, to the timeout
             except (BlockingIOError, TimeoutError):
