@@ -27,7 +27,8 @@ from pitchlab.analysis.analyse import analyse
 from pitchlab.analysis.report import frequency_frame, summary_text, write_analysis_files
 from pitchlab.campaign.analysis import COLUMNS, analysis_markdown, analysis_table
 from pitchlab.controllers import controller_kind, wire
-from pitchlab.controllers.external import ExternalSpec
+from pitchlab.controllers.external import MIN_POLL_TRIES, POLL_TRIES, ExternalKind, ExternalSpec
+from pitchlab.controllers.peer import start_process
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import load_scenario
@@ -204,6 +205,29 @@ def test_python_peer_flies_the_in_process_pid_in_the_aircraft():
     with deadline(120):
         assert_same_history(in_process("aircraft"), fly_external("aircraft", PY_PEER))
 
+def test_a_run_starts_its_peer_once_and_a_reset_after_frames_starts_a_fresh_one(c_peer, tmp_path):
+    """The channel resets its blocks when built and again at the engagement: one peer a run.
+    A block that has exchanged frames starts a new peer at its next reset."""
+    starts = tmp_path / "starts"
+    target = f"exec:sh -c 'echo started >> {starts}; exec {c_peer}'"
+    with deadline(60):
+        assert_same_history(in_process("bench"), fly_external("bench", target))
+        assert starts.read_text().splitlines() == ["started"]
+        block = ExternalSpec(target, AIRCRAFT_GAINS).build(timeout_s=5.0)
+        try:
+            block.reset()
+            block.reset()  # nothing sent yet: the same peer
+            first = [block.step(0.01, 0.1), block.step(0.01, 0.2)]
+            assert starts.read_text().splitlines() == ["started"] * 2
+            block.reset()  # frames exchanged: a fresh peer, its PID state fresh too
+            again = [block.step(0.01, 0.1), block.step(0.01, 0.2)]
+        finally:
+            block.close()
+    assert starts.read_text().splitlines() == ["started"] * 3
+    assert again == first and first[1] != first[0]
+    assert not no_zombies()
+
+
 
 @contextlib.contextmanager
 def listening_peer(command: list[str]):
@@ -249,6 +273,69 @@ def test_a_misbehaving_peer_ends_the_run(fault, words):
     assert len(run.history) == 39  # the frames before the one that failed
     assert run.status_time_s == pytest.approx(39 * bench_case().dt_s)
     assert not no_zombies()
+
+
+class CountingTransport:
+    """A connection whose peer answers each request at once, correctly, but is polled ready only
+    when ``ready`` says so (else the reply comes with the blocking read); counts the polls."""
+
+    def __init__(self):
+        self.ready = False
+        self.polls = 0
+        self.request = None
+
+    def set_timeout(self, timeout_s):
+        pass
+
+    def send(self, data):
+        self.request = bytes(data)
+        return len(data)
+
+    def poll(self, timeout_ms):
+        self.polls += 1
+        return [(3, 1)] if self.ready else []
+
+    def recv_into(self, buffer):
+        kind, counter, _ = wire.unpack_request(self.request)
+        buffer[:] = wire.pack_reply(kind, counter, 0.25)
+        return wire.REPLY_SIZE
+
+    def close(self, goodbye=None, grace_s=0.0):
+        pass
+
+
+def test_a_reply_that_needed_the_blocking_read_halves_the_next_frames_polling():
+    transport = CountingTransport()
+    block = ExternalSpec("exec:unused", AIRCRAFT_GAINS).build()
+    block.kind = ExternalKind("exec:unused", "exec-unused", lambda target, timeout_s: transport, "a test")
+    block.reset()
+    counts = []
+    for ready in (False, False, False, False, False, True, False):
+        transport.ready, transport.polls = ready, 0
+        assert block.step(0.01, 0.1) == 0.25
+        counts.append(transport.polls)
+    # the hello and the first frame, missed (POLL_TRIES, then half); halved down to the floor;
+    # one found at the first poll; all of POLL_TRIES again
+    assert counts == [POLL_TRIES + POLL_TRIES // 2, POLL_TRIES // 4, MIN_POLL_TRIES, MIN_POLL_TRIES, MIN_POLL_TRIES,
+                      1, POLL_TRIES]
+    assert POLL_TRIES // 4 > MIN_POLL_TRIES
+
+
+def test_closing_reaps_a_peer_that_exits_and_kills_one_that_does_not_within_the_grace(c_peer):
+    with deadline(20):
+        prompt = start_process(str(c_peer), "exec:pid_peer")  # exits at the end of its input
+        process = prompt.process
+        start = time.monotonic()
+        prompt.close(grace_s=5.0)
+        prompt_s = time.monotonic() - start
+        stubborn = start_process("sleep 30", "exec:sleep 30")  # ignores its input
+        pid = stubborn.process.pid
+        start = time.monotonic()
+        stubborn.close(grace_s=0.3)
+        stubborn_s = time.monotonic() - start
+    assert process.returncode == 0 and prompt_s < 2.5  # it exited by itself, not waited out and killed
+    assert 0.3 <= stubborn_s < 5.0  # the grace, then the kill
+    assert not Path(f"/proc/{pid}").exists() and not no_zombies()
 
 
 def test_unreachable_peers_end_the_run_before_its_first_frame():

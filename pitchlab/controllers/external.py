@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import os
 import shlex
-from socket import MSG_DONTWAIT
 from dataclasses import dataclass
 
 from pitchlab.controllers import wire
@@ -45,11 +44,18 @@ _PID = PIDKind("pid", 2)
 """Reads the hello's gains as ``pid`` reads its own."""
 DEFAULT_TIMEOUT_S = 5.0
 """The reply deadline when the run gives none (``--controller-timeout-s``)."""
-POLL_TRIES = 40
-"""Non-blocking reads of a reply before a blocking one (about 20-40 us): a peer answers within
-microseconds, while a blocked process waits for the kernel to wake it, 25-70 us on this
-project's virtual machines (bench/external_loop.py, docs/integration.md); bounded, so a slow
-peer costs one blocking read."""
+POLL_TRIES = 100
+"""Zero-timeout polls of the socket for a reply before a blocking read (about 50 us, 0.5 us a
+poll): a peer answers within microseconds, while a blocked process waits for the kernel to wake
+it, 25-70 us on this project's virtual machines (bench/external_loop.py, docs/integration.md);
+bounded, so a slow peer costs one blocking read. A poll, unlike a non-blocking read, raises no
+exception when nothing has arrived (0.5 us a miss instead of 1.3 us). After a reply that needed
+the blocking read the next frame polls half as often, down to :data:`MIN_POLL_TRIES`; after one
+found by polling, POLL_TRIES times again."""
+MIN_POLL_TRIES = 16
+"""The fewest polls (about 8 us; a running peer's round trip is 3.5-4.5 us). On a busy machine,
+where the peer often waits for a core (pitchlab's, while it polls), polling only delays the reply:
+under load 20 the median frame took 48-56 us polling down to this, 109-390 us polling 100 times."""
 
 
 @dataclass(frozen=True)
@@ -104,11 +110,18 @@ class ExternalController:
 
     def reset(self) -> None:
         """(Re)connect, or start the peer afresh; the hello goes with the first update (whose
-        step it gives)."""
-        self.close()
+        step it gives).
+
+        A peer that has been sent nothing since the last reset is as fresh as a new one and is
+        kept: the channel resets its blocks when it is built and again at the engagement, which
+        would otherwise start (or connect to) a peer twice a run and wait for the first to exit.
+        """
         self._counter = 0
         self._time_s = 0.0
         self.output = 0.0
+        if self.connection is not None and self._hello_pending:
+            return
+        self.close()
         try:
             self.connection = self.kind.open(self.spec.target, self.timeout_s)
         except PeerError as exc:
@@ -116,6 +129,8 @@ class ExternalController:
         self.connection.set_timeout(self.timeout_s)
         self._send = self.connection.send
         self._recv_into = self.connection.recv_into
+        self._poll = self.connection.poll
+        self._poll_tries = POLL_TRIES
         self._hello_pending = True
 
     def _hello(self, dt_s: float) -> None:
@@ -147,37 +162,30 @@ class ExternalController:
                 sent = 0
             if sent != wire.REQUEST_SIZE:
                 self.connection.send_all(memoryview(self._request)[sent:])
-            label = what if kind == wire.HELLO else f"frame {counter}"
-            recv_into, reply = self._recv_into, self._reply
-            for _ in range(POLL_TRIES):  # poll first: the peer answers in microseconds (module docstring)
-                try:
-                    got = recv_into(reply, wire.REPLY_SIZE, MSG_DONTWAIT)
-                    break
-                except BlockingIOError:
-                    continue
-                except OSError:
-                    got = -1
+            poll, tries = self._poll, self._poll_tries
+            for _ in range(tries):  # poll first: the peer answers in microseconds (POLL_TRIES)
+                if poll(0):
+                    self._poll_tries = POLL_TRIES
                     break
             else:
-                got = None
+                self._poll_tries = max(tries >> 1, MIN_POLL_TRIES)
             try:
-                if got is None:
-                    got = recv_into(reply)
+                got = self._recv_into(self._reply)  # at once if polled ready; else blocks, to the timeout
             except (BlockingIOError, TimeoutError):
-                raise PeerError(f"controller {self.spec.target}: no reply to {label} within {self.timeout_s:g} s",
-                                "no reply") from None
+                raise PeerError(f"controller {self.spec.target}: no reply to {_label(what, kind, counter)} within "
+                                f"{self.timeout_s:g} s", "no reply") from None
             except OSError:
                 got = -1
             if got != wire.REPLY_SIZE:
-                self.connection.receive_rest(self._reply_view, max(got, 0), label)
+                self.connection.receive_rest(self._reply_view, max(got, 0), _label(what, kind, counter))
             magic, version, got_kind, got_counter, value = wire.REPLY.unpack_from(self._reply)
             if (got_counter != counter or got_kind != kind or magic != wire.MAGIC or version != wire.VERSION
                     or value - value != 0.0):
                 try:
                     wire.unpack_reply(self._reply, kind, counter)
                 except wire.WireError as exc:
-                    raise PeerError(f"controller {self.spec.target}: a malformed reply to {label}: {exc}",
-                                    "malformed reply") from None
+                    raise PeerError(f"controller {self.spec.target}: a malformed reply to "
+                                    f"{_label(what, kind, counter)}: {exc}", "malformed reply") from None
             return value
         except PeerError as exc:
             self.close(grace_s=0.0)  # a peer that broke the protocol is not waited for
@@ -253,6 +261,11 @@ class ExternalKind(ControllerKind):
 
     def describe(self, spec) -> str:
         return f"{spec.target}, hello gains {_pid_text(spec.gains)}"
+
+
+def _label(what: str, kind: int, counter: int) -> str:
+    """How messages name the request (``the hello``, ``frame 40``); built only for a message."""
+    return what if kind == wire.HELLO else f"frame {counter}"
 
 
 def _exec_open(target: str, timeout_s: float) -> Connection:
