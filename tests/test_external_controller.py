@@ -160,7 +160,11 @@ def test_reply_codec_and_its_refusals():
 
 def test_the_registry_resolves_external_references():
     kind = controller_kind("exec:./build/pid_peer --verbose")
-    assert kind.name == "exec-pid_peer" and kind.reference == "exec:./build/pid_peer --verbose"
+    assert kind.name == "exec-pid_peer-317da5" and kind.reference == "exec:./build/pid_peer --verbose"
+    assert controller_kind("exec:./build/pid_peer").name == "exec-pid_peer"
+    # one program, two commands: two kinds (a campaign may fly both)
+    a, b = controller_kind("exec:python a.py"), controller_kind("exec:python b.py")
+    assert a.name.startswith("exec-python-") and b.name.startswith("exec-python-") and a.name != b.name
     assert controller_kind("tcp://127.0.0.1:5760").name == "tcp-127.0.0.1-5760"
     for bad, words in (("exec:", "give a command"), ("tcp://localhost", "HOST:PORT"), ("tcp://h:70000", "1-65535"),
                        ("exec:'unclosed", "does not split")):
@@ -515,3 +519,16 @@ def test_an_interrupted_run_reaps_its_peer(c_peer):
         except KeyboardInterrupt:  # checked while the run's frames are still held by the traceback
             left = _children() - before
     assert len(calls) == 3 and left == set() and not no_zombies()
+
+
+def test_an_exec_peers_files_are_in_its_identity(tmp_path):
+    """The program and the files its command names are digested: a rebuilt or edited peer is
+    another controller to a campaign's resume (its identity records ``controller_source``)."""
+    script = tmp_path / "peer.py"
+    script.write_text(PEER_PY.read_text())
+    reference = f"exec:{sys.executable} {script}"
+    first = controller_kind(reference).source.as_dict()["sha256"]
+    assert first is not None and controller_kind(reference).source.sha256 == first
+    script.write_text(PEER_PY.read_text() + "\n# edited\n")
+    assert controller_kind(reference).source.sha256 not in (None, first)
+    assert controller_kind(f"exec:{tmp_path / 'not-built'}").source.sha256 is None  # nothing to digest yet

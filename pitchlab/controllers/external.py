@@ -14,11 +14,16 @@ counter or a non-finite value, or not within the timeout) raises a
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 import shlex
+import shutil
 from dataclasses import dataclass
+from pathlib import Path
 
 from pitchlab.controllers import wire
+from pitchlab.core.identity import file_digest
 from pitchlab.controllers.boundary import UserCodeError
 from pitchlab.controllers.bus import SIGNALS, MeasurementBus
 from pitchlab.controllers.kinds import (
@@ -221,11 +226,11 @@ class ExternalKind(ControllerKind):
     has_linear_model = False
     talks_to_peer = True
 
-    def __init__(self, target: str, name: str, opener, origin: str):
+    def __init__(self, target: str, name: str, opener, origin: str, sha256: str | None = None):
         self.target = target
         self.name = self.family = name
         self._open = opener
-        self.source = ControllerSource(origin, None, target)
+        self.source = ControllerSource(origin, sha256, target)
         self.runs_command = target.startswith(EXEC)
 
     def open(self, target: str, timeout_s: float) -> Connection:
@@ -286,6 +291,28 @@ def _name(prefix: str, text: str) -> str:
     return name if is_name(name) else prefix + "peer"
 
 
+def command_digest(command: str) -> str | None:
+    """SHA-256 over the files ``command`` runs: its program (as the shell's PATH finds it) and each
+    argument that names an existing file (``python peer.py``: the interpreter and the script), so a
+    campaign's identity changes when the peer is rebuilt or edited; None if the program is not found."""
+    words = shlex.split(command)
+    program = shutil.which(words[0])
+    if program is None:
+        return None
+    h = hashlib.sha256()
+    for path in [program] + [w for w in words[1:] if os.path.isfile(w)]:
+        stat = os.stat(path)
+        h.update(os.path.abspath(path).encode() + b"\0" + _digest(os.path.realpath(path), stat.st_mtime_ns,
+                                                                    stat.st_size).encode() + b"\0")
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=64)
+def _digest(path: str, mtime_ns: int, size: int) -> str:
+    """A file's SHA-256, kept while its time and size stay (an interpreter is megabytes)."""
+    return file_digest(Path(path))
+
+
 def scheme_kind(name: str) -> ExternalKind | None:
     """The external kind ``name`` names (``exec:COMMAND``, ``tcp://HOST:PORT``), or None."""
     if name.startswith(EXEC):
@@ -296,7 +323,10 @@ def scheme_kind(name: str) -> ExternalKind | None:
             first = shlex.split(command)[0]
         except (ValueError, IndexError) as exc:
             raise PitchlabError(f"controller {name!r}: the command does not split into words: {exc}") from None
-        return ExternalKind(name, _name("exec-", os.path.basename(first)), _exec_open, f"external {name}")
+        program = os.path.basename(first)
+        if command != first:  # arguments: two commands of one program (python a.py, python b.py) differ
+            program += "-" + hashlib.sha256(command.encode()).hexdigest()[:6]
+        return ExternalKind(name, _name("exec-", program), _exec_open, f"external {name}", command_digest(command))
     if name.startswith(TCP):
         host, port = parse_address(name[len(TCP):], name)
         return ExternalKind(name, _name("tcp-", f"{host}-{port}"), _tcp_open, f"external {name}")

@@ -43,6 +43,9 @@ class PeerError(PitchlabError):
         super().__init__(message)
         self.reason = reason
 
+    def __reduce__(self):  # both arguments, so that it survives a pickle (a forked flight's answer)
+        return type(self), (str(self), self.reason)
+
 
 def parse_address(text: str, where: str) -> tuple[str, int]:
     """(host, port) of ``HOST:PORT`` or ``[IPV6]:PORT`` (PitchlabError naming ``where`` otherwise)."""
