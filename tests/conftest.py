@@ -1,9 +1,10 @@
-"""Shared fixtures: flights are cached per session, since several tests read the same one.
+"""Shared fixtures: flights are cached per session, since several tests read the same one, and
+one dask cluster serves the tests of the dask executor's results.
 
 The suite runs on every core with ``--dist loadgroup`` (pyproject.toml): a test is sent to any
 worker on its own, except that the tests of one file sharing a module-scoped fixture of that
-file go to one worker together (:func:`pytest_collection_modifyitems`), so the fixture is built
-once and the long files spread over the workers.
+file go to one worker together, so the fixture is built once; the longest go first
+(tests/scheduling.py, whose hooks these are).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ import pytest
 
 from pitchlab.api import fly
 from pitchlab.cli import main
-
-WIDE_SCOPES = ("module", "package", "session")
+from pitchlab.execution.dask import dask_client
+from scheduling import (pytest_addoption, pytest_collection_modifyitems,  # noqa: F401 - hooks
+                        pytest_configure)
 
 if not os.environ.get("PITCHLAB_CACHE_DIR"):  # the session's design cache (pitchlab.core.cache), never the user's
     os.environ["PITCHLAB_CACHE_DIR"] = tempfile.mkdtemp(prefix="pitchlab-test-cache-")  # the CLI's subprocesses inherit it
@@ -38,6 +40,19 @@ def flight():
     return cached_flight
 
 
+@pytest.fixture(scope="session")
+def dask_scheduler():
+    """The address of one local dask cluster (two single-threaded worker processes, made as
+    ``--executor dask`` makes its own) that the tests of the dask executor's results share:
+    each cluster costs its workers' start and imports (about 2 s each); the cluster a campaign
+    starts for itself keeps its tests (``executor="dask"`` without a scheduler)."""
+    pytest.importorskip("distributed")
+    client, cluster = dask_client(None, 2)
+    client.close()
+    yield cluster.scheduler_address
+    cluster.close()
+
+
 @pytest.fixture
 def cli_here(capsys, monkeypatch):
     """``pitchlab ARGS`` run by :func:`pitchlab.cli.main` in this process, in folder ``cwd`` with
@@ -50,42 +65,10 @@ def cli_here(capsys, monkeypatch):
         for name, value in (env or {}).items():
             monkeypatch.setenv(name, value)
         capsys.readouterr()
-        code = main([str(a) for a in args])
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse's refusals end the interpreter with their status
+            code = exc.code
         out, err = capsys.readouterr()
         return subprocess.CompletedProcess(list(args), code, out, err)
     return run
-
-
-def shared_fixtures(item) -> tuple[str, ...]:
-    """The module-scoped fixtures of ``item``'s own file that ``item`` uses (directly or not)."""
-    info = getattr(item, "_fixtureinfo", None)
-    if info is None:
-        return ()
-    module = item.nodeid.split("::")[0]
-    return tuple(sorted(name for name, defs in info.name2fixturedefs.items()
-                        if defs and defs[-1].scope in WIDE_SCOPES and defs[-1].baseid == module))
-
-
-def pytest_collection_modifyitems(config, items):
-    """An ``xdist_group`` per file and set of tests linked by shared fixtures (two tests using a
-    common one are in the same group): one worker builds each such fixture once."""
-    owner: dict[tuple[str, str], str] = {}  # (file, fixture) -> a group's first fixture, union-find
-
-    def find(key):
-        while owner[key] != key[1]:
-            key = (key[0], owner[key])
-        return key[1]
-
-    used = {}
-    for item in items:
-        module, shared = item.nodeid.split("::")[0], shared_fixtures(item)
-        used[item.nodeid] = (module, shared)
-        for name in shared:
-            owner.setdefault((module, name), name)
-        roots = sorted({find((module, name)) for name in shared})
-        for root in roots[1:]:
-            owner[(module, root)] = roots[0]
-    for item in items:
-        module, shared = used[item.nodeid]
-        if shared:
-            item.add_marker(pytest.mark.xdist_group(f"{module}:{find((module, shared[0]))}"))

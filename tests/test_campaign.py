@@ -163,13 +163,14 @@ def test_small_campaign_tables_and_report(small):
     assert not (out / "svg").exists()  # SVG copies only with --svg
 
 
-def test_two_workers_and_dask_give_the_same_bytes(small):
+def test_two_workers_and_dask_give_the_same_bytes(small, dask_scheduler):
     reference = table_bytes(small["out"])
     two = small["base"] / "two"
     compare(small["scenarios"], controllers=CONTROLLERS, seeds=2, workers=2, out=two)
     assert table_bytes(two) == reference
     dask_out = small["base"] / "dask"
-    compare(small["scenarios"], controllers=CONTROLLERS, seeds=2, executor="dask", workers=2, out=dask_out)
+    compare(small["scenarios"], controllers=CONTROLLERS, seeds=2, executor="dask", scheduler=dask_scheduler,
+            out=dask_out)
     assert table_bytes(dask_out) == reference
     # the per-run histories too
     histories = sorted((small["out"] / "runs" / "history").glob("*.parquet"))
@@ -183,15 +184,12 @@ def test_rerun_skips_finished_runs(small):
     assert result.flown == 0 and result.skipped == 16
 
 
-def test_killed_campaign_resumes_to_the_same_tables(tmp_path):
+def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path):
     """SIGKILL the whole campaign (master and worker) midway, rerun the command: the tables
-    are those of an uninterrupted run (32 runs, so there is a middle to kill in)."""
-    scenarios = short_scenarios(tmp_path)  # not the fixture's: this test needs no shared campaign
-    reference = tmp_path / "uninterrupted"
-    compare(scenarios, controllers=CONTROLLERS, seeds=4, workers=2, out=reference)
+    are those of the fixture's uninterrupted run (16 runs: a middle to kill in)."""
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pitchlab", "compare", *scenarios, "--controllers", ",".join(CONTROLLERS),
-           "--seeds", "4", "--workers", "1", "--out", str(out)]
+    cmd = [sys.executable, "-m", "pitchlab", "compare", *small["scenarios"], "--controllers", ",".join(CONTROLLERS),
+           "--seeds", "2", "--workers", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "runs").glob("*.json"))) < 5:
@@ -199,12 +197,12 @@ def test_killed_campaign_resumes_to_the_same_tables(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     done = len(list((out / "runs").glob("*.json")))
-    assert 5 <= done < 32, "the campaign must be killed midway"
+    assert 5 <= done < 16, "the campaign must be killed midway"
     assert not (out / "metrics.csv").exists()
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
-    assert f"{32 - done} flown now, {done} already finished" in again.stdout
-    assert table_bytes(out) == table_bytes(reference)
+    assert f"{16 - done} flown now, {done} already finished" in again.stdout
+    assert table_bytes(out) == table_bytes(small["out"])
 
 
 def test_a_killed_worker_costs_only_a_retry(small, tmp_path):
@@ -264,13 +262,14 @@ def test_a_diverging_controller_is_marked_not_raised():
     assert record["history_parquet"]
 
 
-def test_bad_input_is_refused_before_any_run(small, tmp_path):
-    def cli(*args):
-        return subprocess.run([sys.executable, "-m", "pitchlab", "compare", *args], capture_output=True, text=True,
-                              timeout=120)
+def test_bad_input_is_refused_before_any_run(small, tmp_path, cli_here):
+    def cli(*args):  # in this process; the first refusal also by the command's own interpreter
+        return cli_here("compare", *args)
 
-    r = cli("--controllers", "pi,nosuch")
+    r = subprocess.run([sys.executable, "-m", "pitchlab", "compare", "--controllers", "pi,nosuch"],
+                       capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "nosuch" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert cli("--controllers", "pi,nosuch").stderr == r.stderr
     bad = tmp_path / "bad.xml"
     bad.write_text("<runscript><use aircraft='pitchlab_c172x'/></runscript>")
     out = tmp_path / "refused"
@@ -494,9 +493,8 @@ def test_shared_noise_campaign(tmp_path):
     (["--metric-set", "simulink"], "argument --metric-set: invalid choice: 'simulink'"),
     (["--fuzzy-reading", "nope"], "argument --fuzzy-reading: invalid choice: 'nope'"),
 ])
-def test_bad_campaign_options_are_one_line(tmp_path, args, message):
-    r = subprocess.run([sys.executable, "-m", "pitchlab", "compare", *args, "--out", str(tmp_path / "c")],
-                       capture_output=True, text=True, timeout=120)
+def test_bad_campaign_options_are_one_line(tmp_path, cli_here, args, message):
+    r = cli_here("compare", *args, "--out", str(tmp_path / "c"))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and message in r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "c").exists()
 

@@ -250,7 +250,7 @@ def test_examples_fly_from_the_cli(tmp_path):
         assert math.isfinite(m["rise_time_s"]) and abs(m["state_high_deg"] - 12.5) < 0.5
 
 
-def test_examples_compare_across_aircraft_identically_on_both_executors(tmp_path, monkeypatch):
+def test_examples_compare_across_aircraft_identically_on_both_executors(tmp_path, monkeypatch, dask_scheduler):
     """The issue's command: pitchlab compare thesis_12p5deg_aircraft --aircraft c172x,c310,J3Cub
     --controllers pi,pid,<the two examples>, on the local and the dask executor."""
     monkeypatch.chdir(ROOT)
@@ -258,7 +258,7 @@ def test_examples_compare_across_aircraft_identically_on_both_executors(tmp_path
     aircraft = ["c172x", "c310", "J3Cub"]
     local = compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, workers=2, out=tmp_path / "l",
                     aircraft=aircraft)
-    compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, executor="dask", workers=2,
+    compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, executor="dask", scheduler=dask_scheduler,
             out=tmp_path / "d", aircraft=aircraft)
     for name in ("metrics.csv", "summary.csv", "claims.csv"):
         assert (tmp_path / "l" / name).read_bytes() == (tmp_path / "d" / name).read_bytes()

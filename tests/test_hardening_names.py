@@ -28,9 +28,12 @@ CONTROLLER = p_only_source(name="NAME")
 HOSTILE = ["../../../../escaped", "a/b", "..", ".hidden", "-rf", "x" * (NAME_MAX + 1), "a\\b", "", "tab\tname"]
 
 
+ROOT_ENV = {"PITCHLAB_ROOT": str(ROOT)}
+
+
 def run(*args, cwd, timeout=300):
     return subprocess.run([sys.executable, "-m", "pitchlab", *args], capture_output=True, text=True, cwd=cwd,
-                          env={**os.environ, "PITCHLAB_ROOT": str(ROOT)}, timeout=timeout)
+                          env={**os.environ, **ROOT_ENV}, timeout=timeout)
 
 
 def controller_file(folder: Path, name: str, file: str = "ctrl.py") -> str:
@@ -126,23 +129,26 @@ def test_a_hostile_controller_name_is_refused_by_tune_and_compare(tmp_path):
     assert list(work.iterdir()) == []  # no folder made either: refused before anything flew
 
 
-def test_every_file_lands_inside_nested_out_and_results(tmp_path):
+def test_every_file_lands_inside_nested_out_and_results(tmp_path, cli_here):
     """fly (default --out and a nested one), tune and compare (tiny, bench) with a user's
-    controller: the set of files made is exactly inside the expected folders."""
+    controller: the set of files made is exactly inside the expected folders (the commands run
+    in this process: the paths they write are main's; test_cli.py, test_tuning.py and test_campaign.py
+    run them by interpreter)."""
     work = tmp_path / "w"
     work.mkdir()
     reference = controller_file(tmp_path / "code", "p-only")
     before = files_under(tmp_path)
 
-    p = run("fly", "thesis_12p5deg_bench", "--controller", reference, cwd=work)
+    p = cli_here("fly", "thesis_12p5deg_bench", "--controller", reference, cwd=work, env=ROOT_ENV)
     assert p.returncode == 0, p.stderr[-2000:]
-    p = run("fly", "thesis_12p5deg_bench", "--controller", reference, "--out", "f1/a/b/out", cwd=work)
+    p = cli_here("fly", "thesis_12p5deg_bench", "--controller", reference, "--out", "f1/a/b/out", cwd=work,
+                 env=ROOT_ENV)
     assert p.returncode == 0, p.stderr[-2000:]
-    p = run("tune", "--controller", reference, "--optimiser", "pso", "--scenario", "thesis_12p5deg_bench",
-            "--population", "2", "--iterations", "1", "--out", "nt2/a/b/out", cwd=work)
+    p = cli_here("tune", "--controller", reference, "--optimiser", "pso", "--scenario", "thesis_12p5deg_bench",
+                 "--population", "2", "--iterations", "1", "--out", "nt2/a/b/out", cwd=work, env=ROOT_ENV)
     assert p.returncode == 0, p.stderr[-2000:]
-    p = run("compare", "thesis_12p5deg_bench", "--controllers", f"pi,{reference}", "--seeds", "1",
-            "--workers", "1", "--out", "c/d/campaign", cwd=work)
+    p = cli_here("compare", "thesis_12p5deg_bench", "--controllers", f"pi,{reference}", "--seeds", "1",
+                 "--workers", "1", "--out", "c/d/campaign", cwd=work, env=ROOT_ENV)
     assert p.returncode == 0, p.stderr[-2000:]
 
     made = files_under(tmp_path) - before

@@ -295,8 +295,10 @@ def test_run_filter():
         run_filter("colour=red")
 
 
-def test_export_bad_input_is_one_line_exit_2(campaign, tmp_path):
+def test_export_bad_input_is_one_line_exit_2(campaign, tmp_path, cli_here):
+    """In this process; the first refusal also by the command's own interpreter."""
     out = campaign["out"]
+    assert _cli("export", str(out), "--format", "xlsx").returncode == 2
     cases = [
         (["export", str(out), "--format", "xlsx"], "allowed: csv, parquet, mat"),
         (["export", str(tmp_path), "--format", "csv"], "not a pitchlab campaign"),
@@ -305,26 +307,27 @@ def test_export_bad_input_is_one_line_exit_2(campaign, tmp_path):
         (["export", str(_old_campaign(tmp_path / "old")), "--format", "csv"], "older pitchlab"),
     ]
     for args, message in cases:
-        run = _cli(*args)
+        run = cli_here(*args)
         assert run.returncode == 2 and "Traceback" not in run.stderr, (args, run.stderr)
         assert len(run.stderr.strip().splitlines()) == 1 and message in run.stderr, (args, run.stderr)
     damaged = tmp_path / "damaged"
     shutil.copytree(out, damaged)
     first = _histories(damaged)[0]
     first.write_bytes(first.read_bytes()[:-100])
-    run = _cli("export", str(damaged), "--format", "csv")
+    run = cli_here("export", str(damaged), "--format", "csv")
     assert run.returncode == 2 and f"run {first.stem} (history damaged)" in run.stderr, run.stderr
     assert not (damaged / "export-csv").exists()
-    assert _cli("export", str(out / "metrics.csv"), "--format", "csv").returncode == 2
+    assert cli_here("export", str(out / "metrics.csv"), "--format", "csv").returncode == 2
     target = tmp_path / "held"
-    assert _cli("export", str(out), "--format", "parquet", "--out", str(target)).returncode == 0
+    assert cli_here("export", str(out), "--format", "parquet", "--out", str(target)).returncode == 0
     kept = (target / "history.parquet").read_bytes()
-    run = _cli("export", str(out), "--format", "parquet", "--runs", "plant=bench", "--out", str(target))
+    run = cli_here("export", str(out), "--format", "parquet", "--runs", "plant=bench", "--out", str(target))
     assert run.returncode == 2 and "--force" in run.stderr
     assert (target / "history.parquet").read_bytes() == kept  # nothing already written lost
 
 
-def test_fly_writes_the_history_formats_asked(tmp_path):
+def test_fly_writes_the_history_formats_asked(tmp_path, cli_here):
+    """The first flight by the command's own interpreter, the others in this process."""
     import scipy.io
 
     out = tmp_path / "f"
@@ -342,9 +345,9 @@ def test_fly_writes_the_history_formats_asked(tmp_path):
     mat = scipy.io.loadmat(out / "history.mat", squeeze_me=True, struct_as_record=False)["history"]
     assert np.array_equal(mat.theta_deg, exact["theta_deg"].to_numpy())
     assert (out / "history.mat").read_bytes() == history_mat(exact)  # no time stamp in the header
-    bad = _cli("fly", "thesis_12p5deg_bench", "--out", str(tmp_path / "g"), "--history-format", "csv,xml")
+    bad = cli_here("fly", "thesis_12p5deg_bench", "--out", str(tmp_path / "g"), "--history-format", "csv,xml")
     assert bad.returncode == 2 and "'xml' is not a history format" in bad.stderr and not (tmp_path / "g").exists()
     # --force with fewer formats leaves no stale history of another flight
-    again = _cli("fly", "thesis_12p5deg_bench", "--controller", "pid", "--out", str(out), "--force")
+    again = cli_here("fly", "thesis_12p5deg_bench", "--controller", "pid", "--out", str(out), "--force")
     assert again.returncode == 0, again.stderr
     assert sorted(p.name for p in out.iterdir()) == ["history.csv", "metrics.json", "response.png"]

@@ -101,7 +101,7 @@ BAD = {
 
 
 @pytest.mark.parametrize("case", list(BAD))
-def test_a_bad_design_set_is_refused_in_one_line_writing_nothing(tmp_path, bench_set, case):
+def test_a_bad_design_set_is_refused_in_one_line_writing_nothing(tmp_path, bench_set, cli_here, case):
     old, new, said = BAD[case]
     text = DESIGN.replace(old, new, 1)
     assert text != DESIGN
@@ -109,8 +109,8 @@ def test_a_bad_design_set_is_refused_in_one_line_writing_nothing(tmp_path, bench
     with pytest.raises(PitchlabError, match=said.replace("(", r"\(").replace("+", r"\+")):
         load_design_set(bench_set)
     out = tmp_path / "out"
-    r = cli("tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--design-set", str(bench_set),
-            "--plant", "bench", "--population", "3", "--iterations", "1", "--out", str(out))
+    r = cli_here("tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--design-set", str(bench_set),
+                 "--plant", "bench", "--population", "3", "--iterations", "1", "--out", str(out), cwd=ROOT)
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert not out.exists()
@@ -152,10 +152,10 @@ def test_existing_results_survive_a_refused_request(tmp_path, bench_set):
     (False, ("--scenario", "thesis_12p5deg_bench", "--objective", "worst"), "needs --design-set"),
     (False, ("--scenario", "thesis_12p5deg_bench", "--executor", "dask"), "needs --design-set"),
 ])
-def test_tune_options_that_do_not_go_together_exit_2(tmp_path, bench_set, with_set, args, said):
+def test_tune_options_that_do_not_go_together_exit_2(tmp_path, bench_set, cli_here, with_set, args, said):
     design = ("--design-set", str(bench_set)) if with_set else ()
-    r = cli("tune", "--controller", "fuzzy-pi", "--optimiser", "pso", *design, *args, "--plant", "bench",
-            "--out", str(tmp_path / "out"))
+    r = cli_here("tune", "--controller", "fuzzy-pi", "--optimiser", "pso", *design, *args, "--plant", "bench",
+                 "--out", str(tmp_path / "out"), cwd=ROOT)
     assert r.returncode == 2 and said in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
 
@@ -182,10 +182,10 @@ def reference(tmp_path_factory):
     return path, tune_over_set("fuzzy-pi", "pso", path, workers=1, **SMALL)
 
 
-def test_one_worker_two_workers_and_dask_find_the_same(reference):
+def test_one_worker_two_workers_and_dask_find_the_same(reference, dask_scheduler):
     path, one = reference
     two = tune_over_set("fuzzy-pi", "pso", path, workers=2, **SMALL)
-    dask = tune_over_set("fuzzy-pi", "pso", path, executor="dask", workers=2, **SMALL)
+    dask = tune_over_set("fuzzy-pi", "pso", path, executor="dask", scheduler=dask_scheduler, **SMALL)
     assert _search(two) == _search(one)
     assert _search(dask) == _search(one)
     # what the search found is what the tables say: the design cost is the best cost
@@ -201,11 +201,14 @@ def _interrupt_after(n):
 
 
 @pytest.mark.parametrize("first, then", [("local", "dask"), ("dask", "local")])
-def test_a_rerun_resumes_exactly_where_it_stopped(tmp_path, reference, first, then):
+def test_a_rerun_resumes_exactly_where_it_stopped(request, tmp_path, reference, first, then):
+    """Stopped on one executor, resumed on the other; a stopped dask run is on the session's
+    cluster, a resumed one starts a cluster of its own."""
     path, whole = reference
+    where = ({"scheduler": request.getfixturevalue("dask_scheduler")} if first == "dask" else {"workers": 2})
     with pytest.raises(KeyboardInterrupt):
-        tune_over_set("fuzzy-pi", "pso", path, executor=first, workers=2, checkpoint_dir=tmp_path,
-                      progress=_interrupt_after(1), **SMALL)
+        tune_over_set("fuzzy-pi", "pso", path, executor=first, checkpoint_dir=tmp_path,
+                      progress=_interrupt_after(1), **where, **SMALL)
     held = json.loads((tmp_path / "fuzzy-pi-pso-robust_checkpoint.json").read_text())
     assert [g["generation"] for g in held["generations"]] == [0, 1]
     resumed = tune_over_set("fuzzy-pi", "pso", path, executor=then, workers=2 if then == "dask" else 1,
@@ -228,11 +231,12 @@ def test_a_checkpoint_of_another_command_is_refused_naming_the_difference(tmp_pa
         tune_over_set("fuzzy-pi", "pso", path, checkpoint_dir=tmp_path, seed=2, **SMALL)
 
 
-def test_the_cli_writes_the_tables_and_resumes(tmp_path, bench_set, reference):
+def test_the_cli_writes_the_tables_and_resumes(tmp_path, bench_set, reference, cli_here):
+    """The tuning in this process, its resume by the command's own interpreter."""
     out = tmp_path / "out"
     args = ("tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--design-set", str(bench_set), "--plant",
             "bench", "--population", "3", "--iterations", "2", "--out", str(out))
-    r = cli(*args)
+    r = cli_here(*args, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     names = {p.name for p in out.iterdir()}
     assert {"fuzzy-pi-pso-robust.json", "fuzzy-pi-pso-robust_design_costs.csv", "fuzzy-pi-pso-robust_heldout.csv",
