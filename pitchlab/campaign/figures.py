@@ -19,7 +19,10 @@ from __future__ import annotations
 import io
 import math
 import multiprocessing
+import os
 import re
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -222,7 +225,8 @@ class RenderPool:
     def __init__(self, processes: int = RENDER_PROCESSES):
         saved = single_threaded_blas()  # read by each spawned interpreter as it starts
         try:
-            self._pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"))
+            self._pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_end_with_parent, initargs=(os.getpid(),))
             for _ in range(processes):  # one task each while none is idle: every process is spawned now
                 self._pool.submit(_import_pyplot)
         finally:
@@ -241,6 +245,18 @@ class RenderPool:
 
     def __exit__(self, kind, value, tb) -> None:
         self.close(cancel=kind is not None, wait=kind is not None)
+
+
+def _end_with_parent(parent_pid: int, every_s: float = 0.25) -> None:
+    """In a render process: end it when ``parent_pid`` is no longer its parent (the campaign was
+    killed). A process waiting for work would otherwise wait for ever: each one holds the
+    write end of the pool's queue, so none ever reads its end of file."""
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(every_s)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="end-with-parent", daemon=True).start()
 
 
 def _import_pyplot() -> None:
