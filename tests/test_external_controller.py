@@ -104,18 +104,23 @@ def assert_same_history(reference, flown) -> None:
     assert reference.run.history["theta_deg"].max() > 5.0  # the step was flown
 
 
-def no_zombies() -> list[int]:
-    """This process's children that have exited and not been reaped."""
-    out = []
+def child_states() -> dict[int, str]:
+    """This process's children, by process id: their state letter (``Z``: exited, not reaped)."""
+    out = {}
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
             try:
                 fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
             except OSError:
                 continue
-            if fields[0] == "Z" and int(fields[1]) == os.getpid():
-                out.append(int(entry.name))
+            if int(fields[1]) == os.getpid():
+                out[int(entry.name)] = fields[0]
     return out
+
+
+def no_zombies() -> list[int]:
+    """This process's children that have exited and not been reaped."""
+    return [pid for pid, state in child_states().items() if state == "Z"]
 
 
 # -- the wire format ------------------------------------------------------------------------------
@@ -487,16 +492,7 @@ def test_compare_analyse_leaves_an_external_controllers_row_empty_and_analyses_t
 
 def _children() -> set[int]:
     """This process's living children (any state but zombie)."""
-    out = set()
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == os.getpid() and fields[0] != "Z":
-                out.add(int(entry.name))
-    return out
+    return {pid for pid, state in child_states().items() if state != "Z"}
 
 
 def test_an_interrupted_run_reaps_its_peer(c_peer):
