@@ -21,6 +21,7 @@ import math
 import multiprocessing
 import os
 import re
+import signal
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -248,9 +249,11 @@ class RenderPool:
 
 
 def _end_with_parent(parent_pid: int, every_s: float = 0.25) -> None:
-    """In a render process: end it when ``parent_pid`` is no longer its parent (the campaign was
-    killed). A process waiting for work would otherwise wait for ever: each one holds the
-    write end of the pool's queue, so none ever reads its end of file."""
+    """In a render process: Ctrl-C is the campaign's to handle (it stops the pool), not this
+    process's; and end it when ``parent_pid`` is no longer its parent (the campaign was killed).
+    A process waiting for work would otherwise wait for ever: each one holds the write end of the
+    pool's queue, so none ever reads its end of file."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     def watch() -> None:
         while os.getppid() == parent_pid:
             time.sleep(every_s)

@@ -65,7 +65,9 @@ def kind_from_code(code: str, cls_name: str, origin: str, reference: str) -> Use
     key = (origin, digest)
     if key in _loaded:
         return _loaded[key]
-    module = module_from_code(code, f"pitchlab_user_controller_{digest[:16]}", origin.split(" ", 1)[-1].rsplit(":", 1)[0],
+    # a module (so a class) per file and text: two files of the same text are two kinds, each with its origin
+    module_name = f"pitchlab_user_controller_{code_digest(origin + chr(0) + code)[:16]}"
+    module = module_from_code(code, module_name, origin.split(" ", 1)[-1].rsplit(":", 1)[0],
                               f"controller {reference!r}: the file does not import", WHOSE)
     module.__file__ = origin
     cls = _attribute(module, cls_name, reference)

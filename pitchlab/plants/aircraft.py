@@ -157,7 +157,8 @@ class AircraftPlant:
         margin = 1e-9
         self._elevator_low, self._elevator_high = self._travel_rad[0] + margin, self._travel_rad[1] - margin
         self._frame = self._make_frame()
-        self.step = self._frame  # one Python call a frame fewer than the method
+        if type(self).step is AircraftPlant._stepped:  # one Python call a frame fewer than the method;
+            self.step = self._frame  # a subclass's (or a test's) own step is kept
 
     def engage(self, seed: int = 0) -> float:
         """Reset, trim and engage; JSBSim's random generator (turbulence) is seeded with ``seed``.
@@ -309,9 +310,11 @@ class AircraftPlant:
     def sample(self) -> PlantSample:
         return self._sample
 
-    def step(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
-        # (replaced per instance by the closure it calls)
+    def _stepped(self, dt: float, servo_angle_rad: float, servo_rate_rad_s: float) -> None:
+        # (replaced per instance by the closure it calls, unless a subclass has its own step)
         self._frame(dt, servo_angle_rad, servo_rate_rad_s)
+
+    step = _stepped
 
     @staticmethod
     def convert_raw(columns: dict) -> None:
