@@ -21,7 +21,6 @@ import math
 import multiprocessing
 import os
 import re
-import signal
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -32,6 +31,7 @@ import pandas as pd
 
 from pitchlab.campaign.tables import GROUPS, SET_COLUMN, group_of
 from pitchlab.core.blas import restore_environment, single_threaded_blas
+from pitchlab.execution.context import quiet_signals
 from pitchlab.flight.metric_catalogue import SWEEP, keys, metric as metric_entry
 
 DPI = 300
@@ -253,7 +253,7 @@ def _end_with_parent(parent_pid: int, every_s: float = 0.25) -> None:
     process's; and end it when ``parent_pid`` is no longer its parent (the campaign was killed).
     A process waiting for work would otherwise wait for ever: each one holds the write end of the
     pool's queue, so none ever reads its end of file."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    quiet_signals()
     def watch() -> None:
         while os.getppid() == parent_pid:
             time.sleep(every_s)
