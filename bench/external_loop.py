@@ -7,8 +7,11 @@ Each is timed from the end of the trim to the DataFrame (``pitchlab.flight.run.s
 the external side that includes starting the peer, its hello, one round trip over the socket
 pair per frame, and reaping it. The peer is examples/external/pid_peer.c, built with the
 system's ``cc`` into a temporary folder; the two histories are checked to agree to 1e-9 deg.
+Started by ``exec:``, the peer takes the shared page (docs/integration.md, "The shared page"),
+and the frames go through it; the same peer with ``--no-page`` gives the socket's figure, for
+comparison (``socket_loop_ratio``, where the page is offered; no target).
 
-Prints ``external_loop_ratio: X`` (external over in-process) last. Target X <= 1.5.
+Prints ``external_loop_ratio: X`` (external over in-process, the default path) last. Target X <= 1.5.
 BLAS runs single-threaded (bench/_common.py). ``--quick`` (CI): 3 s flights, two repeats.
 """
 
@@ -28,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 
 from pitchlab.controllers.external import ExternalSpec
+from pitchlab.controllers.peer import PAGE_AVAILABLE
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.flight.settings import RunSettings
@@ -65,20 +69,32 @@ def main(argv: list[str] | None = None) -> None:
         target = f"exec:{build_peer(Path(folder))}"
         inside = (RunSettings(plant="aircraft", controller="pid"), GAINS)
         outside = (RunSettings(plant="aircraft", controller=target), ExternalSpec(target, GAINS))
-        t_in, t_out = [], []
+        socket_target = f"{target} --no-page"
+        on_socket = (RunSettings(plant="aircraft", controller=socket_target), ExternalSpec(socket_target, GAINS))
+        t_in, t_out, t_socket = [], [], []
         for _ in range(repeats):
             t, a = timed(scenario, *inside, models)
             t_in.append(t)
             t, b = timed(scenario, *outside, models)
             t_out.append(t)
+            if PAGE_AVAILABLE:
+                t, c = timed(scenario, *on_socket, models)
+                t_socket.append(t)
+                if not np.array_equal(c.history["theta_deg"].to_numpy(), b.history["theta_deg"].to_numpy()):
+                    sys.exit("external_loop: the C peer flies another history on the socket than on the page")
     worst = float(np.max(np.abs(a.history["theta_deg"].to_numpy() - b.history["theta_deg"].to_numpy())))
     if not worst <= 1e-9:
         sys.exit(f"external_loop: the C peer's history is {worst:g} deg from the in-process PID's")
     i, o = min(t_in), min(t_out)
     print(f"frames per run:                 {frames}")
     print(f"in-process PID, per frame:      {i / frames * 1e6:.2f} us")
-    print(f"C peer (exec:), per frame:      {o / frames * 1e6:.2f} us (round trip and peer start "
+    transport = "the shared page" if PAGE_AVAILABLE else "the socket"
+    print(f"C peer (exec:), per frame:      {o / frames * 1e6:.2f} us on {transport} (round trip and peer start "
           f"{(o - i) / frames * 1e6:.2f} us)")
+    if t_socket:
+        s = min(t_socket)
+        print(f"C peer on the socket (--no-page): {s / frames * 1e6:.2f} us per frame")
+        print(f"socket_loop_ratio:              {s / i:.3f}")
     print(f"largest theta difference:       {worst:.3g} deg")
     print(f"external_loop_ratio: {o / i:.3f}")
 

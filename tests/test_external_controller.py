@@ -7,6 +7,8 @@ import contextlib
 import json
 import math
 import os
+import re
+import runpy
 import shutil
 import signal
 import socket
@@ -27,8 +29,15 @@ from pitchlab.analysis.analyse import analyse
 from pitchlab.analysis.report import frequency_frame, summary_text, write_analysis_files
 from pitchlab.campaign.analysis import COLUMNS, analysis_markdown, analysis_table
 from pitchlab.controllers import controller_kind, wire
-from pitchlab.controllers.external import MIN_POLL_TRIES, POLL_TRIES, ExternalKind, ExternalSpec
-from pitchlab.controllers.peer import start_process
+from pitchlab.controllers.external import (
+    MIN_PAGE_SPIN_TRIES,
+    MIN_POLL_TRIES,
+    PAGE_SPIN_TRIES,
+    POLL_TRIES,
+    ExternalKind,
+    ExternalSpec,
+)
+from pitchlab.controllers.peer import PAGE_AVAILABLE, start_process
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import load_scenario
@@ -42,6 +51,7 @@ PY_PEER = f"exec:{sys.executable} {PEER_PY}"
 AIRCRAFT_GAINS = PIDGains(kp=1.06, ki=2.25, kd=0.125, output_limit_v=0.548)
 """Gains of the aircraft's order (bench/loop_overhead.py's), given so no Ziegler-Nichols search runs."""
 TOLERANCE_DEG = 1e-9
+needs_page = pytest.mark.skipif(not PAGE_AVAILABLE, reason="the shared page is offered on Linux x86 only")
 
 
 @contextlib.contextmanager
@@ -133,6 +143,21 @@ def test_request_matches_a_hand_packed_frame():
     expected += b"".join(struct.pack("<d", v) for v in values)
     assert bytes(buffer) == expected and len(expected) == 92
     assert wire.unpack_request(expected) == (wire.FRAME, 7, values)
+
+
+def test_the_reference_peers_lay_out_the_page_as_pitchlab_does():
+    """The peers carry the page's layout as literals (neither imports pitchlab): the same numbers."""
+    module = runpy.run_path(str(PEER_PY))
+    for name in ("PAGE_SIZE", "PAGE_REQUEST", "PAGE_REPLY", "PAGE_PEER_WAITING", "PAGE_HOST_WAITING", "PAGE_TAKEN",
+                 "PAGE_MAGIC"):
+        assert module[name] == getattr(wire, name), name
+    assert (module["REQUEST_WORD"], module["REPLY_WORD"]) == (wire.PAGE_REQUEST_WORD, wire.PAGE_REPLY_WORD)
+    source = PEER_C.read_text()
+    enum = source[source.index("enum { PAGE_SIZE"):].split("};", 1)[0]
+    layout = dict(re.findall(r"(PAGE_[A-Z_]+) = (\d+)", enum))
+    assert {k: int(v) for k, v in layout.items()} == {name: getattr(wire, name) for name in layout}
+    assert len(layout) == 6 and "'P', 'L', 'X', 'P'" in source and wire.PAGE_MAGIC == b"PLXP"
+    assert f'getenv("{wire.PAGE_FD_ENV}")' in source and f'"{wire.PAGE_FD_ENV}"' in PEER_PY.read_text()
 
 
 def test_hello_carries_the_pid_gains():
@@ -262,25 +287,101 @@ def test_tcp_peers_fly_the_in_process_pid_on_the_bench(c_peer):
 
 # -- failures end the run, never hang it ----------------------------------------------------------
 
-@pytest.mark.parametrize("fault, words", [
-    ("die@40", "the peer closed the connection (it exited with status 3)"),
-    ("garbage@40", "malformed reply to frame 40: magic"),
-    ("short@40", "a short reply to frame 40 (7 of 20 bytes) within 0.4 s"),
-    ("stall@40", "no reply to frame 40 within 0.4 s"),
-    ("counter@40", "echoes type 2 counter 41, expected type 2 counter 40"),
-    ("nan@40", "the drive voltage nan is not finite"),
+@pytest.mark.parametrize("fault, words, page_words", [
+    ("die@40", "the peer closed the connection (it exited with status 3)", None),
+    ("garbage@40", "malformed reply to frame 40: magic", None),
+    ("short@40", "a short reply to frame 40 (7 of 20 bytes) within 0.4 s", "no reply to frame 40 within 0.4 s"),
+    ("stall@40", "no reply to frame 40 within 0.4 s", None),
+    ("counter@40", "echoes type 2 counter 41, expected type 2 counter 40", None),
+    ("nan@40", "the drive voltage nan is not finite", None),
 ])
-def test_a_misbehaving_peer_ends_the_run(fault, words):
-    """Each failure: status error, one line, the history up to the failed frame, the peer reaped.
+@pytest.mark.parametrize("transport", ["socket", pytest.param("page", marks=needs_page)])
+def test_a_misbehaving_peer_ends_the_run(fault, words, page_words, transport):
+    """Each failure, on the socket and on the shared page (where a reply cannot be short, only
+    never posted): status error, one line, the history up to the failed frame, the peer reaped.
     (The files of such a run: the command-line and port-in-use tests below.)"""
     start = time.monotonic()
+    peer = PY_PEER + (" --no-page" if transport == "socket" else "")
     with deadline(20):
-        flight = api.fly(bench_case(), controller=f"{PY_PEER} --fault {fault}", controller_timeout_s=0.4)
+        flight = api.fly(bench_case(), controller=f"{peer} --fault {fault}", controller_timeout_s=0.4)
     assert time.monotonic() - start < 10
     run = flight.run
-    assert run.status == "error" and words in run.message and "\n" not in run.message
+    expected = page_words if transport == "page" and page_words else words
+    assert run.status == "error" and expected in run.message and "\n" not in run.message
     assert len(run.history) == 39  # the frames before the one that failed
     assert run.status_time_s == pytest.approx(39 * bench_case().dt_s)
+    assert not no_zombies()
+
+
+def in_process_steps(errors) -> list[float]:
+    """The in-process PID's drive voltages for the error voltages ``errors`` at 0.01 s steps."""
+    pid = AIRCRAFT_GAINS.build()
+    pid.reset()
+    return [pid.step(0.01, e) for e in errors]
+
+
+ERRORS = (0.1, 0.2, -0.3, 0.5, 0.05)
+
+
+@needs_page
+def test_the_reference_peers_take_the_page_unless_told_not_to(c_peer):
+    """Started by exec:, both reference peers take the shared page; with --no-page, neither does,
+    and the frames go on the socket. Either way the drive voltages are the same to the bit."""
+    with deadline(60):
+        for target in (f"exec:{c_peer}", f"exec:{c_peer} --no-page", PY_PEER, f"{PY_PEER} --no-page"):
+            block = ExternalSpec(target, AIRCRAFT_GAINS).build(timeout_s=5.0)
+            try:
+                block.reset()
+                got = [block.step(0.01, e) for e in ERRORS]
+                assert block.connection.page_taken() == ("--no-page" not in target), target
+            finally:
+                block.close()
+            assert got == in_process_steps(ERRORS), target
+    assert not no_zombies()
+
+
+@needs_page
+def test_a_sleeping_peer_is_rung_and_a_slow_one_rings_back(c_peer):
+    """Between frames further apart than its look (300 us) a peer sleeps on the socket, and a
+    posted frame must wake it; a peer rings after its reply when pitchlab sleeps; a reply later
+    than pitchlab's look (``--fault slow@3``: 50 ms) is waited for asleep, and the look is
+    tried in full again after it. The answers are the PID's."""
+    reference = in_process_steps(ERRORS)
+    with deadline(60):
+        for target in (f"exec:{c_peer}", PY_PEER):
+            block = ExternalSpec(target, AIRCRAFT_GAINS).build(timeout_s=5.0)
+            try:
+                block.reset()
+                got = []
+                for e in ERRORS:
+                    got.append(block.step(0.01, e))
+                    time.sleep(0.02)
+                    assert block.connection.page[wire.PAGE_PEER_WAITING] == 1, target  # asleep, not looking
+                connection, counter = block.connection, len(ERRORS) + 1
+                connection.page[wire.PAGE_HOST_WAITING] = 1  # a frame posted by hand by a sleeping pitchlab
+                wire.VALUES.pack_into(connection.page, wire.PAGE_REQUEST + 12, 0.0, 0.01, 0.0, *[math.nan] * 7)
+                connection.page_words[wire.PAGE_REQUEST_WORD] = counter
+                connection.ring()
+                assert connection.poll(2000) and connection.sock.recv(64) == wire.DOORBELL, target  # it rang back
+                assert connection.page_words[wire.PAGE_REPLY_WORD] == counter
+            finally:
+                block.close()
+            assert got == reference, target
+        block = ExternalSpec(f"{PY_PEER} --fault slow@3", AIRCRAFT_GAINS).build(timeout_s=5.0)
+        try:
+            block.reset()
+            got, times, tries = [], [], []
+            for e in ERRORS:
+                tries.append(block._spin_tries)
+                start = time.monotonic()
+                got.append(block.step(0.01, e))
+                times.append(time.monotonic() - start)
+            tries.append(block._spin_tries)
+        finally:
+            block.close()
+    assert got == reference
+    assert 0.05 <= times[2] < 1.0  # the 50 ms; far from the 5 s timeout
+    assert tries[3] == max(tries[2] // 2, MIN_PAGE_SPIN_TRIES) < PAGE_SPIN_TRIES  # it needed the sleep
     assert not no_zombies()
 
 
@@ -295,6 +396,9 @@ class CountingTransport:
 
     def set_timeout(self, timeout_s):
         pass
+
+    def page_taken(self):
+        return False
 
     def send(self, data):
         self.request = bytes(data)

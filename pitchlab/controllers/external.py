@@ -5,7 +5,8 @@ pair, :mod:`.peer`); ``tcp://HOST:PORT`` connects to a peer already running (eac
 ``compare`` worker's run, opens its own connection). Per controller update pitchlab sends the
 measurement bus (:mod:`.bus`) and waits for the drive voltage (:mod:`.wire`); the hello gives
 the peer the step and the PID gains pitchlab's own PID would fly (:class:`.pid.PIDGains`,
-designed on the plant like ``pid``), so a PID peer needs no configuration.
+designed on the plant like ``pid``), so a PID peer needs no configuration. An ``exec:`` peer
+that takes the shared page (:mod:`.peer`) gets its frames there instead of on the socket.
 
 Any failure (the peer cannot start or be reached, dies, replies short, malformed, with a wrong
 counter or a non-finite value, or not within the timeout) raises a
@@ -20,6 +21,7 @@ import os
 import shlex
 import shutil
 from dataclasses import dataclass
+from typing import NoReturn
 from pathlib import Path
 
 from pitchlab.controllers import wire
@@ -61,6 +63,12 @@ MIN_POLL_TRIES = 16
 """The fewest polls (about 8 us; a running peer's round trip is 3.5-4.5 us). On a busy machine,
 where the peer often waits for a core (pitchlab's, while it polls), polling only delays the reply:
 under load 20 the median frame took 48-56 us polling down to this, 109-390 us polling 100 times."""
+PAGE_SPIN_TRIES = 400
+"""Looks at the shared page for the reply before sleeping on the socket (about 50 us, 0.13 us a
+look); halved after a reply that needed the sleep, down to :data:`MIN_PAGE_SPIN_TRIES`, as the
+socket's polls are (a peer that shares pitchlab's core cannot answer while pitchlab spins)."""
+MIN_PAGE_SPIN_TRIES = 16
+_PAGE_REPLY_WORD = wire.PAGE_REPLY_WORD
 
 
 @dataclass(frozen=True)
@@ -109,6 +117,7 @@ class ExternalController:
         self._counter = 0
         self._time_s = 0.0
         self._hello_pending = True
+        self._page = None
 
     def bind(self, bus) -> None:
         self._bus = bus
@@ -136,6 +145,7 @@ class ExternalController:
         self._recv_into = self.connection.recv_into
         self._poll = self.connection.poll
         self._poll_tries = POLL_TRIES
+        self._spin_tries = PAGE_SPIN_TRIES
         self._hello_pending = True
 
     def _hello(self, dt_s: float) -> None:
@@ -145,21 +155,36 @@ class ExternalController:
         wire.pack_hello(self._request, dt_s, self.spec.gains)
         self.output = self._exchange(wire.HELLO, 0, "the hello")
         self._hello_pending = False
+        if self.connection.page_taken():
+            self._frames = self._page = self.connection.page
+            self._page_words = self.connection.page_words
+            self._exchange_frame = self._exchange_page
+            self._post = functools.partial(self.connection.page_words.__setitem__, wire.PAGE_REQUEST_WORD)
+            self._seen = 0
+        else:
+            self._frames, self._page = self._request, None
+            self._exchange_frame = self._exchange_socket
+            self._post = functools.partial(wire.COUNTER.pack_into, self._request, 8)
+        wire.KIND_HEADER.pack_into(self._frames, 0, wire.MAGIC, wire.VERSION, wire.FRAME)
 
     def step(self, dt: float, u: float) -> float:
         """Send the frame (the bus, ``dt`` s, the error voltage ``u`` V); return the drive voltage."""
         if self._hello_pending:  # the step is known only now
             self._hello(dt)
-        bus = self._bus
+        bus, frames = self._bus, self._frames
         counter = self._counter = (self._counter + 1) & wire.COUNTER_MAX
-        wire.REQUEST.pack_into(self._request, 0, wire.MAGIC, wire.VERSION, wire.FRAME, counter, self._time_s, dt, u,
-                               bus.theta_cmd_rad, bus.theta_meas_rad, bus.q_meas_rad_s, bus.alpha_rad, bus.cas_m_s,
-                               bus.qbar_pa, bus.altitude_m)
-        self.output = out = self._exchange(wire.FRAME, counter, "frame")
+        wire.VALUES.pack_into(frames, 12, self._time_s, dt, u, bus.theta_cmd_rad, bus.theta_meas_rad,
+                              bus.q_meas_rad_s, bus.alpha_rad, bus.cas_m_s, bus.qbar_pa, bus.altitude_m)
+        self._post(counter)  # last: on the page, this posts the request
+        self.output = out = self._exchange_frame(counter)
         self._time_s += dt
         return out
 
+    def _exchange_socket(self, counter: int) -> float:
+        return self._exchange(wire.FRAME, counter, "frame")
+
     def _exchange(self, kind: int, counter: int, what: str) -> float:
+        """Send the request buffer over the socket and return the reply's drive voltage."""
         try:
             try:
                 sent = self._send(self._request)
@@ -183,27 +208,64 @@ class ExternalController:
                 got = -1
             if got != wire.REPLY_SIZE:
                 self.connection.receive_rest(self._reply_view, max(got, 0), _label(what, kind, counter))
-            magic, version, got_kind, got_counter, value = wire.REPLY.unpack_from(self._reply)
-            if (got_counter != counter or got_kind != kind or magic != wire.MAGIC or version != wire.VERSION
-                    or value - value != 0.0):
-                try:
-                    wire.unpack_reply(self._reply, kind, counter)
-                except wire.WireError as exc:
-                    raise PeerError(f"controller {self.spec.target}: a malformed reply to "
-                                    f"{_label(what, kind, counter)}: {exc}", "malformed reply") from None
+            return self._checked(self._reply, 0, kind, counter, what)
+        except PeerError as exc:
+            self._fail(exc)
+
+    def _exchange_page(self, counter: int) -> float:
+        """The frame posted on the shared page: wake the peer if it sleeps, spin for its reply
+        (PAGE_SPIN_TRIES), else sleep on the socket for it; return the drive voltage."""
+        page = self._page
+        try:
+            if page[wire.PAGE_PEER_WAITING]:
+                self.connection.ring()
+            words, seen, tries = self._page_words, self._seen, self._spin_tries
+            for _ in range(tries):
+                if words[_PAGE_REPLY_WORD] != seen:
+                    self._spin_tries = PAGE_SPIN_TRIES
+                    break
+            else:
+                self._spin_tries = max(tries >> 1, MIN_PAGE_SPIN_TRIES)
+                self.connection.wait_page(seen, f"frame {counter}")
+            value = self._checked(page, wire.PAGE_REPLY, wire.FRAME, counter, "frame")
+            self._seen = counter
             return value
         except PeerError as exc:
-            self.close(grace_s=0.0)  # a peer that broke the protocol is not waited for
-            raise UserCodeError(f"{exc} (t = {self._time_s:g} s since the controller's reset)", exc.reason) from None
+            self._fail(exc)
+
+    def _checked(self, buffer, offset: int, kind: int, counter: int, what: str) -> float:
+        """The drive voltage of the reply at ``buffer[offset:]`` (PeerError unless it answers
+        (``kind``, ``counter``) with a finite value)."""
+        magic, version, got_kind, got_counter, value = wire.REPLY.unpack_from(buffer, offset)
+        if (got_counter != counter or got_kind != kind or magic != wire.MAGIC or version != wire.VERSION
+                or value - value != 0.0):
+            try:
+                wire.unpack_reply(bytes(buffer[offset:offset + wire.REPLY_SIZE]), kind, counter)
+            except wire.WireError as exc:
+                raise PeerError(f"controller {self.spec.target}: a malformed reply to "
+                                f"{_label(what, kind, counter)}: {exc}", "malformed reply") from None
+        return value
+
+    def _fail(self, exc: PeerError) -> NoReturn:
+        self.close(grace_s=0.0)  # a peer that broke the protocol is not waited for
+        raise UserCodeError(f"{exc} (t = {self._time_s:g} s since the controller's reset)", exc.reason) from None
 
     def close(self, grace_s: float = REAP_S) -> None:
         """End the conversation: a bye, the socket closed, a started peer reaped (killed if it
         has not exited within ``grace_s``)."""
         connection, self.connection = self.connection, None
+        page, self._page = self._page, None
         self._hello_pending = True
-        if connection is not None:
+        if connection is None:
+            return
+        counter = self._counter + 1 & wire.COUNTER_MAX
+        if page is not None and not page.closed:  # the bye on the page, and a doorbell in case it sleeps
+            wire.KIND_HEADER.pack_into(page, wire.PAGE_REQUEST, wire.MAGIC, wire.VERSION, wire.BYE)
+            connection.page_words[wire.PAGE_REQUEST_WORD] = counter
+            connection.close(wire.DOORBELL, grace_s)
+        else:
             goodbye = bytearray(wire.REQUEST_SIZE)
-            wire.pack_request(goodbye, wire.BYE, self._counter + 1 & wire.COUNTER_MAX, (0.0,) * 10)
+            wire.pack_request(goodbye, wire.BYE, counter, (0.0,) * 10)
             connection.close(bytes(goodbye), grace_s)
 
     def __del__(self):

@@ -11,12 +11,21 @@ Every failure is a :class:`PeerError` (one line). A reply must arrive within the
 kernel enforces it (``SO_RCVTIMEO``) on the blocking read. ``Connection.poll(0)`` polls the
 socket without blocking and, unlike a non-blocking read, without raising an exception per miss.
 A started peer is reaped by waiting on its pidfd (Linux), which returns the moment it exits.
+
+A started peer is also offered the shared page (:data:`PAGE_AVAILABLE`; docs/integration.md
+"The shared page"): a memfd of :data:`.wire.PAGE_SIZE` bytes, inherited by the peer and named in
+its environment. A frame through the page costs no system call while both sides are awake:
+about 0.5 us a round trip here, against 3.5-4.5 us through the socket
+(bench/external_loop.py). :meth:`Connection.wait_page` is the slow half: a sleeping side is
+woken by a one-byte doorbell on the socket, which also tells that the peer has gone.
 """
 
 from __future__ import annotations
 
 import math
+import mmap
 import os
+import platform
 import select
 import shlex
 import socket
@@ -24,10 +33,20 @@ import struct
 import subprocess
 import time
 
+from pitchlab.controllers import wire
 from pitchlab.core.errors import PitchlabError
 
 REAP_S = 2.0
 """How long a started peer may take to exit once its socket is closed before it is killed."""
+PAGE_AVAILABLE = hasattr(os, "memfd_create") and platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
+"""Whether ``exec:`` peers are offered the shared page: Linux (a memfd), on x86, whose stores are
+seen by another core in the order they were made. The page's protocol relies on that (a counter
+written after its message is never seen before it), and Python has no memory barrier to ask
+for it elsewhere."""
+PAGE_SLEEP_MS = 1
+"""A sleeping pitchlab looks at the page at least this often, ms: a doorbell can be lost in the
+race between a side going to sleep and the other posting (neither side of Python can fence), and
+the look bounds what that costs."""
 
 
 class PeerError(PitchlabError):
@@ -68,6 +87,9 @@ class Connection:
         How messages name the peer (``exec:...``, ``tcp://...``).
     process : subprocess.Popen, optional
         The peer's process, reaped by :meth:`close`.
+    page : mmap.mmap, optional
+        The shared page offered to the peer (it takes it, or not, in its hello reply); its
+        counters are read and written through ``page_words``, its native uint32 words.
 
     Attributes
     ----------
@@ -76,10 +98,12 @@ class Connection:
         (a list of events, empty if a read would still block).
     """
 
-    def __init__(self, sock: socket.socket, where: str, process: subprocess.Popen | None = None):
+    def __init__(self, sock: socket.socket, where: str, process: subprocess.Popen | None = None, page=None):
         self.sock = sock
         self.where = where
         self.process = process
+        self.page = page
+        self.page_words = None if page is None else memoryview(page).cast("I")
         self.timeout_s = None
         self.send = sock.send
         self.recv_into = sock.recv_into
@@ -129,6 +153,49 @@ class Connection:
                                 "short reply" if got else "no reply")
             got += n
 
+    def page_taken(self) -> bool:
+        """Whether the peer took the shared page (asked after its hello reply)."""
+        return self.page is not None and self.page[wire.PAGE_TAKEN:wire.PAGE_TAKEN + 4] == wire.PAGE_MAGIC
+
+    def ring(self) -> None:
+        """Send the peer a doorbell, if it can still take one (a peer that has gone is found out
+        by :meth:`wait_page`, which says so in the words of a socket's peer)."""
+        try:
+            self.send(wire.DOORBELL)
+        except OSError:
+            pass
+
+    def wait_page(self, seen: int, what: str) -> None:
+        """Wait, asleep, until the page's reply counter is no longer ``seen`` (PeerError if the
+        peer closes its socket first or the timeout passes).
+
+        Rings first: the peer may have gone to sleep as the request was posted and not seen it.
+        """
+        page, words = self.page, self.page_words
+        deadline = time.monotonic() + self.timeout_s
+        scratch = bytearray(64)
+        page[wire.PAGE_HOST_WAITING] = 1
+        try:
+            self.ring()
+            while words[wire.PAGE_REPLY_WORD] == seen:
+                left_s = deadline - time.monotonic()
+                if left_s <= 0:
+                    raise PeerError(f"controller {self.where}: no reply to {what} within {self.timeout_s:g} s", "no reply")
+                if self.poll(min(math.ceil(left_s * 1000), PAGE_SLEEP_MS)):
+                    try:
+                        got = self.recv_into(scratch)  # doorbells; nothing else comes on the socket now
+                    except (ConnectionResetError, BrokenPipeError):  # it died with doorbells unread
+                        got = 0
+                    except OSError as exc:
+                        raise PeerError(f"controller {self.where}: receiving {what} failed: {self._gone(exc)}",
+                                        "peer gone") from None
+                    if got == 0:
+                        if words[wire.PAGE_REPLY_WORD] != seen:  # it answered, then exited
+                            return
+                        raise PeerError(f"controller {self.where}: no reply to {what}: {self._closed()}", "peer closed")
+        finally:
+            page[wire.PAGE_HOST_WAITING] = 0
+
     def _closed(self) -> str:
         status = self._exit_status(0.5)
         return "the peer closed the connection" + ("" if status is None else f" (it exited with status {status})")
@@ -155,6 +222,10 @@ class Connection:
                 except OSError:
                     pass
             self.sock.close()
+        if self.page is not None:
+            self.page_words.release()
+            self.page.close()
+            self.page = self.page_words = None
         process, self.process = self.process, None
         if process is not None:
             if grace_s > 0:
@@ -199,15 +270,25 @@ def start_process(command: str, where: str) -> Connection:
     if not argv:
         raise PitchlabError(f"controller {where}: give a command after exec:")
     ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    page, page_fd, env = None, -1, None
+    if PAGE_AVAILABLE:
+        page_fd = os.memfd_create("pitchlab-peer-page")
+        os.ftruncate(page_fd, wire.PAGE_SIZE)
+        page = mmap.mmap(page_fd, wire.PAGE_SIZE)
+        env = {**os.environ, wire.PAGE_FD_ENV: str(page_fd)}
     try:
         process = subprocess.Popen(argv, stdin=theirs.fileno(), stdout=theirs.fileno(), close_fds=True,
-                                   start_new_session=True)
+                                   pass_fds=() if page is None else (page_fd,), env=env, start_new_session=True)
     except OSError as exc:
         ours.close()
+        if page is not None:
+            page.close()
         raise PeerError(f"controller {where}: cannot start {argv[0]!r}: {exc.strerror or exc}", "cannot start") from None
     finally:
         theirs.close()
-    return Connection(ours, where, process)
+        if page_fd >= 0:
+            os.close(page_fd)  # the mapping and the peer's copy of the descriptor keep the page
+    return Connection(ours, where, process, page)
 
 
 def connect(host: str, port: int, where: str, timeout_s: float) -> Connection:

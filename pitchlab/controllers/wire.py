@@ -21,6 +21,11 @@ and echoes the request's type and counter.
   the first frame;
 - frame: :data:`FRAME_FIELDS` (NaN where the run does not give a signal);
 - bye: zeros; no reply.
+
+An ``exec:`` peer may take the **shared page** instead of the socket for its frames
+(:data:`PAGE_SIZE` bytes of shared memory, docs/integration.md "The shared page"): the same
+request and reply, at :data:`PAGE_REQUEST` and :data:`PAGE_REPLY`, each with its counter
+written last; the socket then only carries one-byte doorbells to a side that sleeps.
 """
 
 from __future__ import annotations
@@ -33,6 +38,8 @@ VERSION = 1
 HELLO, FRAME, BYE = 1, 2, 3
 """Message types."""
 HEADER = "<4sHHI"
+KIND_HEADER = struct.Struct(HEADER[:-1])
+"""A header without its counter: magic, version, message type."""
 REQUEST = struct.Struct(HEADER + "10d")
 REPLY = struct.Struct(HEADER + "d")
 REQUEST_SIZE, REPLY_SIZE = REQUEST.size, REPLY.size
@@ -42,6 +49,34 @@ FRAME_FIELDS = ("time_s", "dt_s", "error_v", "theta_cmd_rad", "theta_meas_rad", 
 """A frame's values, in order: the time since the controller's reset and the step (s), then the
 measurement bus (:data:`pitchlab.controllers.bus.SIGNALS`, SI units)."""
 COUNTER_MAX = 2**32 - 1
+
+PAGE_SIZE = 4096
+"""The shared page's size, bytes (one page; zeros when pitchlab creates it)."""
+PAGE_FD_ENV = "PITCHLAB_PAGE_FD"
+"""The environment variable that gives an ``exec:`` peer the page's file descriptor."""
+PAGE_REQUEST = 0
+"""Where the page holds a request, laid out as on the socket; its counter (+8) is written last."""
+PAGE_REPLY = 128
+"""Where the page holds a reply, laid out as on the socket; its counter (+8) is written last."""
+PAGE_PEER_WAITING = 192
+"""uint8: 1 while the peer sleeps on its socket; a request posted then is followed by a doorbell."""
+PAGE_HOST_WAITING = 256
+"""uint8: 1 while pitchlab sleeps on its socket; a reply posted then is followed by a doorbell."""
+PAGE_TAKEN = 320
+"""Four bytes the peer sets to :data:`PAGE_MAGIC`, before its hello reply, to take the page."""
+PAGE_MAGIC = b"PLXP"
+DOORBELL = b"\x01"
+"""What the socket carries once the page is taken: one byte, to wake the other side."""
+VALUES = struct.Struct("<10d")
+"""A request's ten values (at ``PAGE_REQUEST + 12``)."""
+COUNTER = struct.Struct("<I")
+"""A message's counter (at ``+ 8``)."""
+PAGE_REQUEST_WORD = (PAGE_REQUEST + 8) // 4
+PAGE_REPLY_WORD = (PAGE_REPLY + 8) // 4
+"""The page's two counters as indices into its native uint32 words (``memoryview(page).cast("I")``,
+little-endian on x86). Written and read through such a view, a counter moves in one aligned
+access; ``struct.pack_into`` zeroes its target before it writes, and the other side could see
+the zeros."""
 
 
 class WireError(ValueError):
