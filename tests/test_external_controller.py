@@ -29,11 +29,13 @@ from pitchlab.analysis.analyse import analyse
 from pitchlab.analysis.report import frequency_frame, summary_text, write_analysis_files
 from pitchlab.campaign.analysis import COLUMNS, analysis_markdown, analysis_table
 from pitchlab.controllers import controller_kind, wire
+from pitchlab.controllers import peer as peer_module
 from pitchlab.controllers.external import (
     MIN_PAGE_SPIN_TRIES,
     MIN_POLL_TRIES,
     PAGE_SPIN_TRIES,
     POLL_TRIES,
+    ExternalController,
     ExternalKind,
     ExternalSpec,
 )
@@ -296,10 +298,11 @@ def test_tcp_peers_fly_the_in_process_pid_on_the_bench(c_peer):
     ("nan@40", "the drive voltage nan is not finite", None),
 ])
 @pytest.mark.parametrize("transport", ["socket", pytest.param("page", marks=needs_page)])
-def test_a_misbehaving_peer_ends_the_run(fault, words, page_words, transport):
+def test_a_misbehaving_peer_ends_the_run(fault, words, page_words, transport, monkeypatch):
     """Each failure, on the socket and on the shared page (where a reply cannot be short, only
     never posted): status error, one line, the history up to the failed frame, the peer reaped.
     (The files of such a run: the command-line and port-in-use tests below.)"""
+    taken = spy_on_the_page(monkeypatch)
     start = time.monotonic()
     peer = PY_PEER + (" --no-page" if transport == "socket" else "")
     with deadline(20):
@@ -310,7 +313,29 @@ def test_a_misbehaving_peer_ends_the_run(fault, words, page_words, transport):
     assert run.status == "error" and expected in run.message and "\n" not in run.message
     assert len(run.history) == 39  # the frames before the one that failed
     assert run.status_time_s == pytest.approx(39 * bench_case().dt_s)
+    assert taken == [transport == "page"]
     assert not no_zombies()
+
+
+def spy_on_the_page(monkeypatch) -> list[bool]:
+    """A list that gets, for every hello of an external block, whether its peer took the page."""
+    taken = []
+    hello = ExternalController._hello
+
+    def recording(self, dt_s):
+        hello(self, dt_s)
+        taken.append(self.connection.page_taken())
+
+    monkeypatch.setattr(ExternalController, "_hello", recording)
+    return taken
+
+
+def wait_until(condition, seconds: float = 5.0) -> None:
+    """Return once ``condition()`` holds (fail after ``seconds``)."""
+    end = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < end, "the condition did not come true in time"
+        time.sleep(0.001)
 
 
 def in_process_steps(errors) -> list[float]:
@@ -343,9 +368,9 @@ def test_the_reference_peers_take_the_page_unless_told_not_to(c_peer):
 @needs_page
 def test_a_sleeping_peer_is_rung_and_a_slow_one_rings_back(c_peer):
     """Between frames further apart than its look (300 us) a peer sleeps on the socket, and a
-    posted frame must wake it; a peer rings after its reply when pitchlab sleeps; a reply later
-    than pitchlab's look (``--fault slow@3``: 50 ms) is waited for asleep, and the look is
-    tried in full again after it. The answers are the PID's."""
+    posted frame must wake it (pitchlab rings as it posts, or as it waits); a peer rings after
+    its reply when pitchlab sleeps; a reply later than pitchlab's look (``--fault slow@3``:
+    50 ms) is waited for asleep, and the next frame looks half as long. The answers are the PID's."""
     reference = in_process_steps(ERRORS)
     with deadline(60):
         for target in (f"exec:{c_peer}", PY_PEER):
@@ -353,17 +378,21 @@ def test_a_sleeping_peer_is_rung_and_a_slow_one_rings_back(c_peer):
             try:
                 block.reset()
                 got = []
+                page, words = None, None
                 for e in ERRORS:
                     got.append(block.step(0.01, e))
-                    time.sleep(0.02)
-                    assert block.connection.page[wire.PAGE_PEER_WAITING] == 1, target  # asleep, not looking
-                connection, counter = block.connection, len(ERRORS) + 1
-                connection.page[wire.PAGE_HOST_WAITING] = 1  # a frame posted by hand by a sleeping pitchlab
-                wire.VALUES.pack_into(connection.page, wire.PAGE_REQUEST + 12, 0.0, 0.01, 0.0, *[math.nan] * 7)
-                connection.page_words[wire.PAGE_REQUEST_WORD] = counter
+                    page, words = block.connection.page, block.connection.page_words
+                    wait_until(lambda: page[wire.PAGE_PEER_WAITING] == 1)  # asleep, not looking
+                connection = block.connection
+                while connection.poll(0):  # a late doorbell of the peer's, rung as pitchlab stopped waiting
+                    connection.sock.recv(4096)
+                counter = block._counter = len(ERRORS) + 1
+                page[wire.PAGE_HOST_WAITING] = 1  # a frame posted by hand by a sleeping pitchlab
+                wire.VALUES.pack_into(page, wire.PAGE_REQUEST + 12, 0.0, 0.01, 0.0, *[math.nan] * 7)
+                words[wire.PAGE_REQUEST_WORD] = counter
                 connection.ring()
-                assert connection.poll(2000) and connection.sock.recv(64) == wire.DOORBELL, target  # it rang back
-                assert connection.page_words[wire.PAGE_REPLY_WORD] == counter
+                wait_until(lambda: words[wire.PAGE_REPLY_WORD] == counter)
+                assert connection.poll(2000) and set(connection.sock.recv(64)) == {1}, target  # it rang back
             finally:
                 block.close()
             assert got == reference, target
@@ -382,6 +411,59 @@ def test_a_sleeping_peer_is_rung_and_a_slow_one_rings_back(c_peer):
     assert got == reference
     assert 0.05 <= times[2] < 1.0  # the 50 ms; far from the 5 s timeout
     assert tries[3] == max(tries[2] // 2, MIN_PAGE_SPIN_TRIES) < PAGE_SPIN_TRIES  # it needed the sleep
+    assert not no_zombies()
+
+
+@needs_page
+def test_a_busy_peer_that_never_sleeps_keeps_its_pace(monkeypatch):
+    """Every reply 100 us late (``--fault busy@1``, work, not sleep): pitchlab waits asleep every
+    frame while the peer never sleeps, so it never reads a doorbell; pitchlab must not ring
+    into its socket until it is full (a blocked ring would cost a timeout a frame, some 280
+    frames in). 1001 frames fly as the PID does, in ten timeouts in all."""
+    taken = spy_on_the_page(monkeypatch)
+    case = replace(load_scenario("thesis_12p5deg_bench"), end_s=1.0)
+    start = time.monotonic()
+    with deadline(60):
+        flown = api.fly(case, controller=f"{PY_PEER} --fault busy@1", controller_timeout_s=0.3)
+    elapsed_s = time.monotonic() - start
+    reference = api.fly(case, controller="pid")
+    assert flown.run.status == "ok", flown.run.message
+    assert taken == [True] and len(flown.run.history) == 1001
+    np.testing.assert_array_equal(flown.run.history["controller_output_v"].to_numpy(),
+                                  reference.run.history["controller_output_v"].to_numpy())
+    assert elapsed_s < 10 * 0.3  # about 0.2 s; ten blocked rings would exceed it
+
+
+def test_the_counters_wrap_and_the_bye_follows_the_last_frame(c_peer, monkeypatch):
+    """Across the 32-bit counter's wrap (2**32 - 1, then 0, 1) the frames are answered as the
+    PID's, on the page and on the socket; the bye posted on the page carries the counter after
+    the last frame's, also for a peer reset after one frame (an unchanged counter posts nothing)."""
+    byes = []
+    close = peer_module.Connection.close
+
+    def recording(self, goodbye=None, grace_s=peer_module.REAP_S):
+        if self.page_words is not None and self.page_taken():
+            byes.append((wire.KIND_HEADER.unpack_from(self.page)[2], self.page_words[wire.PAGE_REQUEST_WORD]))
+        close(self, goodbye, grace_s)
+
+    monkeypatch.setattr(peer_module.Connection, "close", recording)
+    reference = in_process_steps(ERRORS)
+    targets = [f"exec:{c_peer}", f"exec:{c_peer} --no-page"] + ([PY_PEER] if PAGE_AVAILABLE else [])
+    with deadline(60):
+        for target in targets:
+            block = ExternalSpec(target, AIRCRAFT_GAINS).build(timeout_s=5.0)
+            try:
+                block.reset()
+                block.step(0.01, 0.3)
+                block.reset()  # after one frame: a fresh peer, the old one sent its bye
+                got = [block.step(0.01, ERRORS[0])]
+                block._counter = 2**32 - 3
+                got += [block.step(0.01, e) for e in ERRORS[1:]]  # counters 2**32 - 2, 2**32 - 1, 0, 1
+            finally:
+                block.close()
+            assert got == reference, target
+    page_targets = [t for t in targets if "--no-page" not in t] if PAGE_AVAILABLE else []
+    assert byes == [(wire.BYE, 2), (wire.BYE, 2)] * len(page_targets)
     assert not no_zombies()
 
 

@@ -12,8 +12,10 @@ takes the shared page pitchlab offers in ``PITCHLAB_PAGE_FD`` for the frames aft
 (docs/integration.md, "The shared page"; ``--no-page`` declines it); with ``--listen``, it serves
 each connection in a thread of its own, on 127.0.0.1 unless ``--host`` says otherwise.
 ``--fault KIND@N`` misbehaves at frame N, for pitchlab's tests: ``die``, ``garbage``, ``short``
-(on the page: half a reply, never posted), ``stall``, ``counter``, ``nan``, or ``slow`` (the
-right reply, 50 ms late).
+(on the page: half a reply, never posted), ``stall``, ``counter``, ``nan``, ``slow`` (the
+right reply, 50 ms late) or ``busy`` (every reply from frame N on 100 us late, computed
+without sleeping, and a look of 1 s for the next request: a heavy controller on a core of its
+own, which never sleeps and so never reads a doorbell).
 """
 
 from __future__ import annotations
@@ -82,9 +84,16 @@ def read_exactly(read, size):
 def misbehave(fault, counter, out, post):
     """Act out ``fault`` at its frame: returns (counter, out) to reply with, or None to send
     nothing more (``post(data)`` writes a raw reply; the socket's or the page's)."""
-    if fault is None or counter != fault[1]:
+    if fault is None or counter < fault[1]:
         return counter, out
     what = fault[0]
+    if what == "busy":  # every frame from N on
+        until = time.perf_counter() + 100e-6
+        while time.perf_counter() < until:
+            pass
+        return counter, out
+    if counter != fault[1]:
+        return counter, out
     if what == "die":
         os._exit(3)
     if what == "garbage":
@@ -115,18 +124,18 @@ def page_offered():
         return None
 
 
-def wait_posted(page, words, last, read):
+def wait_posted(page, words, last, read, look_s=POLL_S):
     """The counter of the next request posted after ``last``, or None at the end of input: look
-    for it for POLL_S, then sleep on the socket until pitchlab rings."""
+    for it for ``look_s``, then sleep on the socket until pitchlab rings."""
     start = time.perf_counter()
     while True:
         counter = words[REQUEST_WORD]
         if counter != last:
             return counter
-        if time.perf_counter() - start < POLL_S:
+        if time.perf_counter() - start < look_s:
             continue
         page[PAGE_PEER_WAITING] = 1
-        if words[REQUEST_WORD] == last and not read(64):
+        if words[REQUEST_WORD] == last and not read(4096):  # doorbells (all that have come), or the end
             return None
         page[PAGE_PEER_WAITING] = 0
         start = time.perf_counter()
@@ -143,9 +152,9 @@ def serve_page(page, pid, read, write, fault):
         if len(counter) == 4:
             words[REPLY_WORD] = int.from_bytes(counter, "little")
 
-    last = 0
+    last, look_s = 0, (1.0 if fault is not None and fault[0] == "busy" else POLL_S)
     while True:
-        counter = wait_posted(page, words, last, read)
+        counter = wait_posted(page, words, last, read, look_s)
         if counter is None:
             return
         last = counter

@@ -21,8 +21,8 @@ import os
 import shlex
 import shutil
 from dataclasses import dataclass
-from typing import NoReturn
 from pathlib import Path
+from typing import NoReturn
 
 from pitchlab.controllers import wire
 from pitchlab.core.identity import file_digest
@@ -64,10 +64,11 @@ MIN_POLL_TRIES = 16
 where the peer often waits for a core (pitchlab's, while it polls), polling only delays the reply:
 under load 20 the median frame took 48-56 us polling down to this, 109-390 us polling 100 times."""
 PAGE_SPIN_TRIES = 400
-"""Looks at the shared page for the reply before sleeping on the socket (about 50 us, 0.13 us a
-look); halved after a reply that needed the sleep, down to :data:`MIN_PAGE_SPIN_TRIES`, as the
+"""Looks at the shared page for the reply before sleeping on the socket (30-50 us, about 0.1 us
+a look); halved after a reply that needed the sleep, down to :data:`MIN_PAGE_SPIN_TRIES`, as the
 socket's polls are (a peer that shares pitchlab's core cannot answer while pitchlab spins)."""
 MIN_PAGE_SPIN_TRIES = 16
+"""The fewest looks (about 2 us) after replies that needed the sleep."""
 _PAGE_REPLY_WORD = wire.PAGE_REPLY_WORD
 
 
@@ -130,12 +131,14 @@ class ExternalController:
         kept: the channel resets its blocks when it is built and again at the engagement, which
         would otherwise start (or connect to) a peer twice a run and wait for the first to exit.
         """
+        keep = self.connection is not None and self._hello_pending
+        if not keep:
+            self.close()  # before the counter restarts: the bye follows the last frame's counter
         self._counter = 0
         self._time_s = 0.0
         self.output = 0.0
-        if self.connection is not None and self._hello_pending:
+        if keep:
             return
-        self.close()
         try:
             self.connection = self.kind.open(self.spec.target, self.timeout_s)
         except PeerError as exc:
@@ -159,6 +162,7 @@ class ExternalController:
             self._frames = self._page = self.connection.page
             self._page_words = self.connection.page_words
             self._exchange_frame = self._exchange_page
+            # posting is one store of the counter into the page's words: words[PAGE_REQUEST_WORD] = counter
             self._post = functools.partial(self.connection.page_words.__setitem__, wire.PAGE_REQUEST_WORD)
             self._seen = 0
         else:
@@ -181,6 +185,7 @@ class ExternalController:
         return out
 
     def _exchange_socket(self, counter: int) -> float:
+        """The frame in the request buffer, over the socket; its drive voltage."""
         return self._exchange(wire.FRAME, counter, "frame")
 
     def _exchange(self, kind: int, counter: int, what: str) -> float:
@@ -202,8 +207,7 @@ class ExternalController:
             try:
                 got = self._recv_into(self._reply)  # at once if polled ready; else blocks, to the timeout
             except (BlockingIOError, TimeoutError):
-                raise PeerError(f"controller {self.spec.target}: no reply to {_label(what, kind, counter)} within "
-                                f"{self.timeout_s:g} s", "no reply") from None
+                raise self.connection.no_reply(_label(what, kind, counter)) from None
             except OSError:
                 got = -1
             if got != wire.REPLY_SIZE:
@@ -247,6 +251,7 @@ class ExternalController:
         return value
 
     def _fail(self, exc: PeerError) -> NoReturn:
+        """End the conversation with a peer that failed, and end the run with ``exc``'s line."""
         self.close(grace_s=0.0)  # a peer that broke the protocol is not waited for
         raise UserCodeError(f"{exc} (t = {self._time_s:g} s since the controller's reset)", exc.reason) from None
 

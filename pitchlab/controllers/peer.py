@@ -96,9 +96,12 @@ class Connection:
     send, recv_into, poll
         The socket's ``send`` and ``recv_into``, and ``poll(timeout_ms)`` of it for reading
         (a list of events, empty if a read would still block).
+    page, page_words
+        The page (None if none was offered) and a view of it as native uint32 words.
     """
 
-    def __init__(self, sock: socket.socket, where: str, process: subprocess.Popen | None = None, page=None):
+    def __init__(self, sock: socket.socket, where: str, process: subprocess.Popen | None = None,
+                 page: mmap.mmap | None = None):
         self.sock = sock
         self.where = where
         self.process = process
@@ -142,59 +145,80 @@ class Connection:
             except (BlockingIOError, TimeoutError):
                 n = -1
             except OSError as exc:
-                raise PeerError(f"controller {self.where}: receiving {what} failed: {self._gone(exc)}",
-                                "peer gone") from None
+                raise self.receiving_failed(exc, what) from None
             if n == 0:
-                detail = f"{got} of {size} bytes of {what}, then" if got else f"no reply to {what}:"
-                raise PeerError(f"controller {self.where}: {detail} {self._closed()}", "peer closed")
+                if not got:
+                    raise self.closed_before_reply(what)
+                raise PeerError(f"controller {self.where}: {got} of {size} bytes of {what}, then {self._closed()}",
+                                "peer closed")
             if n < 0 or time.monotonic() > deadline:
-                detail = f"a short reply to {what} ({got} of {size} bytes)" if got else f"no reply to {what}"
-                raise PeerError(f"controller {self.where}: {detail} within {self.timeout_s:g} s",
-                                "short reply" if got else "no reply")
+                if not got:
+                    raise self.no_reply(what)
+                raise PeerError(f"controller {self.where}: a short reply to {what} ({got} of {size} bytes) within "
+                                f"{self.timeout_s:g} s", "short reply")
             got += n
+
+    def no_reply(self, what: str) -> PeerError:
+        """The error of a reply to ``what`` that did not come within the timeout."""
+        return PeerError(f"controller {self.where}: no reply to {what} within {self.timeout_s:g} s", "no reply")
+
+    def closed_before_reply(self, what: str) -> PeerError:
+        """The error of a peer that closed the connection (or exited) before replying to ``what``."""
+        return PeerError(f"controller {self.where}: no reply to {what}: {self._closed()}", "peer closed")
+
+    def receiving_failed(self, exc: OSError, what: str) -> PeerError:
+        """The error of a receive that failed with ``exc``."""
+        return PeerError(f"controller {self.where}: receiving {what} failed: {self._gone(exc)}", "peer gone")
 
     def page_taken(self) -> bool:
         """Whether the peer took the shared page (asked after its hello reply)."""
         return self.page is not None and self.page[wire.PAGE_TAKEN:wire.PAGE_TAKEN + 4] == wire.PAGE_MAGIC
 
     def ring(self) -> None:
-        """Send the peer a doorbell, if it can still take one (a peer that has gone is found out
-        by :meth:`wait_page`, which says so in the words of a socket's peer)."""
+        """Send the peer a doorbell, without waiting: a full socket already holds one, and a peer
+        that has gone is found out by :meth:`wait_page`, in the words of a socket's peer."""
         try:
-            self.send(wire.DOORBELL)
-        except OSError:
+            self.sock.send(wire.DOORBELL, socket.MSG_DONTWAIT)
+        except OSError:  # full (BlockingIOError) or gone
             pass
 
     def wait_page(self, seen: int, what: str) -> None:
         """Wait, asleep, until the page's reply counter is no longer ``seen`` (PeerError if the
         peer closes its socket first or the timeout passes).
 
-        Rings first: the peer may have gone to sleep as the request was posted and not seen it.
+        Rings whenever the peer's waiting byte is set: it may have gone to sleep as the request
+        was posted, and not seen it. By now (after the look) pitchlab's post is visible to it, and
+        its byte to pitchlab; a wake-up missed in between is made up by the look every
+        :data:`PAGE_SLEEP_MS`.
         """
         page, words = self.page, self.page_words
         deadline = time.monotonic() + self.timeout_s
-        scratch = bytearray(64)
         page[wire.PAGE_HOST_WAITING] = 1
         try:
-            self.ring()
             while words[wire.PAGE_REPLY_WORD] == seen:
+                if page[wire.PAGE_PEER_WAITING]:
+                    self.ring()
                 left_s = deadline - time.monotonic()
                 if left_s <= 0:
-                    raise PeerError(f"controller {self.where}: no reply to {what} within {self.timeout_s:g} s", "no reply")
-                if self.poll(min(math.ceil(left_s * 1000), PAGE_SLEEP_MS)):
-                    try:
-                        got = self.recv_into(scratch)  # doorbells; nothing else comes on the socket now
-                    except (ConnectionResetError, BrokenPipeError):  # it died with doorbells unread
-                        got = 0
-                    except OSError as exc:
-                        raise PeerError(f"controller {self.where}: receiving {what} failed: {self._gone(exc)}",
-                                        "peer gone") from None
-                    if got == 0:
-                        if words[wire.PAGE_REPLY_WORD] != seen:  # it answered, then exited
-                            return
-                        raise PeerError(f"controller {self.where}: no reply to {what}: {self._closed()}", "peer closed")
+                    raise self.no_reply(what)
+                if self.poll(min(math.ceil(left_s * 1000), PAGE_SLEEP_MS)) and not self._drained(what):
+                    if words[wire.PAGE_REPLY_WORD] != seen:  # it answered, then exited
+                        return
+                    raise self.closed_before_reply(what)
         finally:
             page[wire.PAGE_HOST_WAITING] = 0
+
+    def _drained(self, what: str) -> bool:
+        """Read the doorbells that have arrived (nothing else comes on the socket once the page is
+        taken); False if the peer has closed the connection."""
+        try:
+            return self.sock.recv(4096, socket.MSG_DONTWAIT) != b""
+        except BlockingIOError:
+            return True
+        except (ConnectionResetError, BrokenPipeError):  # it died with doorbells unread
+            return False
+        except OSError as exc:
+            raise self.receiving_failed(exc, what) from None
 
     def _closed(self) -> str:
         status = self._exit_status(0.5)
@@ -213,26 +237,28 @@ class Connection:
             return None
 
     def close(self, goodbye: bytes | None = None, grace_s: float = REAP_S) -> None:
-        """Send ``goodbye`` (best effort), close the socket, and reap the process (killed if it
-        has not exited within ``grace_s``; 0: at once)."""
-        if self.sock.fileno() >= 0:
-            if goodbye is not None:
-                try:
-                    self.sock.send(goodbye)
-                except OSError:
-                    pass
-            self.sock.close()
-        if self.page is not None:
-            self.page_words.release()
-            self.page.close()
-            self.page = self.page_words = None
-        process, self.process = self.process, None
-        if process is not None:
-            if grace_s > 0:
-                _wait_exit(process, grace_s)
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+        """Send ``goodbye`` (best effort, without waiting), close the socket and the page, and reap
+        the process (killed if it has not exited within ``grace_s``; 0: at once)."""
+        try:
+            if self.sock.fileno() >= 0:
+                if goodbye is not None:
+                    try:
+                        self.sock.send(goodbye, socket.MSG_DONTWAIT)
+                    except OSError:
+                        pass
+                self.sock.close()
+            if self.page is not None:
+                page, words, self.page, self.page_words = self.page, self.page_words, None, None
+                words.release()
+                page.close()
+        finally:
+            process, self.process = self.process, None
+            if process is not None:
+                if grace_s > 0:
+                    _wait_exit(process, grace_s)
+                if process.poll() is None:
+                    process.kill()
+                    process.wait()
 
 
 def _wait_exit(process: subprocess.Popen, timeout_s: float) -> None:
@@ -269,14 +295,15 @@ def start_process(command: str, where: str) -> Connection:
         raise PitchlabError(f"controller {where}: the command does not split into words: {exc}") from None
     if not argv:
         raise PitchlabError(f"controller {where}: give a command after exec:")
+    env = {k: v for k, v in os.environ.items() if k != wire.PAGE_FD_ENV}
     ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-    page, page_fd, env = None, -1, None
-    if PAGE_AVAILABLE:
-        page_fd = os.memfd_create("pitchlab-peer-page")
-        os.ftruncate(page_fd, wire.PAGE_SIZE)
-        page = mmap.mmap(page_fd, wire.PAGE_SIZE)
-        env = {**os.environ, wire.PAGE_FD_ENV: str(page_fd)}
+    page, page_fd = None, -1
     try:
+        if PAGE_AVAILABLE:
+            page_fd = os.memfd_create("pitchlab-peer-page")
+            os.ftruncate(page_fd, wire.PAGE_SIZE)
+            page = mmap.mmap(page_fd, wire.PAGE_SIZE)
+            env[wire.PAGE_FD_ENV] = str(page_fd)
         process = subprocess.Popen(argv, stdin=theirs.fileno(), stdout=theirs.fileno(), close_fds=True,
                                    pass_fds=() if page is None else (page_fd,), env=env, start_new_session=True)
     except OSError as exc:

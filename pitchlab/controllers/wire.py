@@ -20,7 +20,7 @@ and echoes the request's type and counter.
   pitchlab's PID would fly, :class:`.pid.PIDGains`); the reply's value is the output before
   the first frame;
 - frame: :data:`FRAME_FIELDS` (NaN where the run does not give a signal);
-- bye: zeros; no reply.
+- bye: zeros on the socket (on the page: the last frame's values stay); no reply.
 
 An ``exec:`` peer may take the **shared page** instead of the socket for its frames
 (:data:`PAGE_SIZE` bytes of shared memory, docs/integration.md "The shared page"): the same
@@ -72,6 +72,7 @@ VALUES = struct.Struct("<10d")
 COUNTER = struct.Struct("<I")
 """A message's counter (at ``+ 8``)."""
 PAGE_REQUEST_WORD = (PAGE_REQUEST + 8) // 4
+"""The request's counter as an index into the page's words (:data:`PAGE_REPLY_WORD`)."""
 PAGE_REPLY_WORD = (PAGE_REPLY + 8) // 4
 """The page's two counters as indices into its native uint32 words (``memoryview(page).cast("I")``,
 little-endian on x86). Written and read through such a view, a counter moves in one aligned
