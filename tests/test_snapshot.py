@@ -6,6 +6,7 @@ from __future__ import annotations
 import atexit
 import faulthandler
 import os
+import pickle
 import resource
 import time
 from dataclasses import replace
@@ -17,7 +18,7 @@ import pytest
 from pitchlab.controllers.boundary import UserCodeError
 from pitchlab.controllers.pid import PIDGains
 from pitchlab.core.errors import PitchlabError
-from pitchlab.execution.fork import ForkFailed, call_forked, fork_available
+from pitchlab.execution.fork import ForkFailed, call_forked, fork_available, start_forked
 from pitchlab.execution.isolation import ProcessDied, call_isolated
 from pitchlab.flight import run
 from pitchlab.flight.scenarios import load_scenario
@@ -52,6 +53,51 @@ def test_a_child_that_dies_or_hangs_is_named_and_reaped():
         call_forked(_abort)
     with pytest.raises(ProcessDied, match="longer than 0.2 s"):
         call_forked(lambda: time.sleep(30), timeout_s=0.2)
+
+
+def _talks(progress):
+    for line in ("one", "two"):
+        progress(line)
+    return {"answer": 42}
+
+
+def test_a_forked_call_started_now_answers_later_with_its_progress_lines():
+    """start_forked: the child's progress lines reach the parent's callable in order, then the
+    answer; a cancelled child is killed and reaped (no zombie left)."""
+    lines = []
+    call = start_forked(_talks, with_progress=True)
+    assert call.result(progress=lines.append) == {"answer": 42} and lines == ["one", "two"]
+    with pytest.raises(RuntimeError, match="answered or cancelled"):
+        call.result()
+    slow = start_forked(lambda: time.sleep(30))
+    slow.cancel()
+    slow.cancel()  # twice: nothing more
+    with pytest.raises(ChildProcessError):
+        os.waitpid(slow.pid, os.WNOHANG)  # reaped already
+
+
+def test_the_campaign_designs_in_a_forked_child_as_a_spawned_one_does(monkeypatch, tmp_path):
+    """Where it may fork, compare designs in a forked child started before its workers: the
+    same parameters, bit for bit, as the spawned child's; the same progress lines; and an abort
+    there refuses the campaign in the same one line."""
+    from pitchlab.campaign import runner
+
+    cases = runner.resolve_cases(["thesis_12p5deg_bench", "thesis_12p5deg_aircraft"], None, None, None, None, None)
+    controllers = ("pi", "pid", "fuzzy-pi")
+    spawned_lines, forked_lines = [], []
+    spawned = call_isolated(runner.design_specs, cases, controllers, None, progress=spawned_lines.append)
+    monkeypatch.setattr(runner, "fork_available", lambda: True)
+    forked = runner._start_design(cases, controllers, None, None).result(progress=forked_lines.append)
+    assert pickle.dumps(forked) == pickle.dumps(spawned) and forked_lines == spawned_lines
+    assert "designing the controllers on thesis_12p5deg_aircraft (aircraft, c172x)" in forked_lines
+    monkeypatch.setattr(runner, "design_specs", lambda *args, **kwargs: _abort())
+    monkeypatch.setattr(runner, "call_isolated", None)  # not used: the design is forked
+    out = tmp_path / "c"
+    with pytest.raises(PitchlabError) as caught:
+        runner.compare(["thesis_12p5deg_bench"], controllers=("pi",), seeds=1, out=out, workers=1)
+    message = str(caught.value)
+    assert message.startswith("campaign refused, nothing was run: the process designing the controllers died")
+    assert "signal 6" in message and "\n" not in message and not out.exists()
 
 
 def test_a_child_runs_no_exit_handlers(tmp_path):

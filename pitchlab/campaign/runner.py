@@ -10,7 +10,9 @@ and writes the tables (:mod:`.tables`), the overlays and the HTML report (:mod:`
 
 from __future__ import annotations
 
+import functools
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +23,7 @@ import pandas as pd
 from pitchlab import __version__
 from pitchlab.controllers import controller_kind
 from pitchlab.core.errors import PitchlabError
+from pitchlab.execution.fork import ForkedCall, ForkFailed, fork_available, start_forked
 from pitchlab.execution.isolation import ProcessDied, call_isolated
 from pitchlab.core.paths import portable_path, project_root
 from pitchlab.plants import DEFAULT_PLANT, plant_kind
@@ -341,18 +344,47 @@ def compare(scenarios=THESIS_SCENARIOS, *, controllers=DEFAULT_CONTROLLERS, plan
                **({"aircraft": aircraft} if aircraft else {})}
     store = CampaignStore(Path(out), identity)
     store.check()  # a refused campaign writes nothing: the folder is created once all is known good
-    # the workers and the render processes start now: their start-up overlaps the design step
-    with started(ex), figures.RenderPool() as render:
-        return _designed_and_flown(ex, render, store, cases, controllers, request, seeds, seed, gyro_preset, noise,
-                                   fuzzy_reading, metric_set, root, progress, analyse, controller_timeout_s, svg)
+    design = _start_design(cases, controllers, root, fuzzy_reading)
+    try:  # the workers and the render processes start now: their start-up overlaps the design step
+        with started(ex), figures.RenderPool() as render:
+            return _designed_and_flown(ex, render, store, design, cases, controllers, request, seeds, seed,
+                                       gyro_preset, noise, fuzzy_reading, metric_set, root, progress, analyse,
+                                       controller_timeout_s, svg)
+    finally:
+        if design is not None:
+            design.cancel()  # nothing if it answered
 
 
-def _designed_and_flown(ex, render, store: CampaignStore, cases, controllers, request: dict, seeds: int, seed: int,
-                        gyro_preset, noise: str, fuzzy_reading, metric_set: str, root, progress, analyse: bool,
-                        controller_timeout_s, svg: bool) -> CampaignResult:
-    """:func:`compare` from its design step on, ``ex``'s workers and ``render``'s processes started."""
+def _start_design(cases, controllers, root, fuzzy_reading) -> ForkedCall | None:
+    """The design step started in a forked child of this process, if it may fork now (one thread:
+    before the workers' and render processes' threads start); None otherwise.
+
+    Forked, the child has every module this process imported, where a spawned one spends
+    1.5-2 s importing them again before it designs anything (bench/campaign_time.py). Either way
+    a JSBSim abort ends only the child, and the campaign is refused in one line.
+    """
+    if not fork_available():
+        return None
+    sys.stdout.flush()  # the child inherits unflushed output, which it would print again
+    sys.stderr.flush()
+    try:
+        return start_forked(functools.partial(design_specs, cases, controllers, root, fuzzy_reading=fuzzy_reading),
+                            with_progress=True)
+    except ForkFailed:
+        return None
+
+
+def _designed_and_flown(ex, render, store: CampaignStore, design: ForkedCall | None, cases, controllers, request: dict,
+                        seeds: int, seed: int, gyro_preset, noise: str, fuzzy_reading, metric_set: str, root, progress,
+                        analyse: bool, controller_timeout_s, svg: bool) -> CampaignResult:
+    """:func:`compare` from its design step on (``design``: that step forked, or None to spawn
+    it now), ``ex``'s workers and ``render``'s processes started."""
     try:  # in a child process: a JSBSim abort while designing refuses the campaign, in one line
-        specs = call_isolated(design_specs, cases, controllers, root, progress=progress, fuzzy_reading=fuzzy_reading)
+        if design is not None:
+            specs = design.result(progress=progress)
+        else:
+            specs = call_isolated(design_specs, cases, controllers, root, progress=progress,
+                                  fuzzy_reading=fuzzy_reading)
     except ProcessDied as exc:
         raise PitchlabError(f"campaign refused, nothing was run: the process designing the controllers died: "
                             f"{exc}") from None
