@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import lfilter
 
 _BLOCK = 4096
 
@@ -130,6 +129,10 @@ class NoiseBlocks:
         self.refill()
 
     def refill(self) -> None:
+        # imported here: a measured start-up cost, scipy.signal is 1.05 s of pitchlab.cli's 1.96 s
+        # (it loads scipy.stats, scipy.ndimage, ...); a process pays it at its first flight only.
+        from scipy.signal import lfilter
+
         blocks = []
         for j, ((kind, size, tau, _), rng) in enumerate(zip(self.streams, self._rngs)):
             normals = rng.standard_normal(self.block)

@@ -32,7 +32,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from pitchlab.controllers import thesis_groups
 from pitchlab.flight.metric_catalogue import THESIS, keys, summary_keys, metric as metric_entry
@@ -104,6 +103,9 @@ def mean_interval(values: np.ndarray) -> tuple[int, float, float, float]:
     mean = float(np.mean(v))
     if n == 1:
         return 1, mean, math.nan, math.nan
+    # imported here: a measured start-up cost, scipy.stats is 0.39 s of pitchlab.cli's import
+    from scipy import stats
+
     half = float(stats.t.ppf(0.975, n - 1) * np.std(v, ddof=1) / math.sqrt(n))
     return n, mean, mean - half, mean + half
 
@@ -139,6 +141,9 @@ def paired_different(a: pd.Series, b: pd.Series, resolution: float = 0.0) -> boo
     spread = float(np.std(d, ddof=1))
     if spread <= 1e-12 * scale:
         return abs(float(np.mean(d))) > 1e-9 * scale
+    # imported here: a measured start-up cost, scipy.stats is 0.39 s of pitchlab.cli's import
+    from scipy import stats
+
     t = float(np.mean(d)) / (spread / math.sqrt(len(d)))
     return bool(2.0 * stats.t.sf(abs(t), len(d) - 1) < ALPHA)
 

@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from pitchlab.controllers import controller_kind
 from pitchlab.controllers.fuzzy_pid import RISE_TIME_TABLE_4_5_S, DEFAULT_READING, ERROR_RATES, INPUT_SCALINGS, ORIENTATIONS, OUTPUT_READINGS, FuzzyReading, reading_named
@@ -129,6 +128,9 @@ def residuals(bench: BenchParams, settling_weight: float = SETTLING_WEIGHT, over
 def fit_bench(start: BenchParams = BENCH, settling_weight: float = SETTLING_WEIGHT,
               overshoot_targets=None) -> BenchParams:
     """Least squares (log parameters) of :func:`residuals` from ``start``."""
+    # imported here: a measured start-up cost, scipy.optimize is 0.35 s of pitchlab.cli's import
+    from scipy.optimize import least_squares
+
     x0 = np.log([start.load_stiffness_n_m_per_rad, start.magnetic_amplifier_gain,
                  max(start.coulomb_friction_n_m, 1e-4)])
     fit = least_squares(lambda x: residuals(_params(x), settling_weight, overshoot_targets), x0, diff_step=0.02,

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 IEEE_BIAS_INSTABILITY_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 """0.6643: the Allan-deviation floor of flicker noise is this times the bias instability
@@ -45,6 +44,9 @@ def gauss_markov_allan_ratio(tau_over_tc: float) -> float:
 @lru_cache(maxsize=1)
 def gauss_markov_allan_peak() -> tuple[float, float]:
     """(tau / Tc, sigma_A / sigma) at the peak of a Gauss-Markov Allan deviation (1.89, 0.6174)."""
+    # imported here: a measured start-up cost, scipy.optimize is 0.35 s of pitchlab.cli's import
+    from scipy.optimize import minimize_scalar
+
     res = minimize_scalar(lambda x: -gauss_markov_allan_ratio(x), bounds=(0.1, 20.0), method="bounded",
                           options={"xatol": 1e-10})
     return float(res.x), float(-res.fun)

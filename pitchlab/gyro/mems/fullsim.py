@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.signal import cont2discrete, lfilter, lfilter_zi, ss2tf
 
 from pitchlab.gyro.mems.device import Device, PhysicalParams
 from pitchlab.gyro.mems.lumped import LumpedModel, phasor_response
@@ -217,6 +216,9 @@ def _settled(op, rate_rad_s: float) -> float:
 
 def _lowpass(device: Device, u: np.ndarray, dt: float, u0: float) -> np.ndarray:
     """The read-out low-pass on the fine grid, first-order hold, settled on ``u0``."""
+    # imported here: a measured start-up cost, scipy.signal is 1.05 s of pitchlab.cli's 1.96 s
+    from scipy.signal import cont2discrete, lfilter, lfilter_zi, ss2tf
+
     A, B, C = device.params.readout.lowpass_state_space()
     Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, np.zeros((1, 1))), dt, method="foh")
     b, a = ss2tf(Ad, Bd, Cd, Dd)

@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from pitchlab.gyro.mems.design import GyroDesign, drive_frequency_rad_s, operating_frequency_rad_s, spring_stiffnesses_T0
 
@@ -284,6 +283,9 @@ def flat_region(model: LumpedModel, band: float = 0.05) -> tuple[float, float, f
     amplitude between the two natural frequencies of the 2-DoF subsystem; the region is
     the band around it where the amplitude stays within ``(1 + band)`` of that minimum.
     """
+    # imported here: a measured start-up cost, scipy.optimize is 0.35 s of pitchlab.cli's import
+    from scipy.optimize import brentq, minimize_scalar
+
     block, _, _ = two_dof_block(model)
     idx = list(block)
     f_lo, f_hi = (np.asarray(_block_modes_rad_s(model.M[np.ix_(idx, idx)], model.K[np.ix_(idx, idx)]))

@@ -49,8 +49,6 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
-from scipy.optimize import brentq
-from scipy.special import erf
 
 from pitchlab.core.isa import isa_temperature_K
 from pitchlab.core.units import DEG, DEG_PER_HOUR
@@ -92,6 +90,9 @@ def solve_drive_ratio(params: PhysicalParams, target, bracket: tuple[float, floa
         d = dataclasses.replace(params.design, drive_frequency_ratio=ratio)
         return target(Device(dataclasses.replace(params, design=d)))
 
+    # imported here: a measured start-up cost, scipy.optimize is 0.35 s of pitchlab.cli's import
+    from scipy.optimize import brentq
+
     return brentq(f, *bracket, xtol=1e-13)
 
 
@@ -110,6 +111,9 @@ def solve_lowpass_damping(params: PhysicalParams, overshoot_pct: float) -> float
     def f(zeta: float) -> float:
         p = dataclasses.replace(params, readout=dataclasses.replace(params.readout, lowpass_damping=zeta))
         return step_overshoot_pct(p) - overshoot_pct
+
+    # imported here: a measured start-up cost, scipy.optimize is 0.35 s of pitchlab.cli's import
+    from scipy.optimize import brentq
 
     return brentq(f, 0.2, 1.2, xtol=1e-6)
 
@@ -146,6 +150,9 @@ def output_noise_std(params: PhysicalParams, rate_rad_s: float, scale_sigma: flo
 def fraction_within(params: PhysicalParams, rate_dps: float, band: float = THESIS_NOISE_BAND,
                     scale_sigma: float | None = None) -> float:
     """Gaussian fraction of output samples within +-band of the rate (from :func:`output_noise_std`)."""
+    # imported here: a measured start-up cost (scipy.special, with scipy.optimize, 0.35 s of pitchlab.cli's import)
+    from scipy.special import erf
+
     sd = output_noise_std(params, rate_dps * DEG, scale_sigma)
     return float(erf(band * rate_dps * DEG / (sd * math.sqrt(2.0))))
 
@@ -154,6 +161,9 @@ def solve_scale_noise(params: PhysicalParams) -> float:
     """Drive-amplitude Gauss-Markov sigma for the thesis's +-5 % (module docstring)."""
     def f(sigma: float) -> float:
         return np.mean([fraction_within(params, r, scale_sigma=sigma) for r in THESIS_NOISE_RATES_DPS]) - THESIS_NOISE_FRACTION
+
+    # imported here: a measured start-up cost, scipy.optimize is 0.35 s of pitchlab.cli's import
+    from scipy.optimize import brentq
 
     return brentq(f, 1e-4, 0.2, xtol=1e-9)
 
