@@ -5,9 +5,8 @@ each of its two drawing processes.
 Checked by the modules a fresh interpreter has loaded, not by timing. Measured with
 ``python -X importtime`` (warm cache, 2 cores) before these modules were imported where they are
 used: scipy.signal was 1.05 s of ``import pitchlab.cli``'s 1.96 s (it loads scipy.stats,
-scipy.ndimage, scipy.interpolate and scipy.optimize with it), scipy.stats 0.39 s and
-scipy.optimize 0.35 s of what was left; ``import pitchlab.cli`` went 1.77 -> 0.90 s, a flight
-worker's imports 1.22 -> 0.73 s, a drawing process's 1.74 -> 1.22 s.
+scipy.ndimage, scipy.interpolate and scipy.optimize with it), scipy.stats 0.39 s,
+scipy.optimize 0.35 s, scipy.linalg 0.13 s of what was left.
 """
 
 from __future__ import annotations
@@ -21,9 +20,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
-NEVER_AT_START = ("scipy.signal", "scipy.stats", "scipy.optimize", "scipy.special", "scipy.ndimage",
-                  "scipy.interpolate", "matplotlib", "dask", "distributed", "skfuzzy")
-"""Heavy modules no pitchlab process needs before its work starts (the module docstring's seconds)."""
+NEVER_AT_START = ("scipy", "matplotlib", "dask", "distributed", "skfuzzy")
+"""Heavy packages no pitchlab process needs before its work starts (the module docstring's
+seconds): none of scipy, whose parts are each imported by the function that uses them."""
 NEVER_TO_FLY = ("scipy.signal", "scipy.stats", "scipy.ndimage", "matplotlib", "dask", "distributed")
 """Heavy modules a flight of the loop does not use (its gyro is the reduced physical model, which
 filters without scipy.signal), so a flight worker never loads them."""
@@ -50,7 +49,7 @@ def _heavy(loaded: set[str], names) -> list[str]:
 
 def test_the_report_sees_a_loaded_module():
     loaded = _loaded("import scipy.signal")
-    assert _heavy(loaded, ("scipy.signal",)) and _heavy(loaded, ("scipy.stats",))  # scipy.signal loads scipy.stats
+    assert _heavy(loaded, ("scipy.stats", "matplotlib")) == ["scipy.stats"]  # scipy.signal loads scipy.stats
 
 
 def test_import_pitchlab_cli_loads_none_of_the_heavy_modules():
@@ -77,4 +76,4 @@ def test_a_drawing_process_loads_matplotlib_but_not_scipys_heavy_parts():
     # the module of the tasks it is sent (pitchlab.campaign.report's case_overlay, case_rank_map)
     loaded = _loaded("import pitchlab.campaign.figures as f, pitchlab.campaign.report\nf._import_pyplot()")
     assert _heavy(loaded, ("matplotlib.pyplot",))
-    assert _heavy(loaded, [n for n in NEVER_AT_START if n != "matplotlib"]) == []
+    assert _heavy(loaded, [n for n in NEVER_AT_START if n != "matplotlib"]) == []  # it steps no block

@@ -3,16 +3,37 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm as scipy_expm
 
-try:  # the Pade kernels scipy.linalg.expm itself calls (scipy >= 1.9); without them, expm as it is
-    from scipy.linalg._matfuncs_expm import pade_UV_calc, pick_pade_structure
-except ImportError:  # pragma: no cover - an older or reorganised scipy
-    pade_UV_calc = pick_pade_structure = None
+_KERNELS: tuple | None = None
+"""``(pick_pade_structure, pade_UV_calc)``, once :func:`has_kernels` has looked for them."""
 
 _TRIANGLES: dict = {}
 """The masks of the strictly lower and upper triangles, by the shape of a square matrix (np.tril
 costs more than the exponential)."""
+
+
+def scipy_expm(m: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.expm(m)`` itself."""
+    # imported here: a measured start-up cost, scipy.linalg is 0.13 s of pitchlab.cli's 0.75 s and
+    # 0.27 s of a drawing process's 1.34 s, neither of which steps a block
+    import scipy.linalg
+
+    return scipy.linalg.expm(m)
+
+
+def has_kernels() -> bool:
+    """Whether this scipy has the Pade kernels ``scipy.linalg.expm`` itself calls (scipy >= 1.9),
+    which :class:`GeneralExpm` calls; without them, :func:`expm` is scipy's own."""
+    global _KERNELS
+    if _KERNELS is None:
+        # imported here: a measured start-up cost (scipy.linalg, see scipy_expm)
+        try:
+            from scipy.linalg._matfuncs_expm import pade_UV_calc, pick_pade_structure
+        except ImportError:  # pragma: no cover - an older or reorganised scipy
+            _KERNELS = ()
+        else:
+            _KERNELS = (pick_pade_structure, pade_UV_calc)
+    return bool(_KERNELS)
 
 
 def is_general(m: np.ndarray) -> bool:
@@ -39,20 +60,21 @@ class GeneralExpm:
     allocations: most of the time of a small exponential, and more so between frames of a
     flight, where every numpy call meets cold caches (the servo's 5 x 5, tens of times a
     flight). Write the matrix into :attr:`matrix`, then call; :attr:`matrix` is overwritten.
+    Only where :func:`has_kernels`.
     """
 
-    available = pick_pade_structure is not None
-    """Whether scipy's kernels were found (else use :func:`expm`, which is then scipy's own)."""
-
     def __init__(self, n: int):
+        if not has_kernels():
+            raise RuntimeError("this scipy has no expm kernels to call (see has_kernels)")
+        self._pick_pade_structure, self._pade_UV_calc = _KERNELS
         self._work = np.empty((5, n, n))
         self.matrix = self._work[0]
         """Where the next matrix goes (a view of the work buffer)."""
 
     def __call__(self) -> np.ndarray:
         """exp of :attr:`matrix`; RuntimeError if a kernel reports an error (scipy raises there too)."""
-        order, squarings = pick_pade_structure(self._work)
-        if order < 0 or pade_UV_calc(self._work, order) != 0:
+        order, squarings = self._pick_pade_structure(self._work)
+        if order < 0 or self._pade_UV_calc(self._work, order) != 0:
             raise RuntimeError(f"scipy's expm kernels failed (order {order})")
         e = self._work[0]
         for _ in range(squarings):
@@ -63,7 +85,7 @@ class GeneralExpm:
 def expm(m: np.ndarray) -> np.ndarray:
     """``scipy.linalg.expm(m)``, bit for bit: a general matrix through :class:`GeneralExpm`
     (faster), anything else (another dtype, a triangular or diagonal matrix) scipy's own call."""
-    if not (GeneralExpm.available and is_general(m)):
+    if not (has_kernels() and is_general(m)):
         return scipy_expm(m)
     exp = GeneralExpm(m.shape[0])
     exp.matrix[...] = m

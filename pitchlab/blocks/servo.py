@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pitchlab.blocks.lti import GeneralExpm, expm, is_general, van_loan
+from pitchlab.blocks.lti import GeneralExpm, expm, has_kernels, is_general, van_loan
 from pitchlab.core.units import DEG
 
 
@@ -179,7 +179,7 @@ class DCServo:
             torque_input = np.array([[0.0], [0.0], [1.0 / self.params.inertia_kg_m2]])
             self._scaled = van_loan(a, np.hstack([b, torque_input])) * dt
             # general whatever the load entry (A's corner entries are nonzero): a kept buffer then
-            self._exp = GeneralExpm(5) if GeneralExpm.available and is_general(self._scaled) else None
+            self._exp = GeneralExpm(5) if has_kernels() and is_general(self._scaled) else None
             p = self.params
             self._stuck_decay = math.exp(-p.resistance_ohm / p.inductance_h * dt)
             self._scaled_dt = dt

@@ -26,8 +26,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
+from pitchlab.blocks.lti import scipy_expm as expm  # scipy's, loaded on first use
 from pitchlab.gyro.mems.device import Device, PhysicalParams
 from pitchlab.gyro.mems.lumped import LumpedModel, phasor_response
 

@@ -48,7 +48,6 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
 
 from pitchlab.core.isa import isa_temperature_K
 from pitchlab.core.units import DEG, DEG_PER_HOUR
@@ -143,6 +142,9 @@ def output_noise_std(params: PhysicalParams, rate_rad_s: float, scale_sigma: flo
     Gm[2:, 2] = b
     Q = np.diag([2.0 * sigma_s ** 2 / tc, 2.0 * (f.gm_sigma_dps * DEG) ** 2 / tc,
                  (f.white_density_dph_rthz * DEG_PER_HOUR) ** 2])
+    # imported here: a measured start-up cost, scipy.linalg is 0.13 s of pitchlab.cli's 0.75 s
+    from scipy.linalg import solve_continuous_lyapunov
+
     P = solve_continuous_lyapunov(A, -Gm @ Q @ Gm.T)
     return math.sqrt(P[n, n])
 
