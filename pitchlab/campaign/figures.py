@@ -215,7 +215,7 @@ bytes do not depend on how many there are."""
 
 class RenderPool:
     """``processes`` spawned processes that draw figures (single-threaded BLAS), started at
-    construction: each imports matplotlib and the figures' modules at once (about 1.8 s), so
+    construction: each imports matplotlib and the figures' modules at once (about 1.0 s), so
     that this start-up overlaps the caller's own work (a campaign's design step and runs).
 
     :meth:`submit` a module-level function and its arguments (they must pickle); a future

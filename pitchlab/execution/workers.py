@@ -150,9 +150,10 @@ class WorkerPool:
         """Nothing to check before the items: the pool starts with :meth:`start` or the first one."""
 
     def start(self) -> None:
-        """Spawn the workers now, ahead of :meth:`run`, so that their start-up (about 1.8 s of
-        imports each, JSBSim, pandas and scipy among them) overlaps what the caller does
-        meanwhile (a campaign's design step). :meth:`run` takes them over and stops them at its
+        """Spawn the workers now, ahead of :meth:`run`, so that their start-up (a campaign
+        worker's imports are about 0.45 s, pandas among them, and 0.9 s through its first
+        flight, JSBSim and scipy.linalg with it) overlaps what the caller does meanwhile (a
+        campaign's design step). :meth:`run` takes them over and stops them at its
         end; :meth:`stop` stops them if it never comes. A second call does nothing."""
         if self._started is None:
             saved = single_threaded_blas()  # read by a spawned interpreter as it starts
