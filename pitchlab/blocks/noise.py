@@ -130,7 +130,8 @@ class NoiseBlocks:
 
     def refill(self) -> None:
         # imported here: a measured start-up cost, scipy.signal is 1.05 s of pitchlab.cli's 1.96 s
-        # (it loads scipy.stats, scipy.ndimage, ...); a process pays it at its first flight only.
+        # (it loads scipy.stats, scipy.ndimage, ...); only the behavioural MemsGyro refills these
+        # blocks, not the loop's gyro (the reduced physical model), so a flight never pays it
         from scipy.signal import lfilter
 
         blocks = []

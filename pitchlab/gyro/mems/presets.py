@@ -152,7 +152,7 @@ def output_noise_std(params: PhysicalParams, rate_rad_s: float, scale_sigma: flo
 def fraction_within(params: PhysicalParams, rate_dps: float, band: float = THESIS_NOISE_BAND,
                     scale_sigma: float | None = None) -> float:
     """Gaussian fraction of output samples within +-band of the rate (from :func:`output_noise_std`)."""
-    # imported here: a measured start-up cost (scipy.special, with scipy.optimize, 0.35 s of pitchlab.cli's import)
+    # imported here: a measured start-up cost, scipy.special is part of scipy.optimize's 0.35 s
     from scipy.special import erf
 
     sd = output_noise_std(params, rate_dps * DEG, scale_sigma)
