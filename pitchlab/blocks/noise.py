@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import lfilter
 
 _BLOCK = 4096
 
@@ -130,6 +129,11 @@ class NoiseBlocks:
         self.refill()
 
     def refill(self) -> None:
+        # imported here: a measured start-up cost, scipy.signal is 1.05 s of pitchlab.cli's 1.96 s
+        # (it loads scipy.stats, scipy.ndimage, ...); only the behavioural MemsGyro refills these
+        # blocks, not the loop's gyro (the reduced physical model), so a flight never pays it
+        from scipy.signal import lfilter
+
         blocks = []
         for j, ((kind, size, tau, _), rng) in enumerate(zip(self.streams, self._rngs)):
             normals = rng.standard_normal(self.block)
