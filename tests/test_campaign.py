@@ -27,6 +27,7 @@ from pitchlab.outputs.history import read_history
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.flight.settings import RunSettings
+from short_cases import short_case
 
 CONTROLLERS = ("pi", "fuzzy-pid")
 TABLES = ("metrics.csv", "summary.csv", "claims.csv")
@@ -34,16 +35,7 @@ TABLES = ("metrics.csv", "summary.csv", "claims.csv")
 
 def short_scenarios(tmp_path: Path) -> list[str]:
     """The two thesis cases cut short (aircraft 6 s, bench 1.2 s), faults kept."""
-    out = []
-    for name, end, times in (("thesis_12p5deg_aircraft", "6.0", ("5.0", "7.0", "3.0", "4.5")),
-                             ("thesis_12p5deg_bench", "1.2", ("2.0", "3.0", "0.6", "0.9"))):
-        text = (Path(__file__).parents[1] / "scenarios" / f"{name}.xml").read_text()
-        text = re.sub(r'end="[0-9.]+"', f'end="{end}"', text)
-        text = text.replace(f"ge {times[0]} ", f"ge {times[2]} ").replace(f"ge {times[1]} ", f"ge {times[3]} ")
-        path = tmp_path / f"short_{name}.xml"
-        path.write_text(text)
-        out.append(str(path))
-    return out
+    return [str(short_case(name, tmp_path)) for name in ("thesis_12p5deg_aircraft", "thesis_12p5deg_bench")]
 
 
 @pytest.fixture(scope="module")
@@ -456,14 +448,7 @@ def test_shared_noise_gives_both_cases_of_a_plant_the_same_seeds():
 
 def short_bench_cases(tmp_path: Path) -> list[str]:
     """The two bench cases (12.5 and 33 deg) cut to 1.2 s, faults at 0.6 and 0.9 s."""
-    out = []
-    for name in ("thesis_12p5deg_bench", "thesis_33deg_bench"):
-        text = (Path(__file__).parents[1] / "scenarios" / f"{name}.xml").read_text()
-        text = text.replace('end="5.0"', 'end="1.2"').replace("ge 2.0 ", "ge 0.6 ").replace("ge 3.0 ", "ge 0.9 ")
-        path = tmp_path / f"short_{name}.xml"
-        path.write_text(text)
-        out.append(str(path))
-    return out
+    return [str(short_case(name, tmp_path)) for name in ("thesis_12p5deg_bench", "thesis_33deg_bench")]
 
 
 def test_shared_noise_campaign(tmp_path):

@@ -21,9 +21,10 @@ from pitchlab.tuning.design_set import Constraints, load_design_set
 from pitchlab.tuning.margin_constraint import (LEVEL_BEYOND, SHORTFALL_CAPS, CandidateMargins, check_constraints,
                                                margin_penalty, shortfalls)
 from pitchlab.tuning.robust import tune_over_set
+from short_cases import short_case
 
 ROOT = Path(__file__).resolve().parent.parent
-HELD = 'seeds = [7]\n[[condition]]\nname = "mid"\nscenario = "thesis_12p5deg_bench"\nset = { noise_scale = 0.5 }\n'
+HELD = 'seeds = [7]\n[[condition]]\nname = "mid"\nscenario = "short_thesis_12p5deg_bench.xml"\nset = { noise_scale = 0.5 }\n'
 DESIGN = """
 seeds = [1]
 heldout = "held.toml"
@@ -35,13 +36,16 @@ margin_penalty = 0.25
 
 [[condition]]
 name = "quiet"
-scenario = "thesis_12p5deg_bench"
+scenario = "short_thesis_12p5deg_bench.xml"
 set = { noise_scale = 0.25 }
 """
 SMALL = {"population": 3, "iterations": 2, "plant": "bench"}
+"""A tiny search over the bench case cut to 1.2 s and designed on the shipped one
+(tests/short_cases.py): the margins are the design trim's, whatever the flights' length."""
 
 
 def _set(folder: Path, text: str = DESIGN) -> Path:
+    short_case("thesis_12p5deg_bench", folder, design=True)
     (folder / "held.toml").write_text(HELD)
     path = folder / "set.toml"
     path.write_text(text)

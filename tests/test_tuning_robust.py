@@ -18,6 +18,7 @@ from pitchlab.tuning.design_set import Constraints, load_design_set
 from pitchlab.tuning.robust import tune_over_set
 from pitchlab.tuning.set_objective import combine, relative_cost
 from pitchlab.core.units import FT
+from short_cases import short_case
 
 ROOT = Path(__file__).resolve().parent.parent
 DESIGN = """
@@ -27,12 +28,12 @@ heldout = "held.toml"
 
 [[condition]]
 name = "quiet"
-scenario = "thesis_12p5deg_bench"
+scenario = "short_thesis_12p5deg_bench.xml"
 set = { noise_scale = 0.25 }
 
 [[condition]]
 name = "loud"
-scenario = "thesis_12p5deg_bench"
+scenario = "short_thesis_12p5deg_bench.xml"
 set = { noise_scale = 1.0 }
 weight = 2
 seeds = [1, 2]
@@ -41,10 +42,13 @@ HELD = """
 seeds = [7]
 [[condition]]
 name = "mid"
-scenario = "thesis_12p5deg_bench"
+scenario = "short_thesis_12p5deg_bench.xml"
 set = { noise_scale = 0.5 }
 """
 SMALL = {"population": 3, "iterations": 2, "plant": "bench"}
+"""A tiny search over the bench case cut to 1.2 s (tests/short_cases.py: the step, both faults):
+what these tests check (the same search on every executor, an exact resume, the tables) holds
+for any length of flight; a quarter of the shipped case's steps."""
 
 
 def cli(*args, cwd=None):
@@ -52,12 +56,18 @@ def cli(*args, cwd=None):
                           cwd=cwd or ROOT, timeout=600)
 
 
-@pytest.fixture
-def bench_set(tmp_path):
-    (tmp_path / "held.toml").write_text(HELD)
-    path = tmp_path / "set.toml"
+def write_set(folder: Path) -> Path:
+    """The design set, its held-out set and their short bench case, in ``folder``."""
+    short_case("thesis_12p5deg_bench", folder)
+    (folder / "held.toml").write_text(HELD)
+    path = folder / "set.toml"
     path.write_text(DESIGN)
     return path
+
+
+@pytest.fixture
+def bench_set(tmp_path):
+    return write_set(tmp_path)
 
 
 def _search(outcome) -> dict:
@@ -92,7 +102,8 @@ def test_design_sets_are_not_sweeps():
 
 
 BAD = {
-    "unknown scenario": ('scenario = "thesis_12p5deg_bench"', 'scenario = "no_such_scenario"', "no_such_scenario"),
+    "unknown scenario": ('scenario = "short_thesis_12p5deg_bench.xml"', 'scenario = "no_such_scenario"',
+                         "no_such_scenario"),
     "unknown profile": ('set = { noise_scale = 0.25 }', 'aircraft = "no_such_plane"', "no_such_plane"),
     "zero weight": ("weight = 2", "weight = 0", "weight = 0"),
     "negative weight": ("weight = 2", "weight = -1.5", "weight = -1.5"),
@@ -175,10 +186,7 @@ def test_mean_and_worst_combine_the_conditions_as_defined():
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    base = tmp_path_factory.mktemp("robust")
-    (base / "held.toml").write_text(HELD)
-    path = base / "set.toml"
-    path.write_text(DESIGN)
+    path = write_set(tmp_path_factory.mktemp("robust"))
     return path, tune_over_set("fuzzy-pi", "pso", path, workers=1, **SMALL)
 
 
