@@ -251,11 +251,13 @@ def test_examples_fly_from_the_cli(tmp_path):
 
 
 def test_examples_compare_across_aircraft_identically_on_both_executors(tmp_path, monkeypatch, dask_scheduler):
-    """The issue's command: pitchlab compare thesis_12p5deg_aircraft --aircraft c172x,c310,J3Cub
-    --controllers pi,pid,<the two examples>, on the local and the dask executor."""
+    """The issue's command on two of its three aircraft: pitchlab compare thesis_12p5deg_aircraft
+    --aircraft c172x,J3Cub --controllers pi,pid,<the two examples>, on the local and the dask
+    executor (two aircraft make the comparison across aircraft as three do, with a third fewer
+    designs, runs and figures; c310 has its own design in test_each_aircraft_gets_its_own_design)."""
     monkeypatch.chdir(ROOT)
     controllers = ["pi", "pid", SCHEDULED, DAMPER]
-    aircraft = ["c172x", "c310", "J3Cub"]
+    aircraft = ["c172x", "J3Cub"]
     local = compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, workers=2, out=tmp_path / "l",
                     aircraft=aircraft)
     compare(["thesis_12p5deg_aircraft"], controllers=controllers, seeds=1, executor="dask", scheduler=dask_scheduler,
