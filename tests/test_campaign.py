@@ -176,13 +176,16 @@ def test_rerun_skips_finished_runs(small):
     assert result.flown == 0 and result.skipped == 16
 
 
-def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path):
+def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path, cli_here):
     """SIGKILL the whole campaign (master and worker) midway, rerun the command: the tables
-    are those of the fixture's uninterrupted run (16 runs: a middle to kill in)."""
+    are those of the fixture's uninterrupted run (16 runs: a middle to kill in). The killed
+    command is its own interpreter (a process group to kill); the rerun is the same command in
+    this process (the resume is the store's, not the interpreter's)."""
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pitchlab", "compare", *small["scenarios"], "--controllers", ",".join(CONTROLLERS),
-           "--seeds", "2", "--workers", "1", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    args = ["compare", *small["scenarios"], "--controllers", ",".join(CONTROLLERS), "--seeds", "2", "--workers", "1",
+            "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "pitchlab", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "runs").glob("*.json"))) < 5:
         time.sleep(0.005)
@@ -191,7 +194,7 @@ def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path):
     done = len(list((out / "runs").glob("*.json")))
     assert 5 <= done < 16, "the campaign must be killed midway"
     assert not (out / "metrics.csv").exists()
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    again = cli_here(*args)
     assert again.returncode == 0, again.stderr
     assert f"{16 - done} flown now, {done} already finished" in again.stdout
     assert table_bytes(out) == table_bytes(small["out"])

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from short_cases import short_case
+
 ROOT = Path(__file__).resolve().parent.parent
 
 CONTROLLER = '''
@@ -199,14 +201,17 @@ heldout = "held.toml"
 {constraints}
 [[condition]]
 name = "quiet"
-scenario = "thesis_12p5deg_bench"
+scenario = "short_thesis_12p5deg_bench.xml"
 set = {{ noise_scale = 0.25 }}
 """
-HELD = 'seeds = [7]\n[[condition]]\nname = "mid"\nscenario = "thesis_12p5deg_bench"\n'
+HELD = 'seeds = [7]\n[[condition]]\nname = "mid"\nscenario = "short_thesis_12p5deg_bench.xml"\n'
 MARGINS = "[constraints]\nmin_gain_margin_db = 6.0\nmargin_penalty = 0.25\n"
 
 
 def design_set(tmp_path: Path, constraints: str = "") -> Path:
+    """A design set over the bench case cut to 1.2 s, designed on the shipped one
+    (tests/short_cases.py): a user's code fails or dies at its first step whatever the length."""
+    short_case("thesis_12p5deg_bench", tmp_path, design=True)
     (tmp_path / "held.toml").write_text(HELD)
     path = tmp_path / "set.toml"
     path.write_text(DESIGN.format(constraints=constraints))
