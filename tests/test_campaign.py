@@ -454,9 +454,10 @@ def short_bench_cases(tmp_path: Path) -> list[str]:
     return [str(short_case(name, tmp_path)) for name in ("thesis_12p5deg_bench", "thesis_33deg_bench")]
 
 
-def test_shared_noise_campaign(tmp_path):
+def test_shared_noise_campaign(tmp_path, cli_here):
     """``--noise shared``: one run seed per plant and seed index across the two cases, so the same
-    noise realisation; the mode is in the campaign's identity, so resuming with the other is refused."""
+    noise realisation; the mode is in the campaign's identity, so resuming with the other is refused
+    (the refusal in this process, the campaign by the command's own interpreter)."""
     scenarios = short_bench_cases(tmp_path)
     out = tmp_path / "shared"
     cmd = [sys.executable, "-m", "pitchlab", "compare", *scenarios, "--controllers", "pi", "--seeds", "2",
@@ -471,8 +472,7 @@ def test_shared_noise_campaign(tmp_path):
     import json
 
     assert json.loads((out / "campaign.json").read_text())["identity"]["noise"] == "shared"
-    again = subprocess.run(cmd[:-4] + ["--noise", "per-case", "--out", str(out)], capture_output=True, text=True,
-                           timeout=120)
+    again = cli_here(*cmd[3:-4], "--noise", "per-case", "--out", out)
     assert again.returncode == 2 and "different campaign" in again.stderr and "noise" in again.stderr
 
 

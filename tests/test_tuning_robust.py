@@ -145,14 +145,14 @@ def test_an_empty_held_out_set_and_an_untrimmable_condition_are_refused(tmp_path
         load_design_set(tmp_path / "air.toml")
 
 
-def test_existing_results_survive_a_refused_request(tmp_path, bench_set):
+def test_existing_results_survive_a_refused_request(tmp_path, bench_set, cli_here):
     out = tmp_path / "out"
     out.mkdir()
     kept = out / "fuzzy-pi-pso-robust.json"
     kept.write_text("{}")
     bench_set.write_text(DESIGN.replace("weight = 2", "weight = 0"))
-    r = cli("tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--design-set", str(bench_set),
-            "--plant", "bench", "--out", str(out), "--force")
+    r = cli_here("tune", "--controller", "fuzzy-pi", "--optimiser", "pso", "--design-set", str(bench_set),
+                 "--plant", "bench", "--out", str(out), "--force", cwd=ROOT)
     assert r.returncode == 2 and kept.read_text() == "{}" and sorted(p.name for p in out.iterdir()) == [kept.name]
 
 
