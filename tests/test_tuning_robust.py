@@ -211,9 +211,11 @@ def _interrupt_after(n):
 @pytest.mark.parametrize("first, then", [("local", "dask"), ("dask", "local")])
 def test_a_rerun_resumes_exactly_where_it_stopped(request, tmp_path, reference, first, then):
     """Stopped on one executor, resumed on the other; a stopped dask run is on the session's
-    cluster, a resumed one starts a cluster of its own."""
+    cluster, a resumed one starts a cluster of its own; the local one flies in this process
+    either way (the checkpoint is the search's, whatever flew it; two local workers find the
+    same search in test_one_worker_two_workers_and_dask_find_the_same)."""
     path, whole = reference
-    where = ({"scheduler": request.getfixturevalue("dask_scheduler")} if first == "dask" else {"workers": 2})
+    where = ({"scheduler": request.getfixturevalue("dask_scheduler")} if first == "dask" else {"workers": 1})
     with pytest.raises(KeyboardInterrupt):
         tune_over_set("fuzzy-pi", "pso", path, executor=first, checkpoint_dir=tmp_path,
                       progress=_interrupt_after(1), **where, **SMALL)
