@@ -27,6 +27,7 @@ from pitchlab.outputs.history import read_history
 from pitchlab.core.errors import PitchlabError
 from pitchlab.flight.scenarios import load_scenario
 from pitchlab.flight.settings import RunSettings
+from short_cases import short_case
 
 CONTROLLERS = ("pi", "fuzzy-pid")
 TABLES = ("metrics.csv", "summary.csv", "claims.csv")
@@ -34,16 +35,7 @@ TABLES = ("metrics.csv", "summary.csv", "claims.csv")
 
 def short_scenarios(tmp_path: Path) -> list[str]:
     """The two thesis cases cut short (aircraft 6 s, bench 1.2 s), faults kept."""
-    out = []
-    for name, end, times in (("thesis_12p5deg_aircraft", "6.0", ("5.0", "7.0", "3.0", "4.5")),
-                             ("thesis_12p5deg_bench", "1.2", ("2.0", "3.0", "0.6", "0.9"))):
-        text = (Path(__file__).parents[1] / "scenarios" / f"{name}.xml").read_text()
-        text = re.sub(r'end="[0-9.]+"', f'end="{end}"', text)
-        text = text.replace(f"ge {times[0]} ", f"ge {times[2]} ").replace(f"ge {times[1]} ", f"ge {times[3]} ")
-        path = tmp_path / f"short_{name}.xml"
-        path.write_text(text)
-        out.append(str(path))
-    return out
+    return [str(short_case(name, tmp_path)) for name in ("thesis_12p5deg_aircraft", "thesis_12p5deg_bench")]
 
 
 @pytest.fixture(scope="module")
@@ -184,13 +176,16 @@ def test_rerun_skips_finished_runs(small):
     assert result.flown == 0 and result.skipped == 16
 
 
-def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path):
+def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path, cli_here):
     """SIGKILL the whole campaign (master and worker) midway, rerun the command: the tables
-    are those of the fixture's uninterrupted run (16 runs: a middle to kill in)."""
+    are those of the fixture's uninterrupted run (16 runs: a middle to kill in). The killed
+    command is its own interpreter (a process group to kill); the rerun is the same command in
+    this process (the resume is the store's, not the interpreter's)."""
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pitchlab", "compare", *small["scenarios"], "--controllers", ",".join(CONTROLLERS),
-           "--seeds", "2", "--workers", "1", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    args = ["compare", *small["scenarios"], "--controllers", ",".join(CONTROLLERS), "--seeds", "2", "--workers", "1",
+            "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "pitchlab", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "runs").glob("*.json"))) < 5:
         time.sleep(0.005)
@@ -199,7 +194,7 @@ def test_killed_campaign_resumes_to_the_same_tables(small, tmp_path):
     done = len(list((out / "runs").glob("*.json")))
     assert 5 <= done < 16, "the campaign must be killed midway"
     assert not (out / "metrics.csv").exists()
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    again = cli_here(*args)
     assert again.returncode == 0, again.stderr
     assert f"{16 - done} flown now, {done} already finished" in again.stdout
     assert table_bytes(out) == table_bytes(small["out"])
@@ -456,19 +451,13 @@ def test_shared_noise_gives_both_cases_of_a_plant_the_same_seeds():
 
 def short_bench_cases(tmp_path: Path) -> list[str]:
     """The two bench cases (12.5 and 33 deg) cut to 1.2 s, faults at 0.6 and 0.9 s."""
-    out = []
-    for name in ("thesis_12p5deg_bench", "thesis_33deg_bench"):
-        text = (Path(__file__).parents[1] / "scenarios" / f"{name}.xml").read_text()
-        text = text.replace('end="5.0"', 'end="1.2"').replace("ge 2.0 ", "ge 0.6 ").replace("ge 3.0 ", "ge 0.9 ")
-        path = tmp_path / f"short_{name}.xml"
-        path.write_text(text)
-        out.append(str(path))
-    return out
+    return [str(short_case(name, tmp_path)) for name in ("thesis_12p5deg_bench", "thesis_33deg_bench")]
 
 
-def test_shared_noise_campaign(tmp_path):
+def test_shared_noise_campaign(tmp_path, cli_here):
     """``--noise shared``: one run seed per plant and seed index across the two cases, so the same
-    noise realisation; the mode is in the campaign's identity, so resuming with the other is refused."""
+    noise realisation; the mode is in the campaign's identity, so resuming with the other is refused
+    (the refusal in this process, the campaign by the command's own interpreter)."""
     scenarios = short_bench_cases(tmp_path)
     out = tmp_path / "shared"
     cmd = [sys.executable, "-m", "pitchlab", "compare", *scenarios, "--controllers", "pi", "--seeds", "2",
@@ -483,8 +472,7 @@ def test_shared_noise_campaign(tmp_path):
     import json
 
     assert json.loads((out / "campaign.json").read_text())["identity"]["noise"] == "shared"
-    again = subprocess.run(cmd[:-4] + ["--noise", "per-case", "--out", str(out)], capture_output=True, text=True,
-                           timeout=120)
+    again = cli_here(*cmd[3:-4], "--noise", "per-case", "--out", out)
     assert again.returncode == 2 and "different campaign" in again.stderr and "noise" in again.stderr
 
 
