@@ -130,9 +130,22 @@ def child_states() -> dict[int, str]:
     return out
 
 
+_BEFORE: set[int] = set()
+"""This process's children when the running test started (another test's processes)."""
+
+
+@pytest.fixture(autouse=True)
+def _children_before():
+    _BEFORE.clear()
+    _BEFORE.update(child_states())
+    yield
+
+
 def no_zombies() -> list[int]:
-    """This process's children that have exited and not been reaped."""
-    return [pid for pid, state in child_states().items() if state == "Z"]
+    """The children this test started that have exited and not been reaped (a child another
+    test left, such as a process pool's worker its pool's thread has yet to join, is not this
+    test's to judge)."""
+    return [pid for pid, state in child_states().items() if state == "Z" and pid not in _BEFORE]
 
 
 # -- the wire format ------------------------------------------------------------------------------
